@@ -1,0 +1,80 @@
+cmake_minimum_required(VERSION 3.16)
+project(cavla_common VERSION 0.1.0 LANGUAGES CXX)
+
+include(cmake/CavlaTargetDefaults.cmake)
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
+find_package(Eigen3 REQUIRED NO_MODULE)
+find_package(nlohmann_json REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(HDF5 REQUIRED COMPONENTS CXX)
+
+add_library(cavla_common SHARED
+  src/config.cpp
+  src/episode.cpp
+  src/json.cpp
+  src/logging.cpp
+  src/rotation.cpp
+  src/task.cpp
+  src/types.cpp)
+add_library(cavla_common::cavla_common ALIAS cavla_common)
+cavla_target_defaults(cavla_common)
+target_include_directories(cavla_common PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(cavla_common
+  PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json spdlog::spdlog
+  PRIVATE yaml-cpp ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES})
+# HDF5's include directories are private: no HDF5 type appears in a public header (pimpl).
+target_include_directories(cavla_common SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
+target_compile_definitions(cavla_common PRIVATE ${HDF5_DEFINITIONS})
+
+option(CAVLA_BUILD_EXAMPLES "Build the numbered examples" ON)
+if(CAVLA_BUILD_EXAMPLES)
+  foreach(example 01_parse_task 02_write_synthetic_episode)
+    add_executable(cavla_common_${example} examples/${example}.cpp)
+    cavla_target_defaults(cavla_common_${example})
+    target_link_libraries(cavla_common_${example} PRIVATE cavla_common)
+  endforeach()
+endif()
+
+include(CTest)
+if(BUILD_TESTING)
+  find_package(GTest REQUIRED)
+  add_executable(cavla_common_tests
+    test/test_config.cpp
+    test/test_episode.cpp
+    test/test_task.cpp
+    test/test_types.cpp)
+  cavla_target_defaults(cavla_common_tests)
+  target_link_libraries(cavla_common_tests PRIVATE cavla_common GTest::gtest_main
+    ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES})
+  target_include_directories(cavla_common_tests SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
+  target_compile_definitions(cavla_common_tests PRIVATE
+    CAVLA_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../test_data"
+    CAVLA_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../configs")
+  include(GoogleTest)
+  gtest_discover_tests(cavla_common_tests)
+endif()
+
+install(TARGETS cavla_common EXPORT cavla_commonTargets
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+if(CAVLA_BUILD_EXAMPLES)
+  install(TARGETS cavla_common_02_write_synthetic_episode RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()
+set(config_dir ${CMAKE_INSTALL_LIBDIR}/cmake/cavla_common)
+install(EXPORT cavla_commonTargets NAMESPACE cavla_common:: DESTINATION ${config_dir})
+configure_package_config_file(cmake/cavla_commonConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/cavla_commonConfig.cmake INSTALL_DESTINATION ${config_dir})
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/cavla_commonConfigVersion.cmake
+  COMPATIBILITY SameMajorVersion)
+install(FILES
+  ${CMAKE_CURRENT_BINARY_DIR}/cavla_commonConfig.cmake
+  ${CMAKE_CURRENT_BINARY_DIR}/cavla_commonConfigVersion.cmake
+  cmake/CavlaTargetDefaults.cmake
+  DESTINATION ${config_dir})

@@ -1,0 +1,25 @@
+# Shared build settings for every cavla package, installed with cavla_common so that other
+# packages get them from find_package(cavla_common). Flags are target-scoped only.
+#
+#   cavla_target_defaults(<target>)   C++17, -Wall -Wextra -Werror, optional sanitizers
+#
+# Options (set per build, e.g. by scripts/test.sh):
+#   CAVLA_WERROR    treat warnings as errors (default ON)
+#   CAVLA_SANITIZE  build with AddressSanitizer and UndefinedBehaviorSanitizer (default OFF)
+
+option(CAVLA_WERROR "Treat warnings as errors in cavla targets" ON)
+option(CAVLA_SANITIZE "Build cavla targets with ASan and UBSan" OFF)
+
+function(cavla_target_defaults target)
+  target_compile_features(${target} PUBLIC cxx_std_17)
+  set_target_properties(${target} PROPERTIES CXX_EXTENSIONS OFF POSITION_INDEPENDENT_CODE ON)
+  target_compile_options(${target} PRIVATE -Wall -Wextra)
+  if(CAVLA_WERROR)
+    target_compile_options(${target} PRIVATE -Werror)
+  endif()
+  if(CAVLA_SANITIZE)
+    target_compile_options(${target} PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer
+                                             -fno-sanitize-recover=undefined)
+    target_link_options(${target} PUBLIC -fsanitize=address,undefined)
+  endif()
+endfunction()
