@@ -88,9 +88,9 @@ int main(int argc, char** argv) {
       bool closed;
       int steps;
     };
-    const std::vector<Key> keys = {{home, false, 1},          {above_grasp, false, 12}, {grasp, false, 8},
-                                   {grasp, true, 5},          {above_grasp, true, 8},   {above_place, true, 12},
-                                   {place, true, 8},          {place, false, 5},        {above_place, false, 8}};
+    const std::vector<Key> keys = {{home, false, 1}, {above_grasp, false, 12}, {grasp, false, 8},
+                                   {grasp, true, 5}, {above_grasp, true, 8},   {above_place, true, 12},
+                                   {place, true, 8}, {place, false, 5},        {above_place, false, 8}};
     const Eigen::Quaterniond q_down(0.0, 1.0, 0.0, 0.0);  // TCP z axis pointing down
     const double open_width_m = 0.08, grasp_width_m = 2 * object_half.x();
 
@@ -137,8 +137,8 @@ int main(int argc, char** argv) {
       const Vector3d p = positions[static_cast<size_t>(t)];
       const double w = widths[static_cast<size_t>(t)];
       if (carrying[static_cast<size_t>(t)]) object = p - Vector3d(0, 0, 0.02);
-      const bool closed = t + 1 < T ? widths[static_cast<size_t>(t + 1)] < w - 1e-6 || carrying[static_cast<size_t>(t)]
-                                    : false;
+      const bool closed =
+          t + 1 < T ? widths[static_cast<size_t>(t + 1)] < w - 1e-6 || carrying[static_cast<size_t>(t)] : false;
       const Vector3d next = positions[static_cast<size_t>(std::min<Eigen::Index>(t + 1, T - 1))];
       // LIBERO's OSC scales an action of 1 to 5 cm of motion per step.
       const Vector3d dp = ((next - p) / 0.05).cwiseMax(-1.0).cwiseMin(1.0);
@@ -186,7 +186,8 @@ int main(int argc, char** argv) {
               const double tt = -o.z() / d.z();
               const Vector3d hit = o + tt * d;
               best = tt;
-              const bool in_area = std::abs(hit.x() - area_center.x()) < 0.06 && std::abs(hit.y() - area_center.y()) < 0.06;
+              const bool in_area =
+                  std::abs(hit.x() - area_center.x()) < 0.06 && std::abs(hit.y() - area_center.y()) < 0.06;
               colour = in_area ? Vector3d(0.15, 0.7, 0.2) : Vector3d(0.65, 0.5, 0.35);
               id = in_area ? 2 : 0;
             }
@@ -226,8 +227,8 @@ int main(int argc, char** argv) {
     cavla::EpisodeWriter writer(argv[2], info);
     writer.write(e);
     writer.close();
-    std::cout << "wrote " << argv[2] << ": " << T << " steps, " << cameras.size() << " cameras at " << size
-              << "x" << size << ", success " << (success ? "true" : "false") << "\n";
+    std::cout << "wrote " << argv[2] << ": " << T << " steps, " << cameras.size() << " cameras at " << size << "x"
+              << size << ", success " << (success ? "true" : "false") << "\n";
   } catch (const cavla::Error& err) {
     std::cerr << "error: " << err.what() << "\n";
     return 1;

@@ -37,13 +37,34 @@ std::string show(const YAML::Node& n) {
 
 template <typename T>
 const char* type_name();
-template <> const char* type_name<double>() { return "a number"; }
-template <> const char* type_name<int>() { return "an integer"; }
-template <> const char* type_name<bool>() { return "true or false"; }
-template <> const char* type_name<std::string>() { return "a string"; }
-template <> const char* type_name<std::vector<double>>() { return "a list of numbers"; }
-template <> const char* type_name<std::vector<int>>() { return "a list of integers"; }
-template <> const char* type_name<std::vector<std::string>>() { return "a list of strings"; }
+template <>
+const char* type_name<double>() {
+  return "a number";
+}
+template <>
+const char* type_name<int>() {
+  return "an integer";
+}
+template <>
+const char* type_name<bool>() {
+  return "true or false";
+}
+template <>
+const char* type_name<std::string>() {
+  return "a string";
+}
+template <>
+const char* type_name<std::vector<double>>() {
+  return "a list of numbers";
+}
+template <>
+const char* type_name<std::vector<int>>() {
+  return "a list of integers";
+}
+template <>
+const char* type_name<std::vector<std::string>>() {
+  return "a list of strings";
+}
 
 template <typename T>
 bool convert_scalar(const YAML::Node& n, T& out) {
@@ -97,8 +118,8 @@ ConfigNode ConfigNode::parse(const std::string& text, const std::string& source)
   try {
     root = YAML::Load(text);
   } catch (const YAML::ParserException& e) {
-    throw ConfigError(source + ":" + std::to_string(e.mark.line + 1) + ":" +
-                      std::to_string(e.mark.column + 1) + ": YAML syntax error: " + e.msg);
+    throw ConfigError(source + ":" + std::to_string(e.mark.line + 1) + ":" + std::to_string(e.mark.column + 1) +
+                      ": YAML syntax error: " + e.msg);
   }
   if (!root.IsMap()) throw ConfigError(source + ": the top level must be a map of keys");
   return ConfigNode(impl, hold(root), "");
@@ -111,8 +132,8 @@ ConfigNode ConfigNode::load_file(const std::string& path) {
   } catch (const YAML::BadFile&) {
     throw ConfigError(path + ": cannot read config file");
   } catch (const YAML::ParserException& e) {
-    throw ConfigError(path + ":" + std::to_string(e.mark.line + 1) + ":" +
-                      std::to_string(e.mark.column + 1) + ": YAML syntax error: " + e.msg);
+    throw ConfigError(path + ":" + std::to_string(e.mark.line + 1) + ":" + std::to_string(e.mark.column + 1) +
+                      ": YAML syntax error: " + e.msg);
   }
   if (!root.IsMap()) throw ConfigError(path + ": the top level must be a map of keys");
   auto impl = std::make_shared<Impl>();
@@ -122,9 +143,7 @@ ConfigNode ConfigNode::load_file(const std::string& path) {
 
 const std::string& ConfigNode::file() const { return impl_->file; }
 
-std::string ConfigNode::key_path(const std::string& key) const {
-  return path_.empty() ? key : path_ + "." + key;
-}
+std::string ConfigNode::key_path(const std::string& key) const { return path_.empty() ? key : path_ + "." + key; }
 
 void ConfigNode::fail(const std::string& key, const std::string& message) const {
   const YAML::Node& n = yaml(node_);
@@ -203,8 +222,9 @@ Eigen::Isometry3d ConfigNode::get_pose(const std::string& key) const {
   };
   const int forms = (pose.has("quat_wxyz") ? 1 : 0) + (pose.has("rpy") ? 1 : 0) + (pose.has("target") ? 1 : 0);
   if (forms != 1) {
-    fail(key, "give xyz with exactly one of quat_wxyz: [w, x, y, z], rpy: [roll, pitch, yaw] or "
-              "(for cameras) eye: [x, y, z] with target: [x, y, z]");
+    fail(key,
+         "give xyz with exactly one of quat_wxyz: [w, x, y, z], rpy: [roll, pitch, yaw] or "
+         "(for cameras) eye: [x, y, z] with target: [x, y, z]");
   }
   Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
   try {
@@ -265,15 +285,15 @@ void ConfigNode::finish() const {
   for (const auto& kv : n) {
     const std::string key = kv.first.as<std::string>();
     if (!impl_->read_keys.count(key_path(key))) {
-      throw ConfigError(impl_->file + position(kv.first) + ": unknown key '" + key_path(key) +
-                        "' (value " + show(kv.second) + ")");
+      throw ConfigError(impl_->file + position(kv.first) + ": unknown key '" + key_path(key) + "' (value " +
+                        show(kv.second) + ")");
     }
   }
 }
 
-#define CAVLA_CONFIG_INSTANTIATE(T)                                                       \
-  template T ConfigNode::get<T>(const std::string&) const;                                \
-  template T ConfigNode::get<T>(const std::string&, const T&) const;                      \
+#define CAVLA_CONFIG_INSTANTIATE(T)                                  \
+  template T ConfigNode::get<T>(const std::string&) const;           \
+  template T ConfigNode::get<T>(const std::string&, const T&) const; \
   template std::optional<T> ConfigNode::get_optional<T>(const std::string&) const;
 CAVLA_CONFIG_INSTANTIATE(double)
 CAVLA_CONFIG_INSTANTIATE(int)
@@ -309,7 +329,8 @@ CameraModel camera_from_config(const ConfigNode& node) {
     c.cy = node.get_in<double>("cy", -kBig, kBig);
   }
   if (node.has("X_EC")) {
-    if (node.has("X_BC")) node.fail("X_EC", "a camera is mounted either on the base (X_BC) or on the end effector (X_EC)");
+    if (node.has("X_BC"))
+      node.fail("X_EC", "a camera is mounted either on the base (X_BC) or on the end effector (X_EC)");
     c.X_EC = node.get_pose("X_EC");
   } else {
     c.X_BC = node.get_pose("X_BC");
@@ -328,7 +349,8 @@ std::vector<CameraModel> load_cameras(const std::string& path) {
   std::set<std::string> names;
   for (const ConfigNode& node : root.child("cameras").elements()) {
     cameras.push_back(camera_from_config(node));
-    if (!names.insert(cameras.back().name).second) node.fail("name", "camera '" + cameras.back().name + "' is defined twice");
+    if (!names.insert(cameras.back().name).second)
+      node.fail("name", "camera '" + cameras.back().name + "' is defined twice");
   }
   root.finish();
   return cameras;

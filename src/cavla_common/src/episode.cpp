@@ -24,10 +24,22 @@ void silence_hdf5() {
 
 template <typename T>
 const H5::PredType& native_type();
-template <> const H5::PredType& native_type<double>() { return H5::PredType::NATIVE_DOUBLE; }
-template <> const H5::PredType& native_type<float>() { return H5::PredType::NATIVE_FLOAT; }
-template <> const H5::PredType& native_type<std::uint8_t>() { return H5::PredType::NATIVE_UINT8; }
-template <> const H5::PredType& native_type<std::int32_t>() { return H5::PredType::NATIVE_INT32; }
+template <>
+const H5::PredType& native_type<double>() {
+  return H5::PredType::NATIVE_DOUBLE;
+}
+template <>
+const H5::PredType& native_type<float>() {
+  return H5::PredType::NATIVE_FLOAT;
+}
+template <>
+const H5::PredType& native_type<std::uint8_t>() {
+  return H5::PredType::NATIVE_UINT8;
+}
+template <>
+const H5::PredType& native_type<std::int32_t>() {
+  return H5::PredType::NATIVE_INT32;
+}
 
 bool link_exists(const H5::Group& g, const std::string& path) {
   // H5Lexists needs every intermediate group to exist, so walk the path.
@@ -127,8 +139,7 @@ NdArray<T> read_array(const H5::Group& g, const std::string& key, const Where& w
 }
 
 /// Reads a (T, cols) dataset; `cols` < 0 accepts any width. A rank-1 dataset is (T, 1).
-RowMatrixXd read_matrix(const H5::Group& g, const std::string& key, Eigen::Index cols,
-                        const Where& where) {
+RowMatrixXd read_matrix(const H5::Group& g, const std::string& key, Eigen::Index cols, const Where& where) {
   NdArray<double> a = read_array<double>(g, key, where);
   if (a.shape.empty() || a.shape.size() > 2) where.fail(key, "expected a (T, N) array");
   const auto rows = static_cast<Eigen::Index>(a.shape[0]);
@@ -141,8 +152,8 @@ RowMatrixXd read_matrix(const H5::Group& g, const std::string& key, Eigen::Index
   return m;
 }
 
-std::optional<RowMatrixXd> read_optional_matrix(const H5::Group& g, const std::string& key,
-                                                Eigen::Index cols, const Where& where) {
+std::optional<RowMatrixXd> read_optional_matrix(const H5::Group& g, const std::string& key, Eigen::Index cols,
+                                                const Where& where) {
   if (!link_exists(g, key)) return std::nullopt;
   return read_matrix(g, key, cols, where);
 }
@@ -152,8 +163,8 @@ H5::Group ensure_group(H5::Group& parent, const std::string& name) {
 }
 
 template <typename T>
-void write_array(H5::Group& g, const std::string& key, const std::vector<std::size_t>& shape,
-                 const T* data, bool compress) {
+void write_array(H5::Group& g, const std::string& key, const std::vector<std::size_t>& shape, const T* data,
+                 bool compress) {
   std::vector<hsize_t> dims(shape.begin(), shape.end());
   const H5::DataSpace space(static_cast<int>(dims.size()), dims.data());
   H5::DSetCreatPropList props;
@@ -171,8 +182,7 @@ void write_array(H5::Group& g, const std::string& key, const std::vector<std::si
   if (has_data) ds.write(data, native_type<T>());
 }
 
-void write_matrix(H5::Group& g, const std::string& key, const RowMatrixXd& m, Eigen::Index rows,
-                  const Where& where) {
+void write_matrix(H5::Group& g, const std::string& key, const RowMatrixXd& m, Eigen::Index rows, const Where& where) {
   if (m.size() == 0) return;  // absent stays absent
   if (m.rows() != rows) {
     where.fail(key, "has " + std::to_string(m.rows()) + " rows, expected T = " + std::to_string(rows));
@@ -207,8 +217,7 @@ int demo_index(const std::string& name) {
 
 }  // namespace
 
-RowMatrixXd derive_waypoints(const RowMatrixXd& ee_pos, const RowMatrixXd& ee_ori,
-                             const RowMatrixXd& gripper_states) {
+RowMatrixXd derive_waypoints(const RowMatrixXd& ee_pos, const RowMatrixXd& ee_ori, const RowMatrixXd& gripper_states) {
   const Eigen::Index T = ee_pos.rows();
   if (ee_pos.cols() != 3 || ee_ori.cols() != 3 || ee_ori.rows() != T || gripper_states.rows() != T ||
       gripper_states.cols() < 1) {
@@ -246,8 +255,7 @@ struct EpisodeWriter::Impl {
   bool open = false;
 };
 
-EpisodeWriter::EpisodeWriter(const std::string& path, const EpisodeFileInfo& info)
-    : impl_(std::make_unique<Impl>()) {
+EpisodeWriter::EpisodeWriter(const std::string& path, const EpisodeFileInfo& info) : impl_(std::make_unique<Impl>()) {
   silence_hdf5();
   impl_->path = path;
   try {
@@ -305,7 +313,8 @@ void EpisodeWriter::write(const Episode& e) {
       write_array(g, "rewards", {static_cast<size_t>(T)}, e.rewards.data(), false);
     }
     if (!e.dones.empty()) {
-      if (static_cast<Eigen::Index>(e.dones.size()) != T) where.fail("dones", "length must be T = " + std::to_string(T));
+      if (static_cast<Eigen::Index>(e.dones.size()) != T)
+        where.fail("dones", "length must be T = " + std::to_string(T));
       write_array(g, "dones", {static_cast<size_t>(T)}, e.dones.data(), false);
     }
     write_matrix(g, "obs/joint_states", e.joint_states, T, where);
@@ -400,7 +409,8 @@ EpisodeReader::EpisodeReader(const std::string& path) : impl_(std::make_unique<I
     }
     std::sort(demos.begin(), demos.end());
     for (const auto& p : demos) impl_->demos.push_back(p.second);
-    info.num_demos = static_cast<int>(read_integer_attribute(d, "num_demos").value_or(static_cast<long long>(demos.size())));
+    info.num_demos =
+        static_cast<int>(read_integer_attribute(d, "num_demos").value_or(static_cast<long long>(demos.size())));
   } catch (const H5::Exception& x) {
     throw EpisodeError(path + ": cannot read episode file: " + x.getDetailMsg());
   }
@@ -470,7 +480,8 @@ Episode EpisodeReader::read(const std::string& demo_name) const {
     }
     if (link_exists(g, "dones")) {
       e.dones = read_array<std::uint8_t>(g, "dones", where).data;
-      if (static_cast<Eigen::Index>(e.dones.size()) != T) where.fail("dones", "length differs from T = " + std::to_string(T));
+      if (static_cast<Eigen::Index>(e.dones.size()) != T)
+        where.fail("dones", "length differs from T = " + std::to_string(T));
     }
     check_rows(e.joint_states, "obs/joint_states");
     check_rows(e.gripper_states, "obs/gripper_states");
@@ -500,8 +511,8 @@ Episode EpisodeReader::read(const std::string& demo_name) const {
         };
         auto check_frames = [&](const std::vector<std::size_t>& shape, size_t rank) {
           if (shape.size() != rank || static_cast<Eigen::Index>(shape[0]) != T) {
-            where.fail("obs/" + key, "expected " + std::to_string(rank) + " dimensions with T = " +
-                                         std::to_string(T) + " frames");
+            where.fail("obs/" + key,
+                       "expected " + std::to_string(rank) + " dimensions with T = " + std::to_string(T) + " frames");
           }
         };
         if (ends_with("_rgb")) {

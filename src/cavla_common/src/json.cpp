@@ -56,10 +56,16 @@ Eigen::Isometry3d pose_from_json(const json& j, const std::string& what) {
 }
 
 json to_json(const CameraModel& c) {
-  json j = {{"name", c.name},       {"width", c.width},   {"height", c.height},
-            {"fx", c.fx},           {"fy", c.fy},         {"cx", c.cx},
-            {"cy", c.cy},           {"X_BC", pose_to_json(c.X_BC)},
-            {"depth_min_m", c.depth_min_m}, {"depth_max_m", c.depth_max_m}};
+  json j = {{"name", c.name},
+            {"width", c.width},
+            {"height", c.height},
+            {"fx", c.fx},
+            {"fy", c.fy},
+            {"cx", c.cx},
+            {"cy", c.cy},
+            {"X_BC", pose_to_json(c.X_BC)},
+            {"depth_min_m", c.depth_min_m},
+            {"depth_max_m", c.depth_max_m}};
   if (c.X_EC) j["X_EC"] = pose_to_json(*c.X_EC);
   return j;
 }

@@ -14,16 +14,15 @@ Eigen::Quaterniond canonical(const Eigen::Quaterniond& q) {
 Eigen::Quaterniond checked_unit_quaternion(const Eigen::Quaterniond& q, const std::string& what) {
   if (!q.coeffs().allFinite()) {
     std::ostringstream s;
-    s << what << ": quaternion has a non-finite component (w=" << q.w() << ", x=" << q.x()
-      << ", y=" << q.y() << ", z=" << q.z() << ")";
+    s << what << ": quaternion has a non-finite component (w=" << q.w() << ", x=" << q.x() << ", y=" << q.y()
+      << ", z=" << q.z() << ")";
     throw InvalidArgument(s.str());
   }
   const double norm = q.norm();
   if (std::abs(norm - 1.0) > kQuaternionNormTolerance) {
     std::ostringstream s;
-    s << what << ": quaternion norm " << norm << " differs from 1 by more than "
-      << kQuaternionNormTolerance << " (w=" << q.w() << ", x=" << q.x() << ", y=" << q.y()
-      << ", z=" << q.z() << ")";
+    s << what << ": quaternion norm " << norm << " differs from 1 by more than " << kQuaternionNormTolerance
+      << " (w=" << q.w() << ", x=" << q.x() << ", y=" << q.y() << ", z=" << q.z() << ")";
     throw InvalidArgument(s.str());
   }
   return canonical(q.normalized());
@@ -47,8 +46,7 @@ Eigen::Vector3d rotation_vector_from_quaternion(const Eigen::Quaterniond& q_in) 
   return q.vec() * (angle / s);
 }
 
-Eigen::Isometry3d make_pose(const Eigen::Vector3d& p, const Eigen::Quaterniond& q,
-                            const std::string& what) {
+Eigen::Isometry3d make_pose(const Eigen::Vector3d& p, const Eigen::Quaterniond& q, const std::string& what) {
   if (!p.allFinite()) {
     std::ostringstream s;
     s << what << ": position has a non-finite component (" << p.transpose() << ")";
@@ -60,8 +58,7 @@ Eigen::Isometry3d make_pose(const Eigen::Vector3d& p, const Eigen::Quaterniond& 
   return X;
 }
 
-Eigen::Isometry3d look_at(const Eigen::Vector3d& eye, const Eigen::Vector3d& target,
-                          const Eigen::Vector3d& up) {
+Eigen::Isometry3d look_at(const Eigen::Vector3d& eye, const Eigen::Vector3d& target, const Eigen::Vector3d& up) {
   const Eigen::Vector3d forward = target - eye;
   if (!forward.allFinite() || forward.norm() < 1e-9) {
     throw InvalidArgument("look_at: eye and target must be distinct finite points");

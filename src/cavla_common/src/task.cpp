@@ -149,10 +149,9 @@ class Interpreter {
           task.goal.children.push_back(std::move(goal));  // LIBERO wraps a bare goal in And
         }
       } else {
-        fail(section.items[0],
-             "unknown section '" + head +
-                 "' (known: problem, :domain, :requirements, :language, :regions, :fixtures, "
-                 ":objects, :obj_of_interest, :scene_properties, :init, :goal)");
+        fail(section.items[0], "unknown section '" + head +
+                                   "' (known: problem, :domain, :requirements, :language, :regions, :fixtures, "
+                                   ":objects, :obj_of_interest, :scene_properties, :init, :goal)");
       }
     }
     if (!seen.count("problem")) fail(doc, "missing section '(problem NAME)'");
@@ -161,9 +160,7 @@ class Interpreter {
   }
 
  private:
-  [[noreturn]] void fail(const SExpr& at, const std::string& what) const {
-    reader_.fail(at.line, at.column, what);
-  }
+  [[noreturn]] void fail(const SExpr& at, const std::string& what) const { reader_.fail(at.line, at.column, what); }
 
   const std::string& atom_of(const SExpr& e) const {
     if (e.is_list) fail(e, "expected a name, found a list");
@@ -267,7 +264,8 @@ class Interpreter {
         const SExpr& attr = group.items[j];
         if (!attr.is_list || attr.items.size() != 2) fail(attr, "expected '(:floor STYLE)' or '(:wall STYLE)'");
         const std::string& key = atom_of(attr.items[0]);
-        if (key != ":floor" && key != ":wall") fail(attr.items[0], "unknown scene property '" + key + "' (known: :floor, :wall)");
+        if (key != ":floor" && key != ":wall")
+          fail(attr.items[0], "unknown scene property '" + key + "' (known: :floor, :wall)");
         out[name + "." + key.substr(1)] = atom_of(attr.items[1]);
       }
     }

@@ -80,8 +80,7 @@ CameraModel CameraModel::cropped(int u0, int v0, int crop_width, int crop_height
   return c;
 }
 
-CameraModel CameraModel::from_fovy(const std::string& name, int width, int height,
-                                   double fovy_deg) {
+CameraModel CameraModel::from_fovy(const std::string& name, int width, int height, double fovy_deg) {
   if (!(fovy_deg > 0.0 && fovy_deg < 180.0)) invalid("camera '" + name + "' fovy_deg", fovy_deg, "in (0, 180)");
   CameraModel c;
   c.name = name;
@@ -119,8 +118,8 @@ ActionChunk ActionChunk::from_rows(const Eigen::Ref<const Eigen::MatrixXd>& rows
   ActionChunk chunk;
   chunk.period_s = period_s;
   for (Eigen::Index k = 0; k < rows.rows(); ++k) {
-    chunk.waypoints.push_back(Waypoint::from_row(rows.row(k).transpose(), period_s * (k + 1),
-                                                 "action chunk waypoint " + std::to_string(k)));
+    chunk.waypoints.push_back(
+        Waypoint::from_row(rows.row(k).transpose(), period_s * (k + 1), "action chunk waypoint " + std::to_string(k)));
   }
   return chunk;
 }

@@ -146,6 +146,8 @@ TEST(Config, GivesChoicesRangesAndFallbacks) {
   EXPECT_EQ(n.get<std::vector<std::string>>("names").size(), 2u);
   n.finish();
   const ConfigNode bad = ConfigNode::parse("mode: polar\n");
-  EXPECT_NE(config_error([&] { bad.get_choice("mode", {"joint", "cartesian"}); }).find("not one of: joint, cartesian"),
+  EXPECT_NE(config_error([&] {
+              bad.get_choice("mode", {"joint", "cartesian"});
+            }).find("not one of: joint, cartesian"),
             std::string::npos);
 }

@@ -167,6 +167,4 @@ TEST(BddlParser, RejectsDuplicateSectionsUndeclaredInterestAndEmptyInput) {
   expect_parse_error("(problem p)", 1, 1, "expected '(define");
 }
 
-TEST(BddlParser, ReportsAMissingFile) {
-  EXPECT_THROW(cavla::load_bddl("/nonexistent/task.bddl"), cavla::Error);
-}
+TEST(BddlParser, ReportsAMissingFile) { EXPECT_THROW(cavla::load_bddl("/nonexistent/task.bddl"), cavla::Error); }

@@ -62,8 +62,9 @@ TEST(Quaternion, RefusesANonUnitQuaternionInAWaypointNamingTheRow) {
 TEST(Quaternion, RefusesNonFiniteComponentsAndGripperOutOfRange) {
   Eigen::VectorXd row(8);
   row << 0.5, 0, 0.3, NAN, 0, 0, 0, 0;
-  EXPECT_NE(invalid_message([&] { cavla::Waypoint::from_row(row, 0.0, "row 4"); }).find("row 4: quaternion has a non-finite"),
-            std::string::npos);
+  EXPECT_NE(
+      invalid_message([&] { cavla::Waypoint::from_row(row, 0.0, "row 4"); }).find("row 4: quaternion has a non-finite"),
+      std::string::npos);
   row << 0.5, 0, 0.3, 1, 0, 0, 0, 1.5;
   EXPECT_NE(invalid_message([&] { cavla::Waypoint::from_row(row, 0.0, "row 4"); }).find("gripper = 1.5"),
             std::string::npos);

@@ -41,23 +41,21 @@ struct NdArray {
     for (auto d : shape) n *= d;
     return shape.empty() ? 0 : n;
   }
-  bool operator==(const NdArray& other) const {
-    return shape == other.shape && data == other.data;
-  }
+  bool operator==(const NdArray& other) const { return shape == other.shape && data == other.data; }
 };
 
 /// File-level attributes of group `data`.
 struct EpisodeFileInfo {
-  std::string env_name;           ///< LIBERO: the environment class name
-  std::string problem_info;       ///< JSON with "language_instruction" (LIBERO)
+  std::string env_name;      ///< LIBERO: the environment class name
+  std::string problem_info;  ///< JSON with "language_instruction" (LIBERO)
   std::string bddl_file_name;
   std::string bddl_file_content;
-  std::string env_args;           ///< JSON (LIBERO)
-  int num_demos = 0;              ///< written by EpisodeWriter::close
+  std::string env_args;  ///< JSON (LIBERO)
+  int num_demos = 0;     ///< written by EpisodeWriter::close
   // Additions of this workspace (absent in LIBERO files).
   std::vector<CameraModel> cameras;  ///< attribute `cameras`, JSON
-  std::string instruction;  ///< LIBERO files: problem_info.language_instruction
-  std::string cot;          ///< chain-of-thought narrative, steps joined by " -> "
+  std::string instruction;           ///< LIBERO files: problem_info.language_instruction
+  std::string cot;                   ///< chain-of-thought narrative, steps joined by " -> "
   std::string task_id;
 };
 
@@ -65,9 +63,9 @@ struct EpisodeFileInfo {
 struct Episode {
   std::string name;  ///< "demo_<i>"
 
-  RowMatrixXd actions;         ///< T x 7, delta EE action + gripper in [-1, 1] (LIBERO)
-  RowMatrixXd robot_states;    ///< T x 9: gripper qpos (2), EE pos (3), EE quat xyzw (4)
-  Eigen::VectorXd rewards;     ///< T
+  RowMatrixXd actions;              ///< T x 7, delta EE action + gripper in [-1, 1] (LIBERO)
+  RowMatrixXd robot_states;         ///< T x 9: gripper qpos (2), EE pos (3), EE quat xyzw (4)
+  Eigen::VectorXd rewards;          ///< T
   std::vector<std::uint8_t> dones;  ///< T
 
   // obs/
@@ -83,8 +81,8 @@ struct Episode {
   RowMatrixXd waypoints;
   bool waypoints_derived = false;
 
-  std::map<std::string, NdArray<std::uint8_t>> rgb;  ///< camera -> (T, H, W, 3)
-  std::map<std::string, NdArray<float>> depth;       ///< camera -> (T, H, W), metres
+  std::map<std::string, NdArray<std::uint8_t>> rgb;           ///< camera -> (T, H, W, 3)
+  std::map<std::string, NdArray<float>> depth;                ///< camera -> (T, H, W), metres
   std::map<std::string, NdArray<std::int32_t>> segmentation;  ///< camera -> (T, H, W)
 
   std::optional<bool> success;
@@ -96,17 +94,16 @@ struct Episode {
 
 /// A dataset under `data/demo_<i>` as listed by EpisodeReader::keys.
 struct DatasetEntry {
-  std::string key;                 ///< path relative to the demo, e.g. "obs/agentview_rgb"
+  std::string key;  ///< path relative to the demo, e.g. "obs/agentview_rgb"
   std::vector<std::size_t> shape;
-  std::string dtype;               ///< "uint8", "int32", "float32", "float64", ...
+  std::string dtype;  ///< "uint8", "int32", "float32", "float64", ...
 };
 
 /// Derives waypoints [xyz, wxyz, gripper] from EE positions, axis-angle orientations and
 /// finger positions. The gripper is "closed" from the step the fingers start closing until
 /// they start opening again: a grasped object stops the fingers short of zero width, so a
 /// width threshold would call a full grasp "open". Motion below 0.1 mm per step is ignored.
-RowMatrixXd derive_waypoints(const RowMatrixXd& ee_pos, const RowMatrixXd& ee_ori,
-                             const RowMatrixXd& gripper_states);
+RowMatrixXd derive_waypoints(const RowMatrixXd& ee_pos, const RowMatrixXd& ee_ori, const RowMatrixXd& gripper_states);
 
 /// Writes an episode file. Demos are written as they come; `close` (or the destructor) writes
 /// `num_demos`. Images are stored chunked and gzip-compressed.

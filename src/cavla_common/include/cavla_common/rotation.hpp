@@ -28,8 +28,7 @@ Eigen::Quaterniond quaternion_from_rotation_vector(const Eigen::Vector3d& rotvec
 Eigen::Vector3d rotation_vector_from_quaternion(const Eigen::Quaterniond& q);
 
 /// Pose from a position and a wxyz quaternion (normalized and checked as above).
-Eigen::Isometry3d make_pose(const Eigen::Vector3d& p, const Eigen::Quaterniond& q,
-                            const std::string& what);
+Eigen::Isometry3d make_pose(const Eigen::Vector3d& p, const Eigen::Quaterniond& q, const std::string& what);
 
 /// Pose of a camera at `eye` looking at `target`, OpenCV axes (x right, y down, z forward),
 /// with `up` (default +z of the parent frame) pointing up in the image. Throws

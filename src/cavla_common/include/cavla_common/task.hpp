@@ -60,8 +60,8 @@ struct TaskSpec {
   std::vector<Instance> objects;
   std::vector<std::string> obj_of_interest;
   std::map<std::string, std::string> scene_properties;  ///< e.g. floor -> style
-  std::vector<Condition> init;  ///< one entry per top-level init predicate
-  Condition goal;               ///< always an And at the top
+  std::vector<Condition> init;                          ///< one entry per top-level init predicate
+  Condition goal;                                       ///< always an And at the top
 
   const Region* find_region(const std::string& full_name) const;
   const Instance* find_object(const std::string& name) const;

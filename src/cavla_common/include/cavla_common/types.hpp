@@ -69,36 +69,34 @@ struct Image {
   Image(int w, int h, int c, T fill = T{})
       : width(w), height(h), channels(c), data(static_cast<size_t>(w) * h * c, fill) {}
   T& at(int v, int u, int c = 0) { return data[(static_cast<size_t>(v) * width + u) * channels + c]; }
-  const T& at(int v, int u, int c = 0) const {
-    return data[(static_cast<size_t>(v) * width + u) * channels + c];
-  }
+  const T& at(int v, int u, int c = 0) const { return data[(static_cast<size_t>(v) * width + u) * channels + c]; }
   bool empty() const { return data.empty(); }
 };
 
 /// One synchronized RGB-D frame of one camera.
 struct RgbdFrame {
-  double stamp_s = 0.0;  ///< s
-  std::string camera;    ///< CameraModel::name
-  Image<std::uint8_t> rgb;  ///< H x W x 3
-  Image<float> depth;       ///< H x W, metres; 0 or NaN = invalid
+  double stamp_s = 0.0;                             ///< s
+  std::string camera;                               ///< CameraModel::name
+  Image<std::uint8_t> rgb;                          ///< H x W x 3
+  Image<float> depth;                               ///< H x W, metres; 0 or NaN = invalid
   std::optional<Image<std::int32_t>> segmentation;  ///< H x W object ids
 };
 
 /// The measured state of the arm.
 struct RobotState {
-  double stamp_s = 0.0;   ///< s
-  Eigen::VectorXd q;      ///< joint positions, rad (7 for the Panda)
-  Eigen::VectorXd dq;     ///< joint velocities, rad/s
+  double stamp_s = 0.0;                                    ///< s
+  Eigen::VectorXd q;                                       ///< joint positions, rad (7 for the Panda)
+  Eigen::VectorXd dq;                                      ///< joint velocities, rad/s
   Eigen::Isometry3d X_BE = Eigen::Isometry3d::Identity();  ///< end effector (TCP) in base
-  Vector6d V_BE = Vector6d::Zero();  ///< EE twist in base: [angular rad/s; linear m/s]
-  double gripper_width_m = 0.0;      ///< distance between the fingers, m
+  Vector6d V_BE = Vector6d::Zero();                        ///< EE twist in base: [angular rad/s; linear m/s]
+  double gripper_width_m = 0.0;                            ///< distance between the fingers, m
 };
 
 /// One SE(3) end-effector target of an action chunk.
 struct Waypoint {
-  double time_from_start_s = 0.0;  ///< s, relative to the chunk's start
+  double time_from_start_s = 0.0;                          ///< s, relative to the chunk's start
   Eigen::Isometry3d X_BE = Eigen::Isometry3d::Identity();  ///< target TCP pose in base
-  double gripper = 0.0;  ///< 0 = open, 1 = closed
+  double gripper = 0.0;                                    ///< 0 = open, 1 = closed
 
   /// A waypoint from a row [x y z qw qx qy qz gripper] (the HDF5 `waypoints` layout).
   /// The quaternion goes through checked_unit_quaternion; `what` names the row in errors.
@@ -110,8 +108,8 @@ struct Waypoint {
 
 /// K waypoints at a fixed period: what the policy emits per step.
 struct ActionChunk {
-  double period_s = 0.05;            ///< s between waypoints (20 Hz policy by default)
-  std::vector<Waypoint> waypoints;   ///< K, times 1..K * period_s
+  double period_s = 0.05;           ///< s between waypoints (20 Hz policy by default)
+  std::vector<Waypoint> waypoints;  ///< K, times 1..K * period_s
 
   /// A chunk from K rows of [x y z qw qx qy qz gripper]; errors name the row index.
   static ActionChunk from_rows(const Eigen::Ref<const Eigen::MatrixXd>& rows, double period_s);

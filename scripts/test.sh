@@ -1,0 +1,93 @@
+#!/usr/bin/env bash
+# The README's test command: install what is missing, build the workspace, run every test.
+#
+#   ./scripts/test.sh              setup, format check, colcon build (RelWithDebInfo), colcon test
+#   ./scripts/test.sh --sanitize   the same for the packages without libtorch, under ASan + UBSan,
+#                                  in build-asan/ and install-asan/
+#   ./scripts/test.sh --slow       also run the tests labelled "slow" (skipped by default)
+#
+# The last line is "N passed, N failed[, N skipped]". Exit status is non-zero on any failure.
+set -uo pipefail
+cd "$(dirname "$0")/.."
+
+sanitize=0
+slow=0
+for arg in "$@"; do
+  case "$arg" in
+    --sanitize) sanitize=1 ;;
+    --slow) slow=1 ;;
+    -h|--help) sed -n '2,10p' "$0"; exit 0 ;;
+    *) echo "test.sh: unknown option '$arg' (see --help)" >&2; exit 2 ;;
+  esac
+done
+
+summary_and_exit() {  # $1 = status of the steps before the test run
+  local status=$1 base=$2
+  local line tests errors failures skipped passed failed
+  line=$(colcon test-result --test-result-base "$base" 2>/dev/null | grep -E '^Summary:' | tail -n 1)
+  # colcon writes "Summary: 46 tests, 0 errors, 1 failure, 0 skipped" (singular for 1).
+  tests=$(sed -nE 's/.*Summary: ([0-9]+) tests?.*/\1/p' <<<"$line")
+  errors=$(sed -nE 's/.* ([0-9]+) errors?.*/\1/p' <<<"$line")
+  failures=$(sed -nE 's/.* ([0-9]+) failures?.*/\1/p' <<<"$line")
+  skipped=$(sed -nE 's/.* ([0-9]+) skipped.*/\1/p' <<<"$line")
+  tests=${tests:-0}; errors=${errors:-0}; failures=${failures:-0}; skipped=${skipped:-0}
+  failed=$((errors + failures))
+  passed=$((tests - failed - skipped))
+  if [ "$status" -ne 0 ] && [ "$failed" -eq 0 ]; then failed=1; fi  # a build or check failed
+  if [ "$tests" -eq 0 ] && [ "$status" -eq 0 ]; then
+    echo "test.sh: no test ran" >&2
+    failed=1
+  fi
+  echo "$passed passed, $failed failed, $skipped skipped"
+  [ "$failed" -eq 0 ]
+  exit $?
+}
+
+./scripts/setup.sh || { echo "0 passed, 1 failed"; exit 1; }
+
+export CCACHE_DIR="${CCACHE_DIR:-$HOME/.cache/ccache}"
+launcher=()
+if command -v ccache >/dev/null 2>&1; then
+  launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
+fi
+
+status=0
+if [ "$sanitize" -eq 0 ]; then
+  ./scripts/format.sh --check || status=1
+  build=build; install=install; logs=log
+  build_type=RelWithDebInfo
+  cmake_extra=()
+  select=()
+else
+  build=build-asan; install=install-asan; logs=log-asan
+  build_type=Debug
+  cmake_extra=(-DCAVLA_SANITIZE=ON)
+  # libtorch is not built with sanitizers; skip the packages that use it and all above them.
+  torch_pkgs=$(grep -l 'find_package(Torch' src/*/CMakeLists.txt 2>/dev/null | xargs -r -n1 dirname | xargs -r -n1 basename)
+  select=()
+  if [ -n "$torch_pkgs" ]; then
+    # shellcheck disable=SC2086
+    skip=$(colcon list --names-only --packages-above $torch_pkgs)
+    # shellcheck disable=SC2086
+    select=(--packages-skip $skip)
+    echo "test.sh --sanitize: skipping packages that use libtorch: $(echo $skip)"
+  fi
+  export ASAN_OPTIONS="detect_leaks=0:abort_on_error=0"  # LeakSanitizer needs ptrace here
+  export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
+fi
+
+colcon --log-base "$logs" build --build-base "$build" --install-base "$install" "${select[@]}" \
+  --event-handlers console_cohesion- console_direct- console_start_end+ \
+  --cmake-args -DCMAKE_BUILD_TYPE="$build_type" -DBUILD_TESTING=ON "${launcher[@]}" "${cmake_extra[@]}" \
+  || { echo "test.sh: build failed" >&2; status=1; }
+
+if [ "$status" -eq 0 ] || [ -d "$build" ]; then
+  ctest_args=(--output-on-failure)
+  [ "$slow" -eq 1 ] || ctest_args+=(-LE slow)
+  rm -rf "$build"/*/test_results
+  colcon --log-base "$logs" test --build-base "$build" --install-base "$install" "${select[@]}" \
+    --return-code-on-test-failure --ctest-args "${ctest_args[@]}" \
+    --event-handlers console_cohesion- console_direct- console_start_end+ || status=1
+  colcon test-result --test-result-base "$build" --verbose || status=1
+fi
+summary_and_exit "$status" "$build"

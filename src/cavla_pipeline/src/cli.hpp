@@ -1,0 +1,13 @@
+#pragma once
+// Private to the `cavla` executable: each verb group registers its subcommands on the app.
+// A verb's callback throws cavla::Error (or a package's own error) on bad input; main()
+// turns that into "cavla: error: ..." and exit code 1.
+
+#include <CLI/CLI.hpp>
+
+namespace cavla::cli {
+
+void add_task_verbs(CLI::App& app);     // cli_task.cpp
+void add_episode_verbs(CLI::App& app);  // cli_episode.cpp
+
+}  // namespace cavla::cli

@@ -1,0 +1,143 @@
+// Runs the `cavla` executable as a user would and checks its output and exit codes.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <string>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct CliRun {
+  int exit_code = -1;
+  std::string out;  // stdout only
+  std::string err;  // stderr only
+};
+
+CliRun cavla(const std::string& args) {
+  const std::string err_file = (fs::path(::testing::TempDir()) / "cavla_stderr.txt").string();
+  const std::string cmd = std::string(CAVLA_EXE) + " " + args + " 2>" + err_file;
+  CliRun r;
+  FILE* pipe = popen(cmd.c_str(), "r");
+  if (!pipe) return r;
+  std::array<char, 4096> buf{};
+  size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), pipe)) > 0) r.out.append(buf.data(), n);
+  const int status = pclose(pipe);
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  FILE* e = std::fopen(err_file.c_str(), "r");
+  while (e && (n = fread(buf.data(), 1, buf.size(), e)) > 0) r.err.append(buf.data(), n);
+  if (e) std::fclose(e);
+  return r;
+}
+
+const std::string kData = CAVLA_TEST_DATA_DIR;
+const std::string kKetchup = kData + "/bddl/libero_object/pick_up_the_ketchup_and_place_it_in_the_basket.bddl";
+const std::string kEpisode = kData + "/episodes/synthetic_pick_place.hdf5";
+
+}  // namespace
+
+TEST(CavlaCli, TaskShowPrintsObjectsRegionsAndGoalsOfEveryLiberoTask) {
+  int files = 0;
+  for (const auto& entry : fs::directory_iterator(kData + "/bddl/libero_object")) {
+    if (entry.path().extension() != ".bddl") continue;
+    ++files;
+    const CliRun r = cavla("task show " + entry.path().string());
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const auto j = nlohmann::json::parse(r.out);
+    EXPECT_EQ(j["objects"].size(), 7u);
+    EXPECT_EQ(j["regions"].size(), 8u);
+    ASSERT_EQ(j["goal_atoms"].size(), 1u);
+    const std::string goal = j["goal_atoms"][0];
+    EXPECT_EQ(goal.rfind("(In ", 0), 0u) << goal;
+  }
+  EXPECT_EQ(files, 10);
+  const auto j = nlohmann::json::parse(cavla("task show --compact " + kKetchup).out);
+  EXPECT_EQ(j["language"], "Pick the ketchup and place it in the basket");
+  EXPECT_EQ(j["objects"][0]["name"], "ketchup_1");
+  EXPECT_EQ(j["objects"][0]["type"], "ketchup");
+  EXPECT_EQ(j["regions"][0]["name"], "floor_bin_region");
+  EXPECT_EQ(j["goal_text"], "(And (In ketchup_1 basket_1_contain_region))");
+}
+
+TEST(CavlaCli, TaskListSummarizesADirectory) {
+  const CliRun r = cavla("task list --json " + kData + "/bddl/libero_object");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  ASSERT_EQ(j.size(), 10u);
+  EXPECT_EQ(j[0]["file"], "pick_up_the_alphabet_soup_and_place_it_in_the_basket.bddl");
+}
+
+TEST(CavlaCli, TaskShowReportsAMalformedFileWithLineAndColumn) {
+  const std::string bad = (fs::path(::testing::TempDir()) / "bad.bddl").string();
+  FILE* f = std::fopen(bad.c_str(), "w");
+  std::fputs("(define (problem p)\n  (:objects a - box\n", f);
+  std::fclose(f);
+  const CliRun r = cavla("task show " + bad);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("cavla: error: " + bad + ":2:3: unbalanced '('"), std::string::npos) << r.err;
+  EXPECT_TRUE(r.out.empty());
+}
+
+TEST(CavlaCli, EpisodeInfoPrintsDemosLengthsKeysCamerasAndInstruction) {
+  const CliRun r = cavla("episode info " + kEpisode);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["instruction"], "put the red box on the green area");
+  EXPECT_EQ(j["num_demos"], 1);
+  ASSERT_EQ(j["cameras"].size(), 2u);
+  EXPECT_EQ(j["cameras"][0]["name"], "agentview");
+  ASSERT_EQ(j["demos"].size(), 1u);
+  EXPECT_GT(j["demos"][0]["length"].get<int>(), 10);
+  EXPECT_EQ(j["demos"][0]["waypoints"], "stored");
+  bool has_depth = false;
+  for (const auto& k : j["demos"][0]["keys"]) {
+    if (k["key"] == "obs/agentview_depth") {
+      has_depth = true;
+      EXPECT_EQ(k["dtype"], "float32");
+      EXPECT_EQ(k["shape"][0], j["demos"][0]["length"]);
+    }
+  }
+  EXPECT_TRUE(has_depth);
+}
+
+TEST(CavlaCli, EpisodeFrameWritesAPictureAndDepthStatistics) {
+  const std::string png = (fs::path(::testing::TempDir()) / "frame.png").string();
+  fs::remove(png);
+  const CliRun r = cavla("episode frame " + kEpisode + " --step 20 --scale 2 --out " + png);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_TRUE(fs::exists(png));
+  EXPECT_GT(fs::file_size(png), 1000u);
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_GT(j["cameras"]["agentview"]["valid_fraction"].get<double>(), 0.5);
+  EXPECT_GT(j["cameras"]["agentview"]["depth_min_m"].get<double>(), 0.1);
+  const CliRun bad = cavla("episode frame " + kEpisode + " --step 100000 --out " + png);
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_NE(bad.err.find("--step 100000 is out of range"), std::string::npos) << bad.err;
+}
+
+TEST(CavlaCli, BadInputExitsNonZeroWithAMessage) {
+  CliRun r = cavla("episode info " + kKetchup);  // a BDDL file is not HDF5
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("not an HDF5 file"), std::string::npos) << r.err;
+  r = cavla("task show /nonexistent.bddl");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.err.find("/nonexistent.bddl"), std::string::npos) << r.err;
+  r = cavla("no-such-verb");
+  EXPECT_NE(r.exit_code, 0);
+  r = cavla("--log-level loud task list " + kData + "/bddl/libero_object");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("log level 'loud'"), std::string::npos) << r.err;
+}
+
+TEST(CavlaCli, EveryVerbHasHelp) {
+  for (const std::string verb : {"", "task", "task show", "task list", "episode", "episode info", "episode frame"}) {
+    const CliRun r = cavla(verb + " --help");
+    EXPECT_EQ(r.exit_code, 0) << verb;
+    EXPECT_NE(r.out.find("Usage"), std::string::npos) << verb << ": " << r.out;
+  }
+}
