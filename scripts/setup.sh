@@ -15,7 +15,7 @@ PACKAGES=(
   clang-format clang-tidy
   # cavla_common and the command line
   libeigen3-dev libhdf5-dev libyaml-cpp-dev libspdlog-dev libfmt-dev nlohmann-json3-dev
-  libcli11-dev libgtest-dev libgmock-dev libbenchmark-dev
+  libcli11-dev libgtest-dev libbenchmark-dev
   # cavla_bridge
   libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools
   # cavla_waypoints
@@ -27,8 +27,6 @@ PACKAGES=(
   libtorch-dev libcpp-httplib-dev
   # cavla_sim
   libmujoco-dev libosmesa6-dev libegl-dev
-  # tests that need ASan/UBSan runtimes and plots
-  python3-numpy python3-matplotlib
 )
 
 missing=()

@@ -45,47 +45,28 @@ summary_and_exit() {  # $1 = status of the steps before the test run
 
 ./scripts/setup.sh || { echo "0 passed, 1 failed"; exit 1; }
 
-export CCACHE_DIR="${CCACHE_DIR:-$HOME/.cache/ccache}"
-launcher=()
-if command -v ccache >/dev/null 2>&1; then
-  launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
-fi
-
 status=0
-if [ "$sanitize" -eq 0 ]; then
-  ./scripts/format.sh --check || status=1
-  build=build; install=install; logs=log
-  build_type=RelWithDebInfo
-  cmake_extra=()
-  select=()
-else
-  build=build-asan; install=install-asan; logs=log-asan
-  build_type=Debug
-  cmake_extra=(-DCAVLA_SANITIZE=ON)
-  # libtorch is not built with sanitizers; skip the packages that use it and all above them.
-  torch_pkgs=$(grep -l 'find_package(Torch' src/*/CMakeLists.txt 2>/dev/null | xargs -r -n1 dirname | xargs -r -n1 basename)
-  select=()
-  if [ -n "$torch_pkgs" ]; then
-    # shellcheck disable=SC2086
-    skip=$(colcon list --names-only --packages-above $torch_pkgs)
-    # shellcheck disable=SC2086
-    select=(--packages-skip $skip)
-    echo "test.sh --sanitize: skipping packages that use libtorch: $(echo $skip)"
-  fi
-  export ASAN_OPTIONS="detect_leaks=0:abort_on_error=0"  # LeakSanitizer needs ptrace here
+mode=()
+if [ "$sanitize" -eq 1 ]; then
+  mode=(--sanitize)
+  export ASAN_OPTIONS="detect_leaks=1:abort_on_error=0"
   export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
+else
+  ./scripts/format.sh --check || status=1
 fi
-
-colcon --log-base "$logs" build --build-base "$build" --install-base "$install" "${select[@]}" \
-  --event-handlers console_cohesion- console_direct- console_start_end+ \
-  --cmake-args -DCMAKE_BUILD_TYPE="$build_type" -DBUILD_TESTING=ON "${launcher[@]}" "${cmake_extra[@]}" \
-  || { echo "test.sh: build failed" >&2; status=1; }
+read -r build install logs < <(./scripts/build.sh "${mode[@]}" --print-dirs)
+./scripts/build.sh "${mode[@]}" || { echo "test.sh: build failed" >&2; status=1; }
 
 if [ "$status" -eq 0 ] || [ -d "$build" ]; then
   ctest_args=(--output-on-failure)
   [ "$slow" -eq 1 ] || ctest_args+=(-LE slow)
   rm -rf "$build"/*/test_results
-  colcon --log-base "$logs" test --build-base "$build" --install-base "$install" "${select[@]}" \
+  # Test what was built (under --sanitize, the libtorch packages were not).
+  built=()
+  for d in "$build"/*/; do
+    [ -f "$d/CTestTestfile.cmake" ] && built+=("$(basename "$d")")
+  done
+  colcon --log-base "$logs" test --build-base "$build" --install-base "$install" --packages-select "${built[@]}" \
     --return-code-on-test-failure --ctest-args "${ctest_args[@]}" \
     --event-handlers console_cohesion- console_direct- console_start_end+ || status=1
   colcon test-result --test-result-base "$build" --verbose || status=1

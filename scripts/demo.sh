@@ -1,0 +1,53 @@
+#!/usr/bin/env bash
+# The README's main-job command. At this stage of the workspace it installs, builds, and runs
+# the `cavla` command on the bundled data: the LIBERO-Object tasks and a recorded episode.
+# Everything printed is computed from the files. Outputs go to runs/demo/.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+./scripts/setup.sh
+./scripts/build.sh
+cavla=install/cavla_pipeline/bin/cavla
+out=runs/demo
+mkdir -p "$out"
+
+step() { printf '\n=== %s\n' "$*"; }
+
+step "Bundled tasks (test_data/bddl/libero_object): instruction, object count, goal"
+"$cavla" task list test_data/bddl/libero_object | tee "$out/tasks.txt"
+
+task=test_data/bddl/libero_object/pick_up_the_ketchup_and_place_it_in_the_basket.bddl
+step "One task in full: $task -> $out/task.json"
+"$cavla" task show "$task" > "$out/task.json"
+/usr/bin/python3 - "$out/task.json" <<'PY'
+import json, sys
+t = json.load(open(sys.argv[1]))
+print("instruction:", t["language"])
+print("objects:    ", ", ".join(f'{o["name"]} ({o["type"]})' for o in t["objects"]))
+print("regions:    ", ", ".join(r["name"] for r in t["regions"]))
+print("goal:       ", t["goal_text"])
+PY
+
+episode=test_data/episodes/synthetic_pick_place.hdf5
+step "Bundled episode: $episode -> $out/episode.json"
+"$cavla" episode info "$episode" > "$out/episode.json"
+/usr/bin/python3 - "$out/episode.json" <<'PY'
+import json, sys
+e = json.load(open(sys.argv[1]))
+print("instruction:", e["instruction"])
+print("narrative:  ", e["cot"])
+print("demos:      ", e["num_demos"], "with", e["total_steps"], "steps in all")
+for c in e["cameras"]:
+    mount = "wrist (X_EC)" if "X_EC" in c else "static (X_BC)"
+    print(f'camera:      {c["name"]:12s} {c["width"]}x{c["height"]}  fx={c["fx"]:.1f} fy={c["fy"]:.1f} '
+          f'cx={c["cx"]:.1f} cy={c["cy"]:.1f}  depth {c["depth_min_m"]}-{c["depth_max_m"]} m  {mount}')
+for d in e["demos"]:
+    print(f'{d["name"]}: {d["length"]} steps, waypoints {d["waypoints"]}')
+    for k in d["keys"]:
+        print(f'    {k["key"]:24s} {str(tuple(k["shape"])):20s} {k["dtype"]}')
+PY
+
+step "A frame of the episode: RGB | depth | segmentation per camera -> $out/frame_step30.png"
+"$cavla" episode frame "$episode" --step 30 --out "$out/frame_step30.png"
+
+printf '\ndemo.sh: done; outputs in %s/\n' "$out"
