@@ -2,6 +2,7 @@ cmake_minimum_required(VERSION 3.16)
 project(cavla_pipeline VERSION 0.1.0 LANGUAGES CXX)
 
 find_package(cavla_common REQUIRED)
+find_package(cavla_waypoints REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 include(GNUInstallDirs)
@@ -12,9 +13,11 @@ set(CMAKE_INSTALL_RPATH_USE_LINK_PATH ON)
 add_executable(cavla
   src/main.cpp
   src/cli_episode.cpp
-  src/cli_task.cpp)
+  src/cli_task.cpp
+  src/cli_waypoints.cpp)
 cavla_target_defaults(cavla)
-target_link_libraries(cavla PRIVATE cavla_common::cavla_common CLI11::CLI11 opencv_core opencv_imgproc opencv_imgcodecs)
+target_compile_definitions(cavla PRIVATE CAVLA_BUILD_TYPE="${CMAKE_BUILD_TYPE}")
+target_link_libraries(cavla PRIVATE cavla_common::cavla_common cavla_waypoints::cavla_waypoints CLI11::CLI11 opencv_core opencv_imgproc opencv_imgcodecs)
 target_include_directories(cavla SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 
 include(CTest)
@@ -25,7 +28,8 @@ if(BUILD_TESTING)
   target_link_libraries(cavla_pipeline_cli_tests PRIVATE cavla_common::cavla_common GTest::gtest_main)
   target_compile_definitions(cavla_pipeline_cli_tests PRIVATE
     CAVLA_EXE="$<TARGET_FILE:cavla>"
-    CAVLA_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../test_data")
+    CAVLA_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../test_data"
+    CAVLA_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../configs")
   add_dependencies(cavla_pipeline_cli_tests cavla)
   include(GoogleTest)
   gtest_discover_tests(cavla_pipeline_cli_tests)

@@ -7,7 +7,9 @@
 
 namespace cavla::cli {
 
-void add_task_verbs(CLI::App& app);     // cli_task.cpp
-void add_episode_verbs(CLI::App& app);  // cli_episode.cpp
+void add_task_verbs(CLI::App& app);       // cli_task.cpp
+void add_episode_verbs(CLI::App& app);    // cli_episode.cpp
+void add_waypoints_verbs(CLI::App& app);  // cli_waypoints.cpp
+void add_bench_verbs(CLI::App& app);      // cli_waypoints.cpp (bench waypoints)
 
 }  // namespace cavla::cli

@@ -16,6 +16,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   cavla::cli::add_task_verbs(app);
   cavla::cli::add_episode_verbs(app);
+  cavla::cli::add_waypoints_verbs(app);
+  cavla::cli::add_bench_verbs(app);
   app.parse_complete_callback([&] { cavla::set_log_level(log_level); });
   try {
     app.parse(argc, argv);

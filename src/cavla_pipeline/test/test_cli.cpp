@@ -135,9 +135,51 @@ TEST(CavlaCli, BadInputExitsNonZeroWithAMessage) {
 }
 
 TEST(CavlaCli, EveryVerbHasHelp) {
-  for (const std::string verb : {"", "task", "task show", "task list", "episode", "episode info", "episode frame"}) {
+  for (const std::string verb : {"", "task", "task show", "task list", "episode", "episode info", "episode frame",
+                                 "waypoints", "waypoints smooth", "bench", "bench waypoints"}) {
     const CliRun r = cavla(verb + " --help");
     EXPECT_EQ(r.exit_code, 0) << verb;
     EXPECT_NE(r.out.find("Usage"), std::string::npos) << verb << ": " << r.out;
   }
+}
+
+TEST(CavlaCli, WaypointsSmoothWritesAValidTrajectoryCsv) {
+  const std::string in = (fs::path(::testing::TempDir()) / "waypoints.csv").string();
+  const std::string out = (fs::path(::testing::TempDir()) / "trajectory.csv").string();
+  // A pose the Panda reaches near its rest posture, moving 4 cm along x with a minimum-jerk profile.
+  FILE* f = std::fopen(in.c_str(), "w");
+  std::fputs("t,x,y,z,qw,qx,qy,qz,gripper\n", f);
+  for (int k = 0; k <= 8; ++k) {
+    const double s = k / 8.0, h = s * s * s * (10 - 15 * s + 6 * s * s);
+    std::fprintf(f, "%g,%g,0.0,0.45,0.0,1.0,0.0,0.0,%d\n", 0.05 * k + 0.05, 0.45 + 0.04 * h, k >= 6 ? 1 : 0);
+  }
+  std::fclose(f);
+  const CliRun r = cavla("waypoints smooth --robot " + std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --in " + in +
+                         " --out " + out);
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["status"], "solved");
+  EXPECT_EQ(j["validation"], "valid");
+  EXPECT_LE(j["tracking_error_mm"].get<double>(), 2.0);
+  FILE* t = std::fopen(out.c_str(), "r");
+  ASSERT_NE(t, nullptr);
+  char header[512];
+  ASSERT_NE(std::fgets(header, sizeof header, t), nullptr);
+  EXPECT_EQ(std::string(header).rfind("t,q1,q2,q3,q4,q5,q6,q7,dq1", 0), 0u) << header;
+  EXPECT_NE(std::string(header).find("ddq7,x,y,z,qw,qx,qy,qz,gripper"), std::string::npos) << header;
+  int lines = 0;
+  while (std::fgets(header, sizeof header, t)) ++lines;
+  std::fclose(t);
+  EXPECT_EQ(lines, j["samples"].get<int>());
+}
+
+TEST(CavlaCli, WaypointsSmoothRefusesAMalformedCsvNamingTheLine) {
+  const std::string in = (fs::path(::testing::TempDir()) / "bad_waypoints.csv").string();
+  FILE* f = std::fopen(in.c_str(), "w");
+  std::fputs("t,x,y,z,qw,qx,qy,qz,gripper\n0.05,0.45,0,0.45,0,1,0,0,0\n0.10,0.46,0,0.45,0,1,0\n", f);
+  std::fclose(f);
+  const CliRun r = cavla("waypoints smooth --robot " + std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --in " + in +
+                         " --out /dev/null");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find(in + ":3:1: expected 9 columns"), std::string::npos) << r.err;
 }

@@ -1,0 +1,304 @@
+// cavla waypoints smooth --in waypoints.csv --out trajectory.csv [--robot YAML] [--mode joint|cartesian]
+// cavla bench waypoints --out F.json      smoothing time, tracking error, hand-off, validator
+#include <algorithm>
+#include <cavla_common/errors.hpp>
+#include <cavla_common/rotation.hpp>
+#include <cavla_waypoints/smoother.hpp>
+#include <cavla_waypoints/validator.hpp>
+#include <chrono>
+#include <fstream>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <sstream>
+#include <thread>
+
+#include "cli.hpp"
+
+namespace cavla::cli {
+namespace {
+
+/// Reads `t,x,y,z,qw,qx,qy,qz,gripper` rows (a header line is allowed).
+ActionChunk read_waypoints_csv(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw Error("cannot read '" + path + "'");
+  ActionChunk chunk;
+  std::string line;
+  int line_no = 0;
+  std::vector<double> times;
+  Eigen::MatrixXd rows(0, 8);
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (line.empty() || line[0] == '#' || (line_no == 1 && std::isalpha(static_cast<unsigned char>(line[0])))) continue;
+    std::stringstream ss(line);
+    std::string cell;
+    std::vector<double> v;
+    while (std::getline(ss, cell, ',')) {
+      try {
+        size_t used = 0;
+        v.push_back(std::stod(cell, &used));
+      } catch (const std::exception&) {
+        throw ParseError(path, line_no, 1, "expected a number, found '" + cell + "'");
+      }
+    }
+    if (v.size() != 9) {
+      throw ParseError(path, line_no, 1,
+                       "expected 9 columns t,x,y,z,qw,qx,qy,qz,gripper, found " + std::to_string(v.size()));
+    }
+    times.push_back(v[0]);
+    rows.conservativeResize(rows.rows() + 1, 8);
+    for (int c = 0; c < 8; ++c) rows(rows.rows() - 1, c) = v[static_cast<size_t>(c) + 1];
+  }
+  if (times.empty()) throw Error(path + ": no waypoints");
+  for (Eigen::Index k = 0; k < rows.rows(); ++k) {
+    chunk.waypoints.push_back(
+        Waypoint::from_row(rows.row(k).transpose(), times[static_cast<size_t>(k)], path + " row " + std::to_string(k)));
+  }
+  chunk.period_s = times.size() > 1 ? times[1] - times[0] : times[0];
+  return chunk;
+}
+
+void write_trajectory_csv(const std::string& path, const Trajectory& t, int joints) {
+  std::ofstream out(path);
+  if (!out) throw Error("cannot write '" + path + "'");
+  out << "t";
+  for (const char* name : {"q", "dq", "ddq"}) {
+    for (int j = 1; j <= joints; ++j) out << "," << name << j;
+  }
+  out << ",x,y,z,qw,qx,qy,qz,gripper\n";
+  out.precision(10);
+  for (const auto& s : t.samples) {
+    out << s.t_s;
+    for (const Eigen::VectorXd* v : {&s.q, &s.dq, &s.ddq}) {
+      for (Eigen::Index j = 0; j < v->size(); ++j) out << "," << (*v)(j);
+    }
+    const Eigen::Quaterniond q = canonical(Eigen::Quaterniond(s.X_BE.linear()));
+    out << "," << s.X_BE.translation().x() << "," << s.X_BE.translation().y() << "," << s.X_BE.translation().z() << ","
+        << q.w() << "," << q.x() << "," << q.y() << "," << q.z() << "," << s.gripper << "\n";
+  }
+}
+
+/// Percentile statistics in the design brief's metric shape.
+nlohmann::json stats(std::vector<double> v) {
+  if (v.empty()) return {{"n", 0}};
+  std::sort(v.begin(), v.end());
+  auto pct = [&](double p) { return v[std::min(v.size() - 1, static_cast<size_t>(p * (v.size() - 1) + 0.5))]; };
+  double sum = 0.0;
+  for (double x : v) sum += x;
+  return {{"p50", pct(0.5)}, {"p99", pct(0.99)},       {"min", v.front()},
+          {"max", v.back()}, {"mean", sum / v.size()}, {"n", v.size()}};
+}
+
+/// A seeded random feasible chunk: minimum-jerk motion of up to `reach_m` from the pose at q.
+ActionChunk random_chunk(const RobotModel& robot, const Eigen::VectorXd& q, std::mt19937& rng, double reach_m) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const Eigen::Isometry3d X0 = robot.forward_kinematics(q);
+  const Eigen::Vector3d dp = reach_m * Eigen::Vector3d(u(rng), u(rng), u(rng));
+  const double yaw = 0.2 * u(rng);
+  ActionChunk chunk;
+  for (int k = 1; k <= 8; ++k) {
+    const double s = k / 8.0, h = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
+    Waypoint w;
+    w.time_from_start_s = 0.05 * k;
+    w.X_BE = X0;
+    w.X_BE.translation() += h * dp;
+    w.X_BE.linear() = Eigen::AngleAxisd(h * yaw, Eigen::Vector3d::UnitZ()) * X0.linear();
+    chunk.waypoints.push_back(w);
+  }
+  return chunk;
+}
+
+}  // namespace
+
+void add_waypoints_verbs(CLI::App& app) {
+  CLI::App* wp = app.add_subcommand("waypoints", "Smooth SE(3) waypoints into dense, limit-respecting trajectories");
+  wp->require_subcommand(1);
+  struct SmoothArgs {
+    std::string in, out, robot = "configs/robots/panda.yaml", mode = "joint";
+    bool intermediate = false;
+  };
+  auto a = std::make_shared<SmoothArgs>();
+  CLI::App* smooth = wp->add_subcommand(
+      "smooth",
+      "Smooth waypoints (CSV t,x,y,z,qw,qx,qy,qz,gripper) from rest at the IK solution of the first\n"
+      "waypoint's neighbourhood; write t, q1..qN, dq, ddq, x, y, z, qw, qx, qy, qz, gripper at 1 kHz.\n"
+      "Prints status, time scale and tracking errors as JSON. Exits 1 when the result is refused.");
+  smooth->add_option("--in", a->in, "Waypoint CSV")->required()->check(CLI::ExistingFile);
+  smooth->add_option("--out", a->out, "Trajectory CSV")->required();
+  smooth->add_option("--robot,--limits", a->robot, "Robot config (URDF + limits)")->capture_default_str();
+  smooth->add_option("--mode", a->mode, "joint or cartesian")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"joint", "cartesian"}));
+  smooth->add_flag("--intermediate", a->intermediate, "Do not end at rest (an intermediate chunk)");
+  smooth->callback([a] {
+    const RobotModel robot = RobotModel::load(a->robot);
+    const ActionChunk chunk = read_waypoints_csv(a->in);
+    // Start at rest at the IK solution of the pose the chunk starts from (its first waypoint).
+    const IkResult ik = robot.inverse_kinematics(chunk.waypoints.front().X_BE, robot.rest_posture());
+    if (ik.status != IkStatus::kSolved) {
+      throw InvalidArgument(a->in + ": the first waypoint is unreachable (IK " + to_string(ik.status) + ", " +
+                            std::to_string(ik.position_error_m * 1e3) + " mm off)");
+    }
+    SmoothingRequest req;
+    req.options.mode = smoothing_mode_from_string(a->mode);
+    req.options.final_chunk = !a->intermediate;
+    const Eigen::VectorXd zero = Eigen::VectorXd::Zero(robot.num_joints());
+    req.current = req.options.mode == SmoothingMode::kJoint
+                      ? SmoothingRequest::joint_state(ik.q, zero, zero, chunk.waypoints.front().gripper)
+                      : SmoothingRequest::cartesian_state(chunk.waypoints.front().X_BE, Vector6d::Zero(),
+                                                          chunk.waypoints.front().gripper);
+    req.chunk = chunk;
+    const WaypointSmoother smoother(robot);
+    const SmoothingResult r = smoother.smooth(req);
+    nlohmann::json out = {{"status", to_string(r.status)},
+                          {"message", r.message},
+                          {"time_scale", r.time_scale},
+                          {"samples", r.trajectory.samples.size()},
+                          {"tracking_error_mm", r.max_position_error_m * 1e3},
+                          {"tracking_error_deg", r.max_rotation_error_rad * 180.0 / M_PI},
+                          {"iterations", r.iterations},
+                          {"solve_time_ms", r.solve_time_ms}};
+    if (r.ok()) {
+      const auto v = validate_trajectory(r.trajectory, robot.limits(),
+                                         req.options.mode == SmoothingMode::kJoint
+                                             ? std::optional<JointStart>(JointStart{ik.q, zero, zero})
+                                             : std::nullopt);
+      out["validation"] = v.message();
+      if (v.valid)
+        write_trajectory_csv(a->out, r.trajectory, req.options.mode == SmoothingMode::kJoint ? robot.num_joints() : 0);
+      std::cout << out.dump(2) << "\n";
+      if (!v.valid) throw Error("trajectory refused: " + v.message());
+      return;
+    }
+    std::cout << out.dump(2) << "\n";
+    throw Error("smoothing " + std::string(to_string(r.status)) + ": " + r.message);
+  });
+}
+
+void add_bench_verbs(CLI::App& app) {
+  CLI::App* bench =
+      app.add_subcommand("bench", "Measure the targets of the issues; writes the design brief's JSON shape");
+  bench->require_subcommand(1);
+  struct BenchArgs {
+    std::string out = "bench_waypoints.json", robot = "configs/robots/panda.yaml";
+    int chunks = 100, validator_chunks = 1000;
+    unsigned seed = 1;
+  };
+  auto a = std::make_shared<BenchArgs>();
+  CLI::App* wp = bench->add_subcommand(
+      "waypoints",
+      "Smoothing time of 8-waypoint chunks (joint and Cartesian), tracking error, chunk hand-off\n"
+      "continuity, and the validator on random feasible and infeasible chunks (seeded).");
+  wp->add_option("--out", a->out, "Output JSON")->capture_default_str();
+  wp->add_option("--robot", a->robot, "Robot config")->capture_default_str();
+  wp->add_option("--chunks", a->chunks, "Chunks per timing metric")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 100000));
+  wp->add_option("--validator-chunks", a->validator_chunks, "Random chunks for the validator metric")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 100000));
+  wp->add_option("--seed", a->seed, "Random seed")->capture_default_str();
+  wp->callback([a] {
+    const RobotModel robot = RobotModel::load(a->robot);
+    const WaypointSmoother smoother(robot);
+    std::mt19937 rng(a->seed);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    const Eigen::VectorXd zero = Eigen::VectorXd::Zero(robot.num_joints());
+    auto random_q = [&] {
+      Eigen::VectorXd q = robot.rest_posture();
+      for (int i = 0; i < q.size(); ++i) q(i) += 0.3 * u(rng);
+      return q;
+    };
+    std::vector<double> joint_ms, cart_ms, err_mm, err_deg, handoff;
+    const int total = 2 * a->chunks + a->validator_chunks;
+    int done = 0;
+    auto progress = [&] {
+      ++done;
+      if (done % 10 == 0 || done == total) std::cerr << "\rbench waypoints: " << done << "/" << total << std::flush;
+    };
+    for (int i = 0; i < a->chunks; ++i) {
+      // Two chunks in a row, as closed-loop replanning sends them: the second is timed.
+      const Eigen::VectorXd q = random_q();
+      SmoothingRequest first;
+      first.current = SmoothingRequest::joint_state(q, zero, zero);
+      first.chunk = random_chunk(robot, q, rng, 0.05);
+      const SmoothingResult r1 = smoother.smooth(first);
+      if (!r1.ok()) continue;
+      SmoothingRequest second;
+      second.current = r1.state_at(0.05, 0.0);
+      second.chunk = random_chunk(robot, r1.spline.evaluate(0.05).position, rng, 0.05);
+      second.warm_start = r1.spline;
+      second.warm_start_offset_s = 0.05;
+      const auto t0 = std::chrono::steady_clock::now();
+      const SmoothingResult r2 = smoother.smooth(second);
+      joint_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      progress();
+      if (!r2.ok()) continue;
+      err_mm.push_back(r2.max_position_error_m * 1e3);
+      err_deg.push_back(r2.max_rotation_error_rad * 180.0 / M_PI);
+      const TrajectorySample& a_end = r1.trajectory.samples[50];
+      const TrajectorySample& b0 = r2.trajectory.samples.front();
+      handoff.push_back(std::max({(a_end.q - b0.q).cwiseAbs().maxCoeff(), (a_end.dq - b0.dq).cwiseAbs().maxCoeff(),
+                                  (a_end.ddq - b0.ddq).cwiseAbs().maxCoeff()}));
+    }
+    for (int i = 0; i < a->chunks; ++i) {
+      const Eigen::VectorXd q = random_q();
+      const Eigen::Isometry3d X0 = robot.forward_kinematics(q);
+      SmoothingRequest req;
+      req.options.mode = SmoothingMode::kCartesian;
+      req.current = SmoothingRequest::cartesian_state(X0, Vector6d::Zero());
+      req.chunk = random_chunk(robot, q, rng, 0.05);
+      const auto t0 = std::chrono::steady_clock::now();
+      (void)smoother.smooth(req);
+      cart_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      progress();
+    }
+    long accepted_violating = 0, slowed = 0, refused = 0, solved = 0;
+    for (int i = 0; i < a->validator_chunks; ++i) {
+      const Eigen::VectorXd q = random_q();
+      SmoothingRequest req;
+      req.current = SmoothingRequest::joint_state(q, zero, zero);
+      req.options.final_chunk = true;
+      // Half feasible, half beyond the limits (up to 60 cm in 0.4 s).
+      req.chunk = random_chunk(robot, q, rng, i % 2 == 0 ? 0.05 : 0.6);
+      const SmoothingResult r = smoother.smooth(req);
+      progress();
+      if (!r.ok()) {
+        ++refused;
+        continue;
+      }
+      if (r.status == SmoothingStatus::kSlowedDown) ++slowed;
+      if (r.status == SmoothingStatus::kSolved) ++solved;
+      // An independent check with the validator: nothing accepted may violate a limit.
+      if (!validate_trajectory(r.trajectory, robot.limits(), JointStart{q, zero, zero}).valid) ++accepted_violating;
+    }
+    std::cerr << "\n";
+    nlohmann::json metrics;
+    metrics["smooth_joint_chunk8_ms"] = stats(joint_ms);
+    metrics["smooth_cartesian_chunk8_ms"] = stats(cart_ms);
+    metrics["tracking_error_mm"] = stats(err_mm);
+    metrics["tracking_error_deg"] = stats(err_deg);
+    metrics["handoff_discontinuity"] = stats(handoff);
+    metrics["validator_random_chunks_count"] = {{"value", a->validator_chunks},
+                                                {"accepted_violating", accepted_violating},
+                                                {"solved", solved},
+                                                {"slowed_down", slowed},
+                                                {"refused", refused}};
+    std::string cpu = "unknown";
+    std::ifstream cpuinfo("/proc/cpuinfo");
+    for (std::string line; std::getline(cpuinfo, line);) {
+      if (line.rfind("model name", 0) == 0) {
+        cpu = line.substr(line.find(':') + 2);
+        break;
+      }
+    }
+    const nlohmann::json out = {
+        {"bench", "waypoints"},
+        {"machine", {{"cores", std::thread::hardware_concurrency()}, {"cpu", cpu}, {"build_type", CAVLA_BUILD_TYPE}}},
+        {"metrics", metrics}};
+    std::ofstream(a->out) << out.dump(2) << "\n";
+    std::cout << out.dump(2) << "\n";
+  });
+}
+
+}  // namespace cavla::cli

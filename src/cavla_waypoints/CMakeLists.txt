@@ -1,0 +1,76 @@
+cmake_minimum_required(VERSION 3.16)
+project(cavla_waypoints VERSION 0.1.0 LANGUAGES CXX)
+
+find_package(cavla_common REQUIRED)
+find_package(Eigen3 REQUIRED NO_MODULE)
+find_package(orocos_kdl REQUIRED)
+find_package(urdfdom REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
+# kdl_parser's CMake config is catkin-generated and drags ROS 1 packages; find it directly.
+find_library(KDL_PARSER_LIBRARY kdl_parser REQUIRED)
+find_path(KDL_PARSER_INCLUDE_DIR kdl_parser/kdl_parser.hpp REQUIRED)
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+set(CMAKE_INSTALL_RPATH_USE_LINK_PATH ON)
+
+add_library(cavla_waypoints SHARED
+  src/bspline.cpp
+  src/robot_model.cpp
+  src/smoother.cpp
+  src/validator.cpp)
+add_library(cavla_waypoints::cavla_waypoints ALIAS cavla_waypoints)
+cavla_target_defaults(cavla_waypoints)
+target_include_directories(cavla_waypoints PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+# KDL, urdfdom and Ipopt stay out of the public headers (pimpl), so they link privately.
+target_include_directories(cavla_waypoints SYSTEM PRIVATE ${orocos_kdl_INCLUDE_DIRS} ${KDL_PARSER_INCLUDE_DIR})
+target_link_libraries(cavla_waypoints
+  PUBLIC cavla_common::cavla_common Eigen3::Eigen
+  PRIVATE ${orocos_kdl_LIBRARIES} ${KDL_PARSER_LIBRARY} urdfdom::urdfdom_model PkgConfig::IPOPT)
+
+option(CAVLA_BUILD_EXAMPLES "Build the numbered examples" ON)
+if(CAVLA_BUILD_EXAMPLES)
+  foreach(example 01_smooth_chunk)
+    add_executable(cavla_waypoints_${example} examples/${example}.cpp)
+    cavla_target_defaults(cavla_waypoints_${example})
+    target_link_libraries(cavla_waypoints_${example} PRIVATE cavla_waypoints)
+    target_compile_definitions(cavla_waypoints_${example} PRIVATE
+      CAVLA_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../configs")
+  endforeach()
+endif()
+
+include(CTest)
+if(BUILD_TESTING)
+  find_package(GTest REQUIRED)
+  add_executable(cavla_waypoints_tests
+    test/test_bspline.cpp
+    test/test_robot_model.cpp
+    test/test_smoother.cpp
+    test/test_validator.cpp)
+  cavla_target_defaults(cavla_waypoints_tests)
+  target_link_libraries(cavla_waypoints_tests PRIVATE cavla_waypoints GTest::gtest_main)
+  target_compile_definitions(cavla_waypoints_tests PRIVATE
+    CAVLA_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../configs")
+  include(GoogleTest)
+  gtest_discover_tests(cavla_waypoints_tests DISCOVERY_TIMEOUT 30)
+endif()
+
+install(TARGETS cavla_waypoints EXPORT cavla_waypointsTargets
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+set(config_dir ${CMAKE_INSTALL_LIBDIR}/cmake/cavla_waypoints)
+install(EXPORT cavla_waypointsTargets NAMESPACE cavla_waypoints:: DESTINATION ${config_dir})
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/cavla_waypointsConfig.cmake.in [=[
+@PACKAGE_INIT@
+include(CMakeFindDependencyMacro)
+find_dependency(cavla_common)
+find_dependency(Eigen3)
+include("${CMAKE_CURRENT_LIST_DIR}/cavla_waypointsTargets.cmake")
+]=])
+configure_package_config_file(${CMAKE_CURRENT_BINARY_DIR}/cavla_waypointsConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/cavla_waypointsConfig.cmake INSTALL_DESTINATION ${config_dir})
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/cavla_waypointsConfig.cmake DESTINATION ${config_dir})

@@ -1,0 +1,653 @@
+#include "cavla_waypoints/smoother.hpp"
+
+#include <IpIpoptApplication.hpp>
+#include <IpSolveStatistics.hpp>
+#include <IpTNLP.hpp>
+#include <cavla_common/rotation.hpp>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <sstream>
+
+#include "cavla_waypoints/errors.hpp"
+
+namespace cavla {
+namespace {
+
+using Matrix6X = Eigen::Matrix<double, 6, Eigen::Dynamic>;
+
+Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
+  Eigen::Matrix3d S;
+  S << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+  return S;
+}
+
+/// Inverse of the left Jacobian of SO(3): d log(exp(d) R) = J_l^-1(phi) d at phi = log(R).
+Eigen::Matrix3d left_jacobian_inverse(const Eigen::Vector3d& phi) {
+  const double theta = phi.norm();
+  const Eigen::Matrix3d S = skew(phi);
+  if (theta < 1e-6) return Eigen::Matrix3d::Identity() - 0.5 * S + S * S / 12.0;
+  const double c = 1.0 / (theta * theta) - (1.0 + std::cos(theta)) / (2.0 * theta * std::sin(theta));
+  return Eigen::Matrix3d::Identity() - 0.5 * S + c * S * S;
+}
+
+/// Right Jacobian of SO(3): d/dt exp(r) = exp(r) [J_r(r) r_dot]x, so omega_body = J_r(r) r_dot.
+Eigen::Matrix3d right_jacobian(const Eigen::Vector3d& r) {
+  const double theta = r.norm();
+  const Eigen::Matrix3d S = skew(r);
+  if (theta < 1e-6) return Eigen::Matrix3d::Identity() - 0.5 * S + S * S / 6.0;
+  return Eigen::Matrix3d::Identity() - (1.0 - std::cos(theta)) / (theta * theta) * S +
+         (theta - std::sin(theta)) / (theta * theta * theta) * S * S;
+}
+
+/// A sparse linear row: sum coeff * x[var] (+ constant for residuals), bounded by [lo, hi].
+struct LinearRow {
+  std::vector<std::pair<int, double>> terms;
+  double lo = 0.0, hi = 0.0;
+  double constant = 0.0;
+};
+
+/// One attempt at one time scale.
+struct Problem {
+  // Spline.
+  int dim = 0, segments = 0, points = 0;
+  double h = 0.0;
+  Eigen::Matrix<double, 3, Eigen::Dynamic> start;  // fixed leading control points
+  // Waypoints (times already scaled).
+  std::vector<double> t;
+  std::vector<Eigen::Vector3d> p;  // target positions
+  std::vector<Eigen::Matrix3d> R;  // target rotations (joint mode)
+  std::vector<Eigen::Vector3d> r;  // target rotation vectors (Cartesian mode)
+  // Limits per coordinate.
+  Eigen::VectorXd pos_lo, pos_hi, vel, acc, jerk;
+  // Weights.
+  double sqrt_wp = 0.0, sqrt_wr = 0.0;
+  const RobotModel* robot = nullptr;  // joint mode when set
+  // Derived.
+  std::vector<LinearRow> constraints;
+  std::vector<LinearRow> jerk_residuals;  // linear residuals (jerk and velocity), bounds unused
+  Eigen::MatrixXd initial;                // points x dim
+
+  int var(int i, int d) const { return i * dim + d; }
+  int n() const { return points * dim; }
+
+  // Limit rows are normalized by their limit (bounds [-1, 1]) so that Ipopt sees coefficients
+  // of similar size for velocity, acceleration and jerk.
+  void build(bool final_chunk, double jerk_weight, double velocity_weight, double posture_weight) {
+    constraints.clear();
+    jerk_residuals.clear();
+    // Posture term toward the initial guess (IK or warm start): it resolves the arm's
+    // redundancy, where tracking is flat and a Gauss-Newton step would overshoot.
+    const double sp = std::sqrt(posture_weight);
+    for (int i = 3; i < points; ++i) {
+      for (int d = 0; d < dim && robot; ++d)
+        jerk_residuals.push_back({{{var(i, d), sp}}, 0.0, 0.0, -sp * initial(i, d)});
+    }
+    const double h2 = h * h, h3 = h2 * h;
+    for (int d = 0; d < dim; ++d) {
+      for (int i = 0; i + 1 < points; ++i) {
+        const double k = 1.0 / (h * vel(d));
+        const double sv = std::sqrt(velocity_weight * h);
+        jerk_residuals.push_back({{{var(i, d), -k * sv}, {var(i + 1, d), k * sv}}, 0.0, 0.0});
+        if (i + 1 <= 2) continue;  // both points fixed by the start state
+        constraints.push_back({{{var(i, d), -k}, {var(i + 1, d), k}}, -1.0, 1.0});
+      }
+      for (int i = 0; i + 2 < points; ++i) {
+        if (i + 2 <= 2) continue;
+        const double k = 1.0 / (h2 * acc(d));
+        constraints.push_back({{{var(i, d), k}, {var(i + 1, d), -2.0 * k}, {var(i + 2, d), k}}, -1.0, 1.0});
+      }
+      const double k = 1.0 / (h3 * jerk(d));
+      const double scale = std::sqrt(jerk_weight * h);
+      for (int i = 0; i + 3 < points; ++i) {
+        const std::vector<std::pair<int, double>> terms = {
+            {var(i, d), -k}, {var(i + 1, d), 3.0 * k}, {var(i + 2, d), -3.0 * k}, {var(i + 3, d), k}};
+        constraints.push_back({terms, -1.0, 1.0});
+        LinearRow residual;
+        for (const auto& [v, c] : terms) residual.terms.push_back({v, c * scale});
+        jerk_residuals.push_back(residual);
+      }
+      if (final_chunk) {  // rest at the end: the last three control points coincide
+        constraints.push_back({{{var(points - 3, d), 1.0}, {var(points - 1, d), -1.0}}, 0.0, 0.0});
+        constraints.push_back({{{var(points - 2, d), 1.0}, {var(points - 1, d), -1.0}}, 0.0, 0.0});
+      }
+    }
+  }
+
+  /// Tracking residual (6) and its Jacobian with respect to the coordinates (6 x dim) at x.
+  void tracking(const Eigen::VectorXd& coords, size_t k, Eigen::Matrix<double, 6, 1>& res, Matrix6X& G) const {
+    G.resize(6, dim);
+    if (robot) {
+      Eigen::Isometry3d X;
+      Matrix6X J;
+      robot->kinematics(coords, X, J);
+      const Eigen::Vector3d phi = rotation_vector_from_quaternion(Eigen::Quaterniond(X.linear() * R[k].transpose()));
+      res.head<3>() = sqrt_wp * (X.translation() - p[k]);
+      res.tail<3>() = sqrt_wr * phi;
+      G.topRows<3>() = sqrt_wp * J.bottomRows<3>();
+      G.bottomRows<3>() = sqrt_wr * left_jacobian_inverse(phi) * J.topRows<3>();
+    } else {
+      res.head<3>() = sqrt_wp * (coords.head<3>() - p[k]);
+      res.tail<3>() = sqrt_wr * (coords.tail<3>() - r[k]);
+      G.setZero();
+      G.leftCols<3>().topRows<3>() = sqrt_wp * Eigen::Matrix3d::Identity();
+      G.rightCols<3>().bottomRows<3>() = sqrt_wr * Eigen::Matrix3d::Identity();
+    }
+  }
+};
+
+/// Ipopt's view of a Problem. Gauss-Newton Hessian: 2 sum J_r^T J_r over all residuals.
+class SplineNlp : public Ipopt::TNLP {
+ public:
+  explicit SplineNlp(const Problem& pb) : pb_(pb) {
+    const int n = pb_.n();
+    hess_index_ = Eigen::MatrixXi::Constant(n, n, -1);
+    auto add = [&](int a, int b) {
+      const int r = std::max(a, b), c = std::min(a, b);
+      if (hess_index_(r, c) < 0) {
+        hess_index_(r, c) = static_cast<int>(hess_rows_.size());
+        hess_rows_.push_back(r);
+        hess_cols_.push_back(c);
+      }
+    };
+    for (const auto& row : pb_.jerk_residuals) {
+      for (const auto& a : row.terms) {
+        for (const auto& b : row.terms) add(a.first, b.first);
+      }
+    }
+    for (double tk : pb_.t) {
+      int first;
+      double w[4];
+      CubicBSpline::basis(tk, pb_.h, pb_.segments, 0, first, w);
+      for (int i = 0; i < 4; ++i) {
+        for (int j = 0; j < 4; ++j) {
+          for (int a = 0; a < pb_.dim; ++a) {
+            for (int b = 0; b < pb_.dim; ++b) add(pb_.var(first + i, a), pb_.var(first + j, b));
+          }
+        }
+      }
+    }
+    solution_ = pb_.initial;
+  }
+
+  bool get_nlp_info(Ipopt::Index& n, Ipopt::Index& m, Ipopt::Index& nnz_jac, Ipopt::Index& nnz_h,
+                    IndexStyleEnum& style) override {
+    n = pb_.n();
+    m = static_cast<Ipopt::Index>(pb_.constraints.size());
+    nnz_jac = 0;
+    for (const auto& row : pb_.constraints) nnz_jac += static_cast<Ipopt::Index>(row.terms.size());
+    nnz_h = static_cast<Ipopt::Index>(hess_rows_.size());
+    style = C_STYLE;
+    return true;
+  }
+
+  bool get_bounds_info(Ipopt::Index, Ipopt::Number* x_l, Ipopt::Number* x_u, Ipopt::Index m, Ipopt::Number* g_l,
+                       Ipopt::Number* g_u) override {
+    for (int i = 0; i < pb_.points; ++i) {
+      for (int d = 0; d < pb_.dim; ++d) {
+        const int v = pb_.var(i, d);
+        if (i < 3) {
+          x_l[v] = x_u[v] = pb_.start(i, d);  // fixed: Ipopt treats them as parameters
+        } else {
+          x_l[v] = pb_.pos_lo(d);
+          x_u[v] = pb_.pos_hi(d);
+        }
+      }
+    }
+    for (Ipopt::Index j = 0; j < m; ++j) {
+      g_l[j] = pb_.constraints[static_cast<size_t>(j)].lo;
+      g_u[j] = pb_.constraints[static_cast<size_t>(j)].hi;
+    }
+    return true;
+  }
+
+  bool get_starting_point(Ipopt::Index, bool init_x, Ipopt::Number* x, bool, Ipopt::Number*, Ipopt::Number*,
+                          Ipopt::Index, bool, Ipopt::Number*) override {
+    if (!init_x) return false;
+    for (int i = 0; i < pb_.points; ++i) {
+      for (int d = 0; d < pb_.dim; ++d) {
+        x[pb_.var(i, d)] = i < 3 ? pb_.start(i, d) : std::clamp(pb_.initial(i, d), pb_.pos_lo(d), pb_.pos_hi(d));
+      }
+    }
+    return true;
+  }
+
+  bool eval_f(Ipopt::Index n, const Ipopt::Number* x, bool new_x, Ipopt::Number& f) override {
+    update(n, x, new_x);
+    f = f_;
+    return true;
+  }
+
+  bool eval_grad_f(Ipopt::Index n, const Ipopt::Number* x, bool new_x, Ipopt::Number* g) override {
+    update(n, x, new_x);
+    std::copy(grad_.data(), grad_.data() + n, g);
+    return true;
+  }
+
+  bool eval_g(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Index m, Ipopt::Number* g) override {
+    for (Ipopt::Index j = 0; j < m; ++j) {
+      double s = 0.0;
+      for (const auto& [v, c] : pb_.constraints[static_cast<size_t>(j)].terms) s += c * x[v];
+      g[j] = s;
+    }
+    return true;
+  }
+
+  bool eval_jac_g(Ipopt::Index, const Ipopt::Number*, bool, Ipopt::Index, Ipopt::Index, Ipopt::Index* rows,
+                  Ipopt::Index* cols, Ipopt::Number* values) override {
+    Ipopt::Index k = 0;
+    for (size_t j = 0; j < pb_.constraints.size(); ++j) {
+      for (const auto& [v, c] : pb_.constraints[j].terms) {
+        if (values) {
+          values[k] = c;
+        } else {
+          rows[k] = static_cast<Ipopt::Index>(j);
+          cols[k] = v;
+        }
+        ++k;
+      }
+    }
+    return true;
+  }
+
+  bool eval_h(Ipopt::Index n, const Ipopt::Number* x, bool new_x, Ipopt::Number obj_factor, Ipopt::Index,
+              const Ipopt::Number*, bool, Ipopt::Index nele, Ipopt::Index* rows, Ipopt::Index* cols,
+              Ipopt::Number* values) override {
+    if (!values) {
+      for (Ipopt::Index k = 0; k < nele; ++k) {
+        rows[k] = hess_rows_[static_cast<size_t>(k)];
+        cols[k] = hess_cols_[static_cast<size_t>(k)];
+      }
+      return true;
+    }
+    update(n, x, new_x);
+    for (Ipopt::Index k = 0; k < nele; ++k) values[k] = obj_factor * hess_[static_cast<size_t>(k)];
+    return true;
+  }
+
+  void finalize_solution(Ipopt::SolverReturn, Ipopt::Index, const Ipopt::Number* x, const Ipopt::Number*,
+                         const Ipopt::Number*, Ipopt::Index, const Ipopt::Number*, const Ipopt::Number*, Ipopt::Number,
+                         const Ipopt::IpoptData*, Ipopt::IpoptCalculatedQuantities*) override {
+    solution_.resize(pb_.points, pb_.dim);
+    for (int i = 0; i < pb_.points; ++i) {
+      for (int d = 0; d < pb_.dim; ++d) solution_(i, d) = x[pb_.var(i, d)];
+    }
+  }
+
+  const Eigen::MatrixXd& solution() const { return solution_; }
+
+ private:
+  // Objective, gradient and Gauss-Newton Hessian at x, computed once per new point.
+  // Ipopt's new_x flag refers to any evaluation (eval_g included), so compare x itself.
+  void update(Ipopt::Index n, const Ipopt::Number* x, bool) {
+    if (evaluated_ && std::equal(x, x + n, last_x_.data())) return;
+    evaluated_ = true;
+    last_x_.assign(x, x + n);
+    f_ = 0.0;
+    grad_.setZero(n);
+    hess_.assign(hess_rows_.size(), 0.0);
+    auto hess_add = [&](int a, int b, double v) {
+      if (a < b) return;  // lower triangle only; callers visit both orders
+      hess_[static_cast<size_t>(hess_index_(a, b))] += v;
+    };
+    for (const auto& row : pb_.jerk_residuals) {
+      double res = row.constant;
+      for (const auto& [v, c] : row.terms) res += c * x[v];
+      f_ += res * res;
+      for (const auto& [va, ca] : row.terms) {
+        grad_(va) += 2.0 * res * ca;
+        for (const auto& [vb, cb] : row.terms) hess_add(va, vb, 2.0 * ca * cb);
+      }
+    }
+    Eigen::VectorXd coords(pb_.dim);
+    Eigen::Matrix<double, 6, 1> res;
+    Matrix6X G;
+    for (size_t k = 0; k < pb_.t.size(); ++k) {
+      int first;
+      double w[4];
+      CubicBSpline::basis(pb_.t[k], pb_.h, pb_.segments, 0, first, w);
+      coords.setZero();
+      for (int i = 0; i < 4; ++i) {
+        for (int d = 0; d < pb_.dim; ++d) coords(d) += w[i] * x[pb_.var(first + i, d)];
+      }
+      pb_.tracking(coords, k, res, G);
+      f_ += res.squaredNorm();
+      const Eigen::VectorXd g = 2.0 * G.transpose() * res;
+      const Eigen::MatrixXd GtG = 2.0 * G.transpose() * G;
+      for (int i = 0; i < 4; ++i) {
+        for (int a = 0; a < pb_.dim; ++a) {
+          grad_(pb_.var(first + i, a)) += w[i] * g(a);
+          for (int j = 0; j < 4; ++j) {
+            for (int b = 0; b < pb_.dim; ++b) {
+              hess_add(pb_.var(first + i, a), pb_.var(first + j, b), w[i] * w[j] * GtG(a, b));
+            }
+          }
+        }
+      }
+    }
+  }
+
+  const Problem& pb_;
+  Eigen::MatrixXi hess_index_;
+  std::vector<Ipopt::Index> hess_rows_, hess_cols_;
+  bool evaluated_ = false;
+  std::vector<double> last_x_;
+  double f_ = 0.0;
+  Eigen::VectorXd grad_;
+  std::vector<double> hess_;
+  Eigen::MatrixXd solution_;
+};
+
+void check_finite(const Eigen::VectorXd& v, const char* what, int expected) {
+  if (v.size() != expected) {
+    throw WaypointsError(std::string("smoothing request: current ") + what + " has " + std::to_string(v.size()) +
+                         " entries, expected " + std::to_string(expected));
+  }
+  for (Eigen::Index i = 0; i < v.size(); ++i) {
+    if (!std::isfinite(v(i))) {
+      std::ostringstream s;
+      s << "smoothing request: current " << what << "[" << i << "] = " << v(i) << " is not finite";
+      throw WaypointsError(s.str());
+    }
+  }
+}
+
+}  // namespace
+
+const char* to_string(SmoothingMode m) { return m == SmoothingMode::kJoint ? "joint" : "cartesian"; }
+
+SmoothingMode smoothing_mode_from_string(const std::string& s) {
+  if (s == "joint") return SmoothingMode::kJoint;
+  if (s == "cartesian") return SmoothingMode::kCartesian;
+  throw WaypointsError("smoothing mode '" + s + "': expected joint or cartesian");
+}
+
+const char* to_string(SmoothingStatus s) {
+  switch (s) {
+    case SmoothingStatus::kSolved:
+      return "solved";
+    case SmoothingStatus::kSlowedDown:
+      return "slowed_down";
+    case SmoothingStatus::kInfeasible:
+      return "infeasible";
+    case SmoothingStatus::kFailed:
+      return "failed";
+  }
+  return "unknown";
+}
+
+SmoothingStart SmoothingRequest::joint_state(const Eigen::VectorXd& q, const Eigen::VectorXd& dq,
+                                             const Eigen::VectorXd& ddq, double gripper) {
+  return {q, dq, ddq, Eigen::Quaterniond::Identity(), gripper};
+}
+
+SmoothingStart SmoothingRequest::cartesian_state(const Eigen::Isometry3d& X_BE, const Vector6d& V_BE, double gripper) {
+  SmoothingStart s;
+  s.reference = canonical(Eigen::Quaterniond(X_BE.linear()));
+  s.position.resize(6);
+  s.position << X_BE.translation(), Eigen::Vector3d::Zero();
+  s.velocity.resize(6);
+  // At r = 0 the rotation-vector rate is the angular velocity in the reference frame.
+  s.velocity << V_BE.tail<3>(), s.reference.toRotationMatrix().transpose() * V_BE.head<3>();
+  s.acceleration = Eigen::VectorXd::Zero(6);
+  s.gripper = gripper;
+  return s;
+}
+
+SmoothingStart SmoothingResult::state_at(double t_s, double gripper) const {
+  const SplineState s = spline.evaluate(t_s);
+  return {s.position, s.velocity, s.acceleration, reference, gripper};
+}
+
+struct WaypointSmoother::Impl {
+  RobotModel robot;
+  // Created once: building an IpoptApplication registers every Ipopt option, which costs more
+  // than solving a chunk. This is why a smoother must not be shared between threads.
+  Ipopt::SmartPtr<Ipopt::IpoptApplication> app;
+  bool app_ok = false;
+  int max_iterations = -1;
+  double tolerance = -1.0;
+
+  Ipopt::IpoptApplication* ipopt(const SmoothingOptions& o) {
+    if (!IsValid(app)) {
+      app = IpoptApplicationFactory();
+      app->Options()->SetIntegerValue("print_level", std::getenv("CAVLA_IPOPT_PRINT") ? 5 : 0);
+      app->Options()->SetStringValue("sb", "yes");
+      app->Options()->SetStringValue("hessian_approximation", "exact");
+      app->Options()->SetStringValue("mu_strategy", "adaptive");
+      app->Options()->SetNumericValue("acceptable_tol", 1e-4);
+      app->Options()->SetIntegerValue("acceptable_iter", 4);
+      if (std::getenv("CAVLA_IPOPT_DERIVATIVE_TEST")) app->Options()->SetStringValue("derivative_test", "first-order");
+      app_ok = app->Initialize() == Ipopt::Solve_Succeeded;
+    }
+    if (o.max_iterations != max_iterations || o.tolerance != tolerance) {
+      app->Options()->SetNumericValue("tol", o.tolerance);
+      app->Options()->SetIntegerValue("max_iter", o.max_iterations);
+      max_iterations = o.max_iterations;
+      tolerance = o.tolerance;
+    }
+    return app_ok ? GetRawPtr(app) : nullptr;
+  }
+};
+
+WaypointSmoother::WaypointSmoother(RobotModel robot)
+    : impl_(std::make_unique<Impl>(Impl{std::move(robot), {}, false, -1, -1.0})) {}
+WaypointSmoother::~WaypointSmoother() = default;
+WaypointSmoother::WaypointSmoother(WaypointSmoother&&) noexcept = default;
+WaypointSmoother& WaypointSmoother::operator=(WaypointSmoother&&) noexcept = default;
+const RobotModel& WaypointSmoother::robot() const { return impl_->robot; }
+
+SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
+  const auto t0 = std::chrono::steady_clock::now();
+  const RobotModel& robot = impl_->robot;
+  const Limits& L = robot.limits();
+  const SmoothingOptions& o = req.options;
+  const bool joint = o.mode == SmoothingMode::kJoint;
+  const int dim = joint ? robot.num_joints() : 6;
+
+  // Bad input throws.
+  if (req.chunk.waypoints.empty()) throw WaypointsError("smoothing request: the chunk has no waypoints");
+  try {
+    req.chunk.validate();
+  } catch (const InvalidArgument& e) {
+    throw WaypointsError(std::string("smoothing request: ") + e.what());
+  }
+  check_finite(req.current.position, "position", dim);
+  check_finite(req.current.velocity, "velocity", dim);
+  check_finite(req.current.acceleration, "acceleration", dim);
+  if (!(o.output_period_s > 0.0) || o.knots_per_waypoint < 1 || !(o.max_time_scale >= 1.0)) {
+    throw WaypointsError(
+        "smoothing options: output_period_s must be > 0, knots_per_waypoint >= 1, max_time_scale >= 1");
+  }
+
+  Problem pb;
+  pb.dim = dim;
+  pb.h = req.chunk.period_s / o.knots_per_waypoint;
+  pb.start =
+      CubicBSpline::start_control_points(req.current.position, req.current.velocity, req.current.acceleration, pb.h);
+  pb.sqrt_wp = std::sqrt(o.position_weight_per_m2);
+  pb.sqrt_wr = std::sqrt(o.rotation_weight_per_rad2);
+  const Eigen::Matrix3d R_ref = req.current.reference.normalized().toRotationMatrix();
+  if (joint) {
+    pb.robot = &robot;
+    pb.pos_lo = L.position_min_rad;
+    pb.pos_hi = L.position_max_rad;
+    pb.vel = L.velocity_rad_s;
+    pb.acc = L.acceleration_rad_s2;
+    pb.jerk = L.jerk_rad_s3;
+  } else {
+    const double k = 1.0 / std::sqrt(3.0);  // per-axis bound that bounds the norm
+    pb.pos_lo.resize(6);
+    pb.pos_hi.resize(6);
+    pb.pos_lo << L.workspace_min_m, Eigen::Vector3d::Constant(-2.0 * M_PI);
+    pb.pos_hi << L.workspace_max_m, Eigen::Vector3d::Constant(2.0 * M_PI);
+    pb.vel = (Eigen::VectorXd(6) << Eigen::Vector3d::Constant(k * L.cartesian_speed_m_s),
+              Eigen::Vector3d::Constant(k * o.angular_speed_rad_s))
+                 .finished();
+    pb.acc = (Eigen::VectorXd(6) << Eigen::Vector3d::Constant(k * L.cartesian_acceleration_m_s2),
+              Eigen::Vector3d::Constant(k * o.angular_acceleration_rad_s2))
+                 .finished();
+    pb.jerk = (Eigen::VectorXd(6) << Eigen::Vector3d::Constant(k * L.cartesian_jerk_m_s3),
+               Eigen::Vector3d::Constant(k * o.angular_jerk_rad_s3))
+                  .finished();
+  }
+  for (const Waypoint& w : req.chunk.waypoints) {
+    pb.p.push_back(w.X_BE.translation());
+    pb.R.push_back(w.X_BE.linear());
+    pb.r.push_back(rotation_vector_from_quaternion(Eigen::Quaterniond(R_ref.transpose() * w.X_BE.linear())));
+  }
+
+  // Initial guess in the mode's coordinates at each waypoint (IK chain in joint mode).
+  std::vector<Eigen::VectorXd> guess;
+  if (!req.warm_start) {
+    Eigen::VectorXd seed = req.current.position;
+    for (size_t k = 0; k < req.chunk.waypoints.size(); ++k) {
+      if (joint) {
+        IkOptions ik;
+        ik.restarts = 2;
+        const IkResult r = robot.inverse_kinematics(req.chunk.waypoints[k].X_BE, seed, ik);
+        seed = r.q;  // best attempt even when not converged: it is only a starting point
+        guess.push_back(seed);
+      } else {
+        Eigen::VectorXd c(6);
+        c << pb.p[k], pb.r[k];
+        guess.push_back(c);
+      }
+    }
+  }
+
+  SmoothingResult result;
+  result.mode = o.mode;
+  result.reference = req.current.reference.normalized();
+  const std::vector<double> scales = {1.0, 1.25, 1.5, 2.0, 3.0, 4.0};
+  std::string last_reason;  // why the last attempt did not meet limits and tracking
+  std::string failure;      // why the solver itself failed
+  for (double scale : scales) {
+    if (scale > o.max_time_scale + 1e-12) break;
+    const double duration = req.chunk.waypoints.back().time_from_start_s * scale;
+    pb.segments = std::max(1, static_cast<int>(std::ceil(duration / pb.h - 1e-9)));
+    pb.points = pb.segments + 3;
+    pb.t.clear();
+    for (const Waypoint& w : req.chunk.waypoints) pb.t.push_back(w.time_from_start_s * scale);
+
+    pb.initial.resize(pb.points, dim);
+    for (int i = 0; i < pb.points; ++i) {
+      // A control point sits roughly at the curve value at knot i - 1.
+      const double ti = (i - 1) * pb.h;
+      if (req.warm_start) {
+        pb.initial.row(i) = req.warm_start->evaluate(req.warm_start_offset_s + ti).position.transpose();
+      } else {
+        Eigen::VectorXd c = guess.back();
+        double prev_t = 0.0;
+        Eigen::VectorXd prev = req.current.position;
+        for (size_t k = 0; k < guess.size(); ++k) {
+          if (ti <= pb.t[k]) {
+            const double a = std::clamp((ti - prev_t) / std::max(1e-9, pb.t[k] - prev_t), 0.0, 1.0);
+            c = (1.0 - a) * prev + a * guess[k];
+            break;
+          }
+          prev_t = pb.t[k];
+          prev = guess[k];
+        }
+        pb.initial.row(i) = c.transpose();
+      }
+    }
+
+    pb.build(o.final_chunk, o.jerk_weight, o.velocity_weight, o.posture_weight_per_rad2);
+    Ipopt::SmartPtr<SplineNlp> nlp = new SplineNlp(pb);
+    Ipopt::IpoptApplication* app = impl_->ipopt(o);
+    if (!app) {
+      failure = "Ipopt could not be initialized";
+      break;
+    }
+    const Ipopt::ApplicationReturnStatus status = app->OptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(GetRawPtr(nlp)));
+    if (IsValid(app->Statistics())) result.iterations += app->Statistics()->IterationCount();
+    if (status == Ipopt::Infeasible_Problem_Detected) {
+      last_reason = "the limits cannot be met from the current state (Ipopt: infeasible)";
+      continue;
+    }
+    if (status != Ipopt::Solve_Succeeded && status != Ipopt::Solved_To_Acceptable_Level) {
+      failure = status == Ipopt::Maximum_Iterations_Exceeded
+                    ? "Ipopt reached the iteration limit"
+                    : "Ipopt returned status " + std::to_string(static_cast<int>(status));
+      continue;
+    }
+    CubicBSpline spline(nlp->solution(), pb.h);
+
+    // Tracking error at the waypoints; too large means the timing is too tight for the limits.
+    double max_p = 0.0, max_r = 0.0;
+    size_t worst = 0;
+    for (size_t k = 0; k < pb.t.size(); ++k) {
+      const Eigen::VectorXd c = spline.evaluate(pb.t[k]).position;
+      Eigen::Isometry3d X;
+      if (joint) {
+        X = robot.forward_kinematics(c);
+      } else {
+        X.linear() = R_ref * quaternion_from_rotation_vector(c.tail<3>()).toRotationMatrix();
+        X.translation() = c.head<3>();
+      }
+      const double ep = (X.translation() - pb.p[k]).norm();
+      const double er = rotation_error(pb.R[k], X.linear()).norm();
+      if (ep > max_p) worst = k;
+      max_p = std::max(max_p, ep);
+      max_r = std::max(max_r, er);
+    }
+    result.max_position_error_m = max_p;
+    result.max_rotation_error_rad = max_r;
+    if (max_p > 0.002 || max_r > 0.0175) {
+      std::ostringstream s;
+      s << "waypoint " << worst << " missed by " << max_p * 1e3 << " mm / " << max_r * 180.0 / M_PI
+        << " deg within the limits at time scale " << scale;
+      last_reason = s.str();
+      result.spline = spline;
+      continue;
+    }
+
+    // Dense samples at the controller rate.
+    result.time_scale = scale;
+    result.spline = spline;
+    result.status = scale > 1.0 ? SmoothingStatus::kSlowedDown : SmoothingStatus::kSolved;
+    result.message.clear();
+    Trajectory& traj = result.trajectory;
+    traj.sample_period_s = o.output_period_s;
+    if (joint) traj.joint_names = robot.joint_names();
+    const int samples = static_cast<int>(std::llround(spline.duration_s() / o.output_period_s)) + 1;
+    traj.samples.reserve(static_cast<size_t>(samples));
+    Eigen::Isometry3d X;
+    Matrix6X J;
+    for (int i = 0; i < samples; ++i) {
+      const double t = std::min(i * o.output_period_s, spline.duration_s());
+      const SplineState s = spline.evaluate(t);
+      TrajectorySample out;
+      out.t_s = t;
+      if (joint) {
+        out.q = s.position;
+        out.dq = s.velocity;
+        out.ddq = s.acceleration;
+        robot.kinematics(s.position, X, J);
+        out.X_BE = X;
+        out.V_BE = J * s.velocity;
+      } else {
+        out.X_BE.linear() = R_ref * quaternion_from_rotation_vector(s.position.tail<3>()).toRotationMatrix();
+        out.X_BE.translation() = s.position.head<3>();
+        out.V_BE.head<3>() = R_ref * right_jacobian(s.position.tail<3>()) * s.velocity.tail<3>();
+        out.V_BE.tail<3>() = s.velocity.head<3>();
+      }
+      out.gripper = req.current.gripper;
+      for (size_t k = 0; k < pb.t.size(); ++k) {
+        if (pb.t[k] <= t + 1e-12) out.gripper = req.chunk.waypoints[k].gripper;
+      }
+      traj.samples.push_back(std::move(out));
+    }
+    break;
+  }
+  if (!result.ok()) {
+    result.status = last_reason.empty() ? SmoothingStatus::kFailed : SmoothingStatus::kInfeasible;
+    result.message = last_reason.empty() ? failure : last_reason;
+  }
+  result.solve_time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  return result;
+}
+
+}  // namespace cavla

@@ -1,0 +1,180 @@
+#include <gtest/gtest.h>
+
+#include <cavla_common/errors.hpp>
+#include <cavla_waypoints/errors.hpp>
+#include <cavla_waypoints/validator.hpp>
+#include <random>
+
+#include "common.hpp"
+
+using cavla::SmoothingMode;
+using cavla::SmoothingRequest;
+using cavla::SmoothingStatus;
+using cavla::WaypointsError;
+using cavla::test::at_rest;
+using cavla::test::min_jerk_chunk;
+using cavla::test::panda;
+
+namespace {
+
+const cavla::WaypointSmoother& smoother() {
+  static cavla::WaypointSmoother s(panda());
+  return s;
+}
+
+cavla::JointStart joint_start(const cavla::SmoothingStart& s) { return {s.position, s.velocity, s.acceleration}; }
+
+}  // namespace
+
+TEST(WaypointSmoother, TracksAFeasibleChunkWithinTwoMillimetresAndOneDegree) {
+  SmoothingRequest req;
+  req.current = at_rest(panda().rest_posture());
+  req.chunk = min_jerk_chunk(panda().forward_kinematics(panda().rest_posture()), {0.05, -0.03, -0.04}, 8, 0.2);
+  req.options.final_chunk = true;
+  const auto r = smoother().smooth(req);
+  ASSERT_EQ(r.status, SmoothingStatus::kSolved) << r.message;
+  EXPECT_LE(r.max_position_error_m, 0.002);
+  EXPECT_LE(r.max_rotation_error_rad, 1.0 * M_PI / 180.0);
+  // 1 kHz samples over 0.4 s, ending at rest.
+  EXPECT_EQ(r.trajectory.samples.size(), 401u);
+  EXPECT_LT(r.trajectory.samples.back().dq.norm(), 1e-9);
+  EXPECT_LT(r.trajectory.samples.back().ddq.norm(), 1e-6);
+  const auto v = cavla::validate_trajectory(r.trajectory, panda().limits(), joint_start(req.current));
+  EXPECT_TRUE(v.valid) << v.message();
+}
+
+TEST(WaypointSmoother, KeepsPositionVelocityAndAccelerationContinuousAcrossChunks) {
+  const Eigen::Isometry3d X0 = panda().forward_kinematics(panda().rest_posture());
+  SmoothingRequest first;
+  first.current = at_rest(panda().rest_posture());
+  first.chunk = min_jerk_chunk(X0, {0.06, 0.0, -0.03});
+  const auto a = smoother().smooth(first);
+  ASSERT_TRUE(a.ok()) << a.message;
+  // Closed-loop replanning: the next chunk starts one policy period later, from the exact state
+  // of the running trajectory, and heads somewhere slightly different.
+  const double handoff_s = 0.05;
+  SmoothingRequest second;
+  second.current = a.state_at(handoff_s, 0.0);
+  second.chunk = min_jerk_chunk(a.trajectory.samples[50].X_BE, {0.03, 0.02, -0.02});
+  second.warm_start = a.spline;
+  second.warm_start_offset_s = handoff_s;
+  const auto b = smoother().smooth(second);
+  ASSERT_TRUE(b.ok()) << b.message;
+  const auto& end_of_a = a.trajectory.samples[50];
+  const auto& start_of_b = b.trajectory.samples.front();
+  EXPECT_NEAR(end_of_a.t_s, handoff_s, 1e-12);
+  EXPECT_LT((end_of_a.q - start_of_b.q).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_LT((end_of_a.dq - start_of_b.dq).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_LT((end_of_a.ddq - start_of_b.ddq).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_TRUE(cavla::validate_trajectory(b.trajectory, panda().limits(), joint_start(second.current)).valid);
+}
+
+TEST(WaypointSmoother, SlowsDownOrRefusesAChunkTooFastForTheLimits) {
+  const Eigen::Isometry3d X0 = panda().forward_kinematics(panda().rest_posture());
+  SmoothingRequest req;
+  req.current = at_rest(panda().rest_posture());
+  req.chunk = min_jerk_chunk(X0, {0.35, 0.0, 0.0}, 4);  // 35 cm in 0.2 s from rest
+  req.options.final_chunk = true;
+  const auto r = smoother().smooth(req);
+  ASSERT_NE(r.status, SmoothingStatus::kSolved);
+  if (r.ok()) {
+    EXPECT_EQ(r.status, SmoothingStatus::kSlowedDown);
+    EXPECT_GT(r.time_scale, 1.0);
+    EXPECT_NEAR(r.trajectory.duration_s(), 0.2 * r.time_scale, 0.051);
+    EXPECT_TRUE(cavla::validate_trajectory(r.trajectory, panda().limits(), joint_start(req.current)).valid);
+  } else {
+    EXPECT_FALSE(r.message.empty());
+  }
+}
+
+TEST(WaypointSmoother, KeepsGripperEventTimes) {
+  SmoothingRequest req;
+  req.current = at_rest(panda().rest_posture());
+  req.chunk = min_jerk_chunk(panda().forward_kinematics(panda().rest_posture()), {0.02, 0.0, -0.02});
+  for (size_t k = 5; k < 8; ++k) req.chunk.waypoints[k].gripper = 1.0;  // closes at t = 0.30 s
+  const auto r = smoother().smooth(req);
+  ASSERT_TRUE(r.ok()) << r.message;
+  EXPECT_EQ(r.trajectory.samples[299].gripper, 0.0);
+  EXPECT_EQ(r.trajectory.samples[300].gripper, 1.0);
+}
+
+TEST(WaypointSmoother, CartesianModeTracksWithinCartesianLimits) {
+  const Eigen::Isometry3d X0 = panda().forward_kinematics(panda().rest_posture());
+  SmoothingRequest req;
+  req.options.mode = SmoothingMode::kCartesian;
+  req.current = SmoothingRequest::cartesian_state(X0, cavla::Vector6d::Zero());
+  req.chunk = min_jerk_chunk(X0, {0.05, 0.04, -0.03}, 8, 0.3);
+  req.options.final_chunk = true;
+  const auto r = smoother().smooth(req);
+  ASSERT_EQ(r.status, SmoothingStatus::kSolved) << r.message;
+  EXPECT_LE(r.max_position_error_m, 0.002);
+  EXPECT_LE(r.max_rotation_error_rad, M_PI / 180.0);
+  EXPECT_TRUE(r.trajectory.joint_names.empty());
+  EXPECT_TRUE(r.trajectory.samples.front().X_BE.isApprox(X0, 1e-9));
+  EXPECT_TRUE(cavla::validate_trajectory(r.trajectory, panda().limits()).valid);
+}
+
+TEST(WaypointSmoother, RejectsBadInputWithAClearError) {
+  SmoothingRequest req;
+  req.current = at_rest(panda().rest_posture());
+  const Eigen::Isometry3d X0 = panda().forward_kinematics(panda().rest_posture());
+  EXPECT_THROW(smoother().smooth(req), WaypointsError);  // empty chunk
+  req.chunk = min_jerk_chunk(X0, {0.01, 0.0, 0.0});
+  req.chunk.waypoints[3].X_BE.translation().y() = std::numeric_limits<double>::infinity();
+  EXPECT_THROW(smoother().smooth(req), WaypointsError);
+  req.chunk = min_jerk_chunk(X0, {0.01, 0.0, 0.0});
+  req.chunk.waypoints[4].time_from_start_s = req.chunk.waypoints[3].time_from_start_s;
+  try {
+    smoother().smooth(req);
+    FAIL() << "expected WaypointsError";
+  } catch (const WaypointsError& e) {
+    EXPECT_NE(std::string(e.what()).find("waypoint 4 time_from_start_s"), std::string::npos) << e.what();
+  }
+  req.chunk = min_jerk_chunk(X0, {0.01, 0.0, 0.0});
+  req.current.velocity(2) = NAN;
+  EXPECT_THROW(smoother().smooth(req), WaypointsError);
+  // A quaternion far from unit length is refused where chunks are made from rows.
+  Eigen::MatrixXd rows(1, 8);
+  rows << 0.5, 0, 0.5, 0.5, 0.5, 0, 0, 0;
+  EXPECT_THROW(cavla::ActionChunk::from_rows(rows, 0.05), cavla::InvalidArgument);
+}
+
+// Property sweep in the style of OMPL's StateSpaceTest: for both modes and seeded random
+// chunks, the start is kept exactly and the result is either valid or refused with a reason.
+TEST(WaypointSmoother, PropertySweepKeepsStartsAndNeverReturnsAnInvalidTrajectory) {
+  std::mt19937 rng(2024);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int accepted = 0;
+  for (SmoothingMode mode : {SmoothingMode::kJoint, SmoothingMode::kCartesian}) {
+    for (int trial = 0; trial < 12; ++trial) {
+      Eigen::VectorXd q = panda().rest_posture();
+      for (int i = 0; i < 7; ++i) q(i) += 0.3 * u(rng);
+      const Eigen::Isometry3d X0 = panda().forward_kinematics(q);
+      const double reach = trial < 8 ? 0.05 : 0.4;  // some chunks beyond the limits
+      SmoothingRequest req;
+      req.options.mode = mode;
+      req.options.final_chunk = trial % 2 == 0;
+      req.current =
+          mode == SmoothingMode::kJoint ? at_rest(q) : SmoothingRequest::cartesian_state(X0, cavla::Vector6d::Zero());
+      req.chunk = min_jerk_chunk(X0, reach * Eigen::Vector3d(u(rng), u(rng), u(rng)), 8, 0.3 * u(rng));
+      const auto r = smoother().smooth(req);
+      if (!r.ok()) {
+        EXPECT_FALSE(r.message.empty());
+        continue;
+      }
+      ++accepted;
+      const auto& s0 = r.trajectory.samples.front();
+      if (mode == SmoothingMode::kJoint) {
+        EXPECT_LT((s0.q - q).norm(), 1e-9);
+        EXPECT_LT(s0.dq.norm(), 1e-9);
+      } else {
+        EXPECT_TRUE(s0.X_BE.isApprox(X0, 1e-9));
+      }
+      const auto v = cavla::validate_trajectory(
+          r.trajectory, panda().limits(),
+          mode == SmoothingMode::kJoint ? std::optional<cavla::JointStart>(joint_start(req.current)) : std::nullopt);
+      EXPECT_TRUE(v.valid) << cavla::to_string(mode) << " trial " << trial << ": " << v.message();
+    }
+  }
+  EXPECT_GE(accepted, 16);
+}
