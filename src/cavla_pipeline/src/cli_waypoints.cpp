@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cavla_common/errors.hpp>
 #include <cavla_common/rotation.hpp>
+#include <cavla_waypoints/reference_path.hpp>
 #include <cavla_waypoints/smoother.hpp>
 #include <cavla_waypoints/validator.hpp>
 #include <chrono>
@@ -216,30 +217,38 @@ void add_bench_verbs(CLI::App& app) {
       ++done;
       if (done % 10 == 0 || done == total) std::cerr << "\rbench waypoints: " << done << "/" << total << std::flush;
     };
-    for (int i = 0; i < a->chunks; ++i) {
-      // Two chunks in a row, as closed-loop replanning sends them: the second is timed.
+    // Closed-loop replanning along seeded smooth paths: a chunk every policy period, smoothed
+    // from the exact state at the hand-off and warm-started. The first chunk of a path starts
+    // cold (IK guess) and is timed separately.
+    std::vector<double> cold_ms;
+    const double period_s = 0.05;
+    for (int path_index = 0; static_cast<int>(joint_ms.size()) < a->chunks; ++path_index) {
       const Eigen::VectorXd q = random_q();
-      SmoothingRequest first;
-      first.current = SmoothingRequest::joint_state(q, zero, zero);
-      first.chunk = random_chunk(robot, q, rng, 0.05);
-      const SmoothingResult r1 = smoother.smooth(first);
-      if (!r1.ok()) continue;
-      SmoothingRequest second;
-      second.current = r1.state_at(0.05, 0.0);
-      second.chunk = random_chunk(robot, r1.spline.evaluate(0.05).position, rng, 0.05);
-      second.warm_start = r1.spline;
-      second.warm_start_offset_s = 0.05;
-      const auto t0 = std::chrono::steady_clock::now();
-      const SmoothingResult r2 = smoother.smooth(second);
-      joint_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-      progress();
-      if (!r2.ok()) continue;
-      err_mm.push_back(r2.max_position_error_m * 1e3);
-      err_deg.push_back(r2.max_rotation_error_rad * 180.0 / M_PI);
-      const TrajectorySample& a_end = r1.trajectory.samples[50];
-      const TrajectorySample& b0 = r2.trajectory.samples.front();
-      handoff.push_back(std::max({(a_end.q - b0.q).cwiseAbs().maxCoeff(), (a_end.dq - b0.dq).cwiseAbs().maxCoeff(),
-                                  (a_end.ddq - b0.ddq).cwiseAbs().maxCoeff()}));
+      const auto path = ReferencePath::random(robot.forward_kinematics(q), a->seed * 1000u + path_index);
+      SmoothingRequest req;
+      req.current = SmoothingRequest::joint_state(q, zero, zero);
+      req.chunk = path.chunk(0.0);
+      auto t0 = std::chrono::steady_clock::now();
+      SmoothingResult previous = smoother.smooth(req);
+      cold_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      for (int step = 1; step <= 10 && previous.ok() && static_cast<int>(joint_ms.size()) < a->chunks; ++step) {
+        req.current = previous.state_at(period_s, 0.0);
+        req.chunk = path.chunk(step * period_s);
+        req.warm_start = previous.spline;
+        req.warm_start_offset_s = period_s;
+        t0 = std::chrono::steady_clock::now();
+        SmoothingResult next = smoother.smooth(req);
+        joint_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+        progress();
+        if (!next.ok()) break;
+        err_mm.push_back(next.max_position_error_m * 1e3);
+        err_deg.push_back(next.max_rotation_error_rad * 180.0 / M_PI);
+        const TrajectorySample& a_end = previous.trajectory.samples[50];
+        const TrajectorySample& b0 = next.trajectory.samples.front();
+        handoff.push_back(std::max({(a_end.q - b0.q).cwiseAbs().maxCoeff(), (a_end.dq - b0.dq).cwiseAbs().maxCoeff(),
+                                    (a_end.ddq - b0.ddq).cwiseAbs().maxCoeff()}));
+        previous = std::move(next);
+      }
     }
     for (int i = 0; i < a->chunks; ++i) {
       const Eigen::VectorXd q = random_q();
@@ -275,6 +284,7 @@ void add_bench_verbs(CLI::App& app) {
     std::cerr << "\n";
     nlohmann::json metrics;
     metrics["smooth_joint_chunk8_ms"] = stats(joint_ms);
+    metrics["smooth_joint_chunk8_cold_ms"] = stats(cold_ms);
     metrics["smooth_cartesian_chunk8_ms"] = stats(cart_ms);
     metrics["tracking_error_mm"] = stats(err_mm);
     metrics["tracking_error_deg"] = stats(err_deg);

@@ -3,6 +3,7 @@
 #include <urdf_parser/urdf_parser.h>
 #include <cavla_common/config.hpp>
 #include <cavla_common/rotation.hpp>
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <kdl/chain.hpp>
@@ -273,9 +274,17 @@ void RobotModel::kinematics(const Eigen::VectorXd& q, Eigen::Isometry3d& X_BE,
                             Eigen::Matrix<double, 6, Eigen::Dynamic>& J) const {
   if (q.size() != num_joints()) throw WaypointsError("kinematics: q has " + std::to_string(q.size()) + " entries");
   // One pass: joint axes and origins in the base frame, then J_i = [z_i; z_i x (p_tip - p_i)].
-  thread_local std::vector<KDL::Frame> frames;
-  impl_->frames(q, frames);
-  X_BE = to_eigen(frames.back());
+  // A fixed-size stack buffer: this runs thousands of times per smoothing call.
+  constexpr unsigned kMaxSegments = 32;
+  const unsigned segments = impl_->chain.getNrOfSegments();
+  if (segments + 1 > kMaxSegments) throw WaypointsError("kinematics: more than 31 segments in the chain");
+  std::array<KDL::Frame, kMaxSegments> frames;
+  frames[0] = KDL::Frame::Identity();
+  for (unsigned k = 0; k < segments; ++k) {
+    const int j = impl_->segment_joint[k];
+    frames[k + 1] = frames[k] * impl_->chain.getSegment(k).pose(j >= 0 ? q(j) : 0.0);
+  }
+  X_BE = to_eigen(frames[segments]);
   J.setZero(6, num_joints());
   const Eigen::Vector3d p_tip = X_BE.translation();
   for (unsigned k = 0; k < impl_->chain.getNrOfSegments(); ++k) {

@@ -67,7 +67,7 @@ struct Problem {
   // Derived.
   std::vector<LinearRow> constraints;
   std::vector<LinearRow> jerk_residuals;  // linear residuals (jerk and velocity), bounds unused
-  Eigen::MatrixXd initial;                // points x dim
+  Eigen::MatrixXd initial;                // points x dim: the guess, also the posture target
 
   int var(int i, int d) const { return i * dim + d; }
   int n() const { return points * dim; }
@@ -140,7 +140,10 @@ struct Problem {
 /// Ipopt's view of a Problem. Gauss-Newton Hessian: 2 sum J_r^T J_r over all residuals.
 class SplineNlp : public Ipopt::TNLP {
  public:
-  explicit SplineNlp(const Problem& pb) : pb_(pb) {
+  /// `rows`: the constraints of `pb` to enforce; `bounds`: whether to enforce position bounds;
+  /// `x0`: the starting point (points x dim).
+  SplineNlp(const Problem& pb, std::vector<int> rows, bool bounds, const Eigen::MatrixXd& x0)
+      : pb_(pb), rows_(std::move(rows)), bounds_(bounds), x0_(x0) {
     const int n = pb_.n();
     hess_index_ = Eigen::MatrixXi::Constant(n, n, -1);
     auto add = [&](int a, int b) {
@@ -168,15 +171,15 @@ class SplineNlp : public Ipopt::TNLP {
         }
       }
     }
-    solution_ = pb_.initial;
+    solution_ = x0_;
   }
 
   bool get_nlp_info(Ipopt::Index& n, Ipopt::Index& m, Ipopt::Index& nnz_jac, Ipopt::Index& nnz_h,
                     IndexStyleEnum& style) override {
     n = pb_.n();
-    m = static_cast<Ipopt::Index>(pb_.constraints.size());
+    m = static_cast<Ipopt::Index>(rows_.size());
     nnz_jac = 0;
-    for (const auto& row : pb_.constraints) nnz_jac += static_cast<Ipopt::Index>(row.terms.size());
+    for (int r : rows_) nnz_jac += static_cast<Ipopt::Index>(pb_.constraints[static_cast<size_t>(r)].terms.size());
     nnz_h = static_cast<Ipopt::Index>(hess_rows_.size());
     style = C_STYLE;
     return true;
@@ -190,14 +193,14 @@ class SplineNlp : public Ipopt::TNLP {
         if (i < 3) {
           x_l[v] = x_u[v] = pb_.start(i, d);  // fixed: Ipopt treats them as parameters
         } else {
-          x_l[v] = pb_.pos_lo(d);
-          x_u[v] = pb_.pos_hi(d);
+          x_l[v] = bounds_ ? pb_.pos_lo(d) : -2e19;  // Ipopt reads |bound| >= 1e19 as none
+          x_u[v] = bounds_ ? pb_.pos_hi(d) : 2e19;
         }
       }
     }
     for (Ipopt::Index j = 0; j < m; ++j) {
-      g_l[j] = pb_.constraints[static_cast<size_t>(j)].lo;
-      g_u[j] = pb_.constraints[static_cast<size_t>(j)].hi;
+      g_l[j] = row(j).lo;
+      g_u[j] = row(j).hi;
     }
     return true;
   }
@@ -207,7 +210,8 @@ class SplineNlp : public Ipopt::TNLP {
     if (!init_x) return false;
     for (int i = 0; i < pb_.points; ++i) {
       for (int d = 0; d < pb_.dim; ++d) {
-        x[pb_.var(i, d)] = i < 3 ? pb_.start(i, d) : std::clamp(pb_.initial(i, d), pb_.pos_lo(d), pb_.pos_hi(d));
+        const double v = bounds_ ? std::clamp(x0_(i, d), pb_.pos_lo(d), pb_.pos_hi(d)) : x0_(i, d);
+        x[pb_.var(i, d)] = i < 3 ? pb_.start(i, d) : v;
       }
     }
     return true;
@@ -228,7 +232,7 @@ class SplineNlp : public Ipopt::TNLP {
   bool eval_g(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Index m, Ipopt::Number* g) override {
     for (Ipopt::Index j = 0; j < m; ++j) {
       double s = 0.0;
-      for (const auto& [v, c] : pb_.constraints[static_cast<size_t>(j)].terms) s += c * x[v];
+      for (const auto& [v, c] : row(j).terms) s += c * x[v];
       g[j] = s;
     }
     return true;
@@ -237,8 +241,8 @@ class SplineNlp : public Ipopt::TNLP {
   bool eval_jac_g(Ipopt::Index, const Ipopt::Number*, bool, Ipopt::Index, Ipopt::Index, Ipopt::Index* rows,
                   Ipopt::Index* cols, Ipopt::Number* values) override {
     Ipopt::Index k = 0;
-    for (size_t j = 0; j < pb_.constraints.size(); ++j) {
-      for (const auto& [v, c] : pb_.constraints[j].terms) {
+    for (size_t j = 0; j < rows_.size(); ++j) {
+      for (const auto& [v, c] : row(static_cast<Ipopt::Index>(j)).terms) {
         if (values) {
           values[k] = c;
         } else {
@@ -328,7 +332,14 @@ class SplineNlp : public Ipopt::TNLP {
     }
   }
 
+  const LinearRow& row(Ipopt::Index j) const {
+    return pb_.constraints[static_cast<size_t>(rows_[static_cast<size_t>(j)])];
+  }
+
   const Problem& pb_;
+  std::vector<int> rows_;
+  bool bounds_;
+  Eigen::MatrixXd x0_;
   Eigen::MatrixXi hess_index_;
   std::vector<Ipopt::Index> hess_rows_, hess_cols_;
   bool evaluated_ = false;
@@ -418,6 +429,9 @@ struct WaypointSmoother::Impl {
       app->Options()->SetStringValue("mu_strategy", "adaptive");
       app->Options()->SetNumericValue("acceptable_tol", 1e-4);
       app->Options()->SetIntegerValue("acceptable_iter", 4);
+      // Ipopt's default lets MUMPS reserve 10x its estimate; for these small systems the
+      // allocation (and its page faults) cost more than the factorization itself.
+      app->Options()->SetIntegerValue("mumps_mem_percent", 50);
       if (std::getenv("CAVLA_IPOPT_DERIVATIVE_TEST")) app->Options()->SetStringValue("derivative_test", "first-order");
       app_ok = app->Initialize() == Ipopt::Solve_Succeeded;
     }
@@ -555,14 +569,52 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
     }
 
     pb.build(o.final_chunk, o.jerk_weight, o.velocity_weight, o.posture_weight_per_rad2);
-    Ipopt::SmartPtr<SplineNlp> nlp = new SplineNlp(pb);
     Ipopt::IpoptApplication* app = impl_->ipopt(o);
     if (!app) {
       failure = "Ipopt could not be initialized";
       break;
     }
-    const Ipopt::ApplicationReturnStatus status = app->OptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(GetRawPtr(nlp)));
-    if (IsValid(app->Statistics())) result.iterations += app->Statistics()->IterationCount();
+    // Constraint screening: solve with the equalities only, then add the limit rows that the
+    // solution violates or nearly reaches, and solve again. A solution of a relaxed problem
+    // that meets every limit is optimal for the full problem; most chunks need one pass.
+    std::vector<int> rows;
+    for (size_t j = 0; j < pb.constraints.size(); ++j) {
+      if (pb.constraints[j].lo == pb.constraints[j].hi) rows.push_back(static_cast<int>(j));
+    }
+    std::vector<char> enabled(pb.constraints.size(), 0);
+    for (int j : rows) enabled[static_cast<size_t>(j)] = 1;
+    bool bounds = false;
+    Eigen::MatrixXd x0 = pb.initial;
+    Ipopt::ApplicationReturnStatus status = Ipopt::Solve_Succeeded;
+    Eigen::MatrixXd solution;
+    for (int pass = 0;; ++pass) {
+      Ipopt::SmartPtr<SplineNlp> nlp = new SplineNlp(pb, rows, bounds, x0);
+      status = app->OptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(GetRawPtr(nlp)));
+      if (IsValid(app->Statistics())) result.iterations += app->Statistics()->IterationCount();
+      if (status != Ipopt::Solve_Succeeded && status != Ipopt::Solved_To_Acceptable_Level) break;
+      solution = nlp->solution();
+      const bool all = rows.size() == pb.constraints.size() && bounds;
+      if (all) break;
+      bool added = false;
+      for (size_t j = 0; j < pb.constraints.size(); ++j) {
+        if (enabled[j]) continue;
+        double v = 0.0;
+        for (const auto& [var, c] : pb.constraints[j].terms) v += c * solution(var / dim, var % dim);
+        // Rows are normalized to [-1, 1]: near-active ones join too, to avoid ping-pong.
+        if (std::abs(v) > 0.9 || pass >= 2) {
+          enabled[j] = 1;
+          rows.push_back(static_cast<int>(j));
+          added = true;
+        }
+      }
+      for (int i = 3; i < pb.points && !bounds; ++i) {
+        for (int d = 0; d < dim; ++d) {
+          if (solution(i, d) < pb.pos_lo(d) || solution(i, d) > pb.pos_hi(d) || pass >= 2) bounds = added = true;
+        }
+      }
+      if (!added) break;
+      x0 = solution;
+    }
     if (status == Ipopt::Infeasible_Problem_Detected) {
       last_reason = "the limits cannot be met from the current state (Ipopt: infeasible)";
       continue;
@@ -573,7 +625,7 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
                     : "Ipopt returned status " + std::to_string(static_cast<int>(status));
       continue;
     }
-    CubicBSpline spline(nlp->solution(), pb.h);
+    CubicBSpline spline(solution, pb.h);
 
     // Tracking error at the waypoints; too large means the timing is too tight for the limits.
     double max_p = 0.0, max_r = 0.0;

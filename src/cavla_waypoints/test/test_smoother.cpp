@@ -2,6 +2,7 @@
 
 #include <cavla_common/errors.hpp>
 #include <cavla_waypoints/errors.hpp>
+#include <cavla_waypoints/reference_path.hpp>
 #include <cavla_waypoints/validator.hpp>
 #include <random>
 
@@ -44,29 +45,33 @@ TEST(WaypointSmoother, TracksAFeasibleChunkWithinTwoMillimetresAndOneDegree) {
 }
 
 TEST(WaypointSmoother, KeepsPositionVelocityAndAccelerationContinuousAcrossChunks) {
-  const Eigen::Isometry3d X0 = panda().forward_kinematics(panda().rest_posture());
-  SmoothingRequest first;
-  first.current = at_rest(panda().rest_posture());
-  first.chunk = min_jerk_chunk(X0, {0.06, 0.0, -0.03});
-  const auto a = smoother().smooth(first);
-  ASSERT_TRUE(a.ok()) << a.message;
-  // Closed-loop replanning: the next chunk starts one policy period later, from the exact state
-  // of the running trajectory, and heads somewhere slightly different.
-  const double handoff_s = 0.05;
-  SmoothingRequest second;
-  second.current = a.state_at(handoff_s, 0.0);
-  second.chunk = min_jerk_chunk(a.trajectory.samples[50].X_BE, {0.03, 0.02, -0.02});
-  second.warm_start = a.spline;
-  second.warm_start_offset_s = handoff_s;
-  const auto b = smoother().smooth(second);
-  ASSERT_TRUE(b.ok()) << b.message;
-  const auto& end_of_a = a.trajectory.samples[50];
-  const auto& start_of_b = b.trajectory.samples.front();
-  EXPECT_NEAR(end_of_a.t_s, handoff_s, 1e-12);
-  EXPECT_LT((end_of_a.q - start_of_b.q).cwiseAbs().maxCoeff(), 1e-9);
-  EXPECT_LT((end_of_a.dq - start_of_b.dq).cwiseAbs().maxCoeff(), 1e-9);
-  EXPECT_LT((end_of_a.ddq - start_of_b.ddq).cwiseAbs().maxCoeff(), 1e-9);
-  EXPECT_TRUE(cavla::validate_trajectory(b.trajectory, panda().limits(), joint_start(second.current)).valid);
+  // Closed-loop replanning: every policy period a new chunk, smoothed from the exact state of
+  // the running trajectory at the hand-off, warm-started from the previous solution.
+  const Eigen::VectorXd q0 = panda().rest_posture();
+  const auto path = cavla::ReferencePath::random(panda().forward_kinematics(q0), 7);
+  const double period_s = 0.05;
+  SmoothingRequest req;
+  req.current = at_rest(q0);
+  req.chunk = path.chunk(0.0);
+  cavla::SmoothingResult previous = smoother().smooth(req);
+  ASSERT_TRUE(previous.ok()) << previous.message;
+  for (int step = 1; step <= 6; ++step) {
+    req.current = previous.state_at(period_s, 0.0);
+    req.chunk = path.chunk(step * period_s);
+    req.warm_start = previous.spline;
+    req.warm_start_offset_s = period_s;
+    const auto next = smoother().smooth(req);
+    ASSERT_TRUE(next.ok()) << "step " << step << ": " << next.message;
+    const auto& end_of_previous = previous.trajectory.samples[50];
+    const auto& start_of_next = next.trajectory.samples.front();
+    EXPECT_NEAR(end_of_previous.t_s, period_s, 1e-12);
+    EXPECT_LT((end_of_previous.q - start_of_next.q).cwiseAbs().maxCoeff(), 1e-9) << step;
+    EXPECT_LT((end_of_previous.dq - start_of_next.dq).cwiseAbs().maxCoeff(), 1e-9) << step;
+    EXPECT_LT((end_of_previous.ddq - start_of_next.ddq).cwiseAbs().maxCoeff(), 1e-9) << step;
+    EXPECT_TRUE(cavla::validate_trajectory(next.trajectory, panda().limits(), joint_start(req.current)).valid);
+    EXPECT_LE(next.max_position_error_m, 0.002) << step;
+    previous = next;
+  }
 }
 
 TEST(WaypointSmoother, SlowsDownOrRefusesAChunkTooFastForTheLimits) {
