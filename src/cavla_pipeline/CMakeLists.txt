@@ -13,8 +13,10 @@ set(CMAKE_INSTALL_RPATH_USE_LINK_PATH ON)
 add_executable(cavla
   src/main.cpp
   src/cli_episode.cpp
+  src/cli_replay.cpp
   src/cli_task.cpp
-  src/cli_waypoints.cpp)
+  src/cli_waypoints.cpp
+  src/plot.cpp)
 cavla_target_defaults(cavla)
 target_compile_definitions(cavla PRIVATE CAVLA_BUILD_TYPE="${CMAKE_BUILD_TYPE}")
 target_link_libraries(cavla PRIVATE cavla_common::cavla_common cavla_waypoints::cavla_waypoints CLI11::CLI11 opencv_core opencv_imgproc opencv_imgcodecs)

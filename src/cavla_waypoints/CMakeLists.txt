@@ -17,6 +17,7 @@ set(CMAKE_INSTALL_RPATH_USE_LINK_PATH ON)
 add_library(cavla_waypoints SHARED
   src/bspline.cpp
   src/reference_path.cpp
+  src/replay.cpp
   src/robot_model.cpp
   src/smoother.cpp
   src/validator.cpp)

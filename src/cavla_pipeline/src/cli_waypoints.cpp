@@ -220,7 +220,7 @@ void add_bench_verbs(CLI::App& app) {
     // Closed-loop replanning along seeded smooth paths: a chunk every policy period, smoothed
     // from the exact state at the hand-off and warm-started. The first chunk of a path starts
     // cold (IK guess) and is timed separately.
-    std::vector<double> cold_ms;
+    std::vector<double> cold_ms, iterations;
     const double period_s = 0.05;
     for (int path_index = 0; static_cast<int>(joint_ms.size()) < a->chunks; ++path_index) {
       const Eigen::VectorXd q = random_q();
@@ -239,6 +239,7 @@ void add_bench_verbs(CLI::App& app) {
         t0 = std::chrono::steady_clock::now();
         SmoothingResult next = smoother.smooth(req);
         joint_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+        iterations.push_back(next.iterations);
         progress();
         if (!next.ok()) break;
         err_mm.push_back(next.max_position_error_m * 1e3);
@@ -285,6 +286,7 @@ void add_bench_verbs(CLI::App& app) {
     nlohmann::json metrics;
     metrics["smooth_joint_chunk8_ms"] = stats(joint_ms);
     metrics["smooth_joint_chunk8_cold_ms"] = stats(cold_ms);
+    metrics["smooth_joint_ipopt_iterations_count"] = stats(iterations);
     metrics["smooth_cartesian_chunk8_ms"] = stats(cart_ms);
     metrics["tracking_error_mm"] = stats(err_mm);
     metrics["tracking_error_deg"] = stats(err_deg);

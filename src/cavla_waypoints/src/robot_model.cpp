@@ -1,9 +1,9 @@
 #include "cavla_waypoints/robot_model.hpp"
 
 #include <urdf_parser/urdf_parser.h>
+#include <array>
 #include <cavla_common/config.hpp>
 #include <cavla_common/rotation.hpp>
-#include <array>
 #include <cmath>
 #include <filesystem>
 #include <kdl/chain.hpp>

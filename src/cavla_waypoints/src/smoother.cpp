@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "cavla_waypoints/errors.hpp"
+#include "cavla_waypoints/validator.hpp"
 
 namespace cavla {
 namespace {
@@ -143,43 +144,76 @@ class SplineNlp : public Ipopt::TNLP {
   /// `rows`: the constraints of `pb` to enforce; `bounds`: whether to enforce position bounds;
   /// `x0`: the starting point (points x dim).
   SplineNlp(const Problem& pb, std::vector<int> rows, bool bounds, const Eigen::MatrixXd& x0)
-      : pb_(pb), rows_(std::move(rows)), bounds_(bounds), x0_(x0) {
-    const int n = pb_.n();
-    hess_index_ = Eigen::MatrixXi::Constant(n, n, -1);
+      : p_(&pb), rows_(std::move(rows)), bounds_(bounds), x0_(x0) {
+    hessian_structure(pb, hess_index_, hess_rows_, hess_cols_);
+    solution_ = x0_;
+  }
+
+  /// Whether `pb` with these rows and bounds has exactly this NLP's structure, so that Ipopt
+  /// can re-solve it with the objects (and MUMPS analysis) of the previous solve.
+  bool same_structure(const Problem& pb, const std::vector<int>& rows, bool bounds) const {
+    if (pb.n() != p_->n() || rows != rows_ || bounds != bounds_) return false;
+    for (size_t j = 0; j < rows.size(); ++j) {
+      const auto& a = pb.constraints[static_cast<size_t>(rows[j])].terms;
+      const auto& b = row(static_cast<Ipopt::Index>(j)).terms;
+      if (a.size() != b.size()) return false;
+      for (size_t k = 0; k < a.size(); ++k) {
+        if (a[k].first != b[k].first) return false;
+      }
+    }
+    Eigen::MatrixXi index;
+    std::vector<Ipopt::Index> r, c;
+    hessian_structure(pb, index, r, c);
+    return r == hess_rows_ && c == hess_cols_;
+  }
+
+  /// Points this NLP at a new problem of the same structure.
+  void reset(const Problem& pb, const Eigen::MatrixXd& x0) {
+    p_ = &pb;
+    x0_ = x0;
+    solution_ = x0;
+    evaluated_ = false;
+  }
+
+  static void hessian_structure(const Problem& pb, Eigen::MatrixXi& index, std::vector<Ipopt::Index>& rows,
+                                std::vector<Ipopt::Index>& cols) {
+    const int n = pb.n();
+    rows.clear();
+    cols.clear();
+    index = Eigen::MatrixXi::Constant(n, n, -1);
     auto add = [&](int a, int b) {
       const int r = std::max(a, b), c = std::min(a, b);
-      if (hess_index_(r, c) < 0) {
-        hess_index_(r, c) = static_cast<int>(hess_rows_.size());
-        hess_rows_.push_back(r);
-        hess_cols_.push_back(c);
+      if (index(r, c) < 0) {
+        index(r, c) = static_cast<int>(rows.size());
+        rows.push_back(r);
+        cols.push_back(c);
       }
     };
-    for (const auto& row : pb_.jerk_residuals) {
+    for (const auto& row : pb.jerk_residuals) {
       for (const auto& a : row.terms) {
         for (const auto& b : row.terms) add(a.first, b.first);
       }
     }
-    for (double tk : pb_.t) {
+    for (double tk : pb.t) {
       int first;
       double w[4];
-      CubicBSpline::basis(tk, pb_.h, pb_.segments, 0, first, w);
+      CubicBSpline::basis(tk, pb.h, pb.segments, 0, first, w);
       for (int i = 0; i < 4; ++i) {
         for (int j = 0; j < 4; ++j) {
-          for (int a = 0; a < pb_.dim; ++a) {
-            for (int b = 0; b < pb_.dim; ++b) add(pb_.var(first + i, a), pb_.var(first + j, b));
+          for (int a = 0; a < pb.dim; ++a) {
+            for (int b = 0; b < pb.dim; ++b) add(pb.var(first + i, a), pb.var(first + j, b));
           }
         }
       }
     }
-    solution_ = x0_;
   }
 
   bool get_nlp_info(Ipopt::Index& n, Ipopt::Index& m, Ipopt::Index& nnz_jac, Ipopt::Index& nnz_h,
                     IndexStyleEnum& style) override {
-    n = pb_.n();
+    n = p_->n();
     m = static_cast<Ipopt::Index>(rows_.size());
     nnz_jac = 0;
-    for (int r : rows_) nnz_jac += static_cast<Ipopt::Index>(pb_.constraints[static_cast<size_t>(r)].terms.size());
+    for (int r : rows_) nnz_jac += static_cast<Ipopt::Index>(p_->constraints[static_cast<size_t>(r)].terms.size());
     nnz_h = static_cast<Ipopt::Index>(hess_rows_.size());
     style = C_STYLE;
     return true;
@@ -187,14 +221,14 @@ class SplineNlp : public Ipopt::TNLP {
 
   bool get_bounds_info(Ipopt::Index, Ipopt::Number* x_l, Ipopt::Number* x_u, Ipopt::Index m, Ipopt::Number* g_l,
                        Ipopt::Number* g_u) override {
-    for (int i = 0; i < pb_.points; ++i) {
-      for (int d = 0; d < pb_.dim; ++d) {
-        const int v = pb_.var(i, d);
+    for (int i = 0; i < p_->points; ++i) {
+      for (int d = 0; d < p_->dim; ++d) {
+        const int v = p_->var(i, d);
         if (i < 3) {
-          x_l[v] = x_u[v] = pb_.start(i, d);  // fixed: Ipopt treats them as parameters
+          x_l[v] = x_u[v] = p_->start(i, d);  // fixed: Ipopt treats them as parameters
         } else {
-          x_l[v] = bounds_ ? pb_.pos_lo(d) : -2e19;  // Ipopt reads |bound| >= 1e19 as none
-          x_u[v] = bounds_ ? pb_.pos_hi(d) : 2e19;
+          x_l[v] = bounds_ ? p_->pos_lo(d) : -2e19;  // Ipopt reads |bound| >= 1e19 as none
+          x_u[v] = bounds_ ? p_->pos_hi(d) : 2e19;
         }
       }
     }
@@ -208,10 +242,10 @@ class SplineNlp : public Ipopt::TNLP {
   bool get_starting_point(Ipopt::Index, bool init_x, Ipopt::Number* x, bool, Ipopt::Number*, Ipopt::Number*,
                           Ipopt::Index, bool, Ipopt::Number*) override {
     if (!init_x) return false;
-    for (int i = 0; i < pb_.points; ++i) {
-      for (int d = 0; d < pb_.dim; ++d) {
-        const double v = bounds_ ? std::clamp(x0_(i, d), pb_.pos_lo(d), pb_.pos_hi(d)) : x0_(i, d);
-        x[pb_.var(i, d)] = i < 3 ? pb_.start(i, d) : v;
+    for (int i = 0; i < p_->points; ++i) {
+      for (int d = 0; d < p_->dim; ++d) {
+        const double v = bounds_ ? std::clamp(x0_(i, d), p_->pos_lo(d), p_->pos_hi(d)) : x0_(i, d);
+        x[p_->var(i, d)] = i < 3 ? p_->start(i, d) : v;
       }
     }
     return true;
@@ -273,9 +307,9 @@ class SplineNlp : public Ipopt::TNLP {
   void finalize_solution(Ipopt::SolverReturn, Ipopt::Index, const Ipopt::Number* x, const Ipopt::Number*,
                          const Ipopt::Number*, Ipopt::Index, const Ipopt::Number*, const Ipopt::Number*, Ipopt::Number,
                          const Ipopt::IpoptData*, Ipopt::IpoptCalculatedQuantities*) override {
-    solution_.resize(pb_.points, pb_.dim);
-    for (int i = 0; i < pb_.points; ++i) {
-      for (int d = 0; d < pb_.dim; ++d) solution_(i, d) = x[pb_.var(i, d)];
+    solution_.resize(p_->points, p_->dim);
+    for (int i = 0; i < p_->points; ++i) {
+      for (int d = 0; d < p_->dim; ++d) solution_(i, d) = x[p_->var(i, d)];
     }
   }
 
@@ -295,7 +329,7 @@ class SplineNlp : public Ipopt::TNLP {
       if (a < b) return;  // lower triangle only; callers visit both orders
       hess_[static_cast<size_t>(hess_index_(a, b))] += v;
     };
-    for (const auto& row : pb_.jerk_residuals) {
+    for (const auto& row : p_->jerk_residuals) {
       double res = row.constant;
       for (const auto& [v, c] : row.terms) res += c * x[v];
       f_ += res * res;
@@ -304,27 +338,27 @@ class SplineNlp : public Ipopt::TNLP {
         for (const auto& [vb, cb] : row.terms) hess_add(va, vb, 2.0 * ca * cb);
       }
     }
-    Eigen::VectorXd coords(pb_.dim);
+    Eigen::VectorXd coords(p_->dim);
     Eigen::Matrix<double, 6, 1> res;
     Matrix6X G;
-    for (size_t k = 0; k < pb_.t.size(); ++k) {
+    for (size_t k = 0; k < p_->t.size(); ++k) {
       int first;
       double w[4];
-      CubicBSpline::basis(pb_.t[k], pb_.h, pb_.segments, 0, first, w);
+      CubicBSpline::basis(p_->t[k], p_->h, p_->segments, 0, first, w);
       coords.setZero();
       for (int i = 0; i < 4; ++i) {
-        for (int d = 0; d < pb_.dim; ++d) coords(d) += w[i] * x[pb_.var(first + i, d)];
+        for (int d = 0; d < p_->dim; ++d) coords(d) += w[i] * x[p_->var(first + i, d)];
       }
-      pb_.tracking(coords, k, res, G);
+      p_->tracking(coords, k, res, G);
       f_ += res.squaredNorm();
       const Eigen::VectorXd g = 2.0 * G.transpose() * res;
       const Eigen::MatrixXd GtG = 2.0 * G.transpose() * G;
       for (int i = 0; i < 4; ++i) {
-        for (int a = 0; a < pb_.dim; ++a) {
-          grad_(pb_.var(first + i, a)) += w[i] * g(a);
+        for (int a = 0; a < p_->dim; ++a) {
+          grad_(p_->var(first + i, a)) += w[i] * g(a);
           for (int j = 0; j < 4; ++j) {
-            for (int b = 0; b < pb_.dim; ++b) {
-              hess_add(pb_.var(first + i, a), pb_.var(first + j, b), w[i] * w[j] * GtG(a, b));
+            for (int b = 0; b < p_->dim; ++b) {
+              hess_add(p_->var(first + i, a), p_->var(first + j, b), w[i] * w[j] * GtG(a, b));
             }
           }
         }
@@ -333,10 +367,10 @@ class SplineNlp : public Ipopt::TNLP {
   }
 
   const LinearRow& row(Ipopt::Index j) const {
-    return pb_.constraints[static_cast<size_t>(rows_[static_cast<size_t>(j)])];
+    return p_->constraints[static_cast<size_t>(rows_[static_cast<size_t>(j)])];
   }
 
-  const Problem& pb_;
+  const Problem* p_;
   std::vector<int> rows_;
   bool bounds_;
   Eigen::MatrixXd x0_;
@@ -416,6 +450,7 @@ struct WaypointSmoother::Impl {
   // Created once: building an IpoptApplication registers every Ipopt option, which costs more
   // than solving a chunk. This is why a smoother must not be shared between threads.
   Ipopt::SmartPtr<Ipopt::IpoptApplication> app;
+  Ipopt::SmartPtr<SplineNlp> last_nlp;  // re-solved in place when the next problem has its structure
   bool app_ok = false;
   int max_iterations = -1;
   double tolerance = -1.0;
@@ -446,7 +481,7 @@ struct WaypointSmoother::Impl {
 };
 
 WaypointSmoother::WaypointSmoother(RobotModel robot)
-    : impl_(std::make_unique<Impl>(Impl{std::move(robot), {}, false, -1, -1.0})) {}
+    : impl_(std::make_unique<Impl>(Impl{std::move(robot), {}, {}, false, -1, -1.0})) {}
 WaypointSmoother::~WaypointSmoother() = default;
 WaypointSmoother::WaypointSmoother(WaypointSmoother&&) noexcept = default;
 WaypointSmoother& WaypointSmoother::operator=(WaypointSmoother&&) noexcept = default;
@@ -550,7 +585,16 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
       // A control point sits roughly at the curve value at knot i - 1.
       const double ti = (i - 1) * pb.h;
       if (req.warm_start) {
-        pb.initial.row(i) = req.warm_start->evaluate(req.warm_start_offset_s + ti).position.transpose();
+        const CubicBSpline& w = *req.warm_start;
+        const double shift = req.warm_start_offset_s / w.knot_spacing_s();
+        const int m = static_cast<int>(std::lround(shift));
+        if (std::abs(w.knot_spacing_s() - pb.h) < 1e-12 && std::abs(shift - m) < 1e-9 &&
+            i + m < w.control_points().rows()) {
+          // Same knots, shifted by whole intervals: the previous control points are exact.
+          pb.initial.row(i) = w.control_points().row(i + m);
+        } else {
+          pb.initial.row(i) = w.evaluate(req.warm_start_offset_s + ti).position.transpose();
+        }
       } else {
         Eigen::VectorXd c = guess.back();
         double prev_t = 0.0;
@@ -588,8 +632,14 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
     Ipopt::ApplicationReturnStatus status = Ipopt::Solve_Succeeded;
     Eigen::MatrixXd solution;
     for (int pass = 0;; ++pass) {
-      Ipopt::SmartPtr<SplineNlp> nlp = new SplineNlp(pb, rows, bounds, x0);
-      status = app->OptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(GetRawPtr(nlp)));
+      Ipopt::SmartPtr<SplineNlp>& nlp = impl_->last_nlp;
+      if (IsValid(nlp) && nlp->same_structure(pb, rows, bounds)) {
+        nlp->reset(pb, x0);
+        status = app->ReOptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(GetRawPtr(nlp)));
+      } else {
+        nlp = new SplineNlp(pb, rows, bounds, x0);
+        status = app->OptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(GetRawPtr(nlp)));
+      }
       if (IsValid(app->Statistics())) result.iterations += app->Statistics()->IterationCount();
       if (status != Ipopt::Solve_Succeeded && status != Ipopt::Solved_To_Acceptable_Level) break;
       solution = nlp->solution();
@@ -691,6 +741,20 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
         if (pb.t[k] <= t + 1e-12) out.gripper = req.chunk.waypoints[k].gripper;
       }
       traj.samples.push_back(std::move(out));
+    }
+    // The spline meets the joint limits by construction; the TCP speed and the workspace are
+    // checked on the dense samples. Too fast: stretch time. Outside the workspace: refuse.
+    const ValidationResult check =
+        validate_trajectory(traj, L,
+                            joint ? std::optional<JointStart>(JointStart{req.current.position, req.current.velocity,
+                                                                         req.current.acceleration})
+                                  : std::nullopt);
+    if (!check.valid) {
+      last_reason = "the smoothed trajectory fails validation: " + check.message();
+      traj.samples.clear();
+      result.status = SmoothingStatus::kInfeasible;
+      if (check.violation->quantity == "workspace" || check.violation->quantity == "position") break;
+      continue;
     }
     break;
   }
