@@ -4,6 +4,7 @@ project(cavla_common VERSION 0.1.0 LANGUAGES CXX)
 include(cmake/CavlaTargetDefaults.cmake)
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
+set(CMAKE_INSTALL_RPATH_USE_LINK_PATH ON)
 
 find_package(Eigen3 REQUIRED NO_MODULE)
 find_package(nlohmann_json REQUIRED)
@@ -33,6 +34,7 @@ target_compile_definitions(cavla_common PRIVATE ${HDF5_DEFINITIONS})
 
 option(CAVLA_BUILD_EXAMPLES "Build the numbered examples" ON)
 if(CAVLA_BUILD_EXAMPLES)
+  # The examples link the library in the build tree; installed ones find it through RPATH.
   foreach(example 01_parse_task 02_write_synthetic_episode)
     add_executable(cavla_common_${example} examples/${example}.cpp)
     cavla_target_defaults(cavla_common_${example})

@@ -88,9 +88,10 @@ int main(int argc, char** argv) {
       bool closed;
       int steps;
     };
-    const std::vector<Key> keys = {{home, false, 1}, {above_grasp, false, 12}, {grasp, false, 8},
-                                   {grasp, true, 5}, {above_grasp, true, 8},   {above_place, true, 12},
-                                   {place, true, 8}, {place, false, 5},        {above_place, false, 8}};
+    // Durations keep the TCP's peak acceleration near 2 m/s^2, which the Panda's joint limits allow.
+    const std::vector<Key> keys = {{home, false, 1},  {above_grasp, false, 18}, {grasp, false, 12},
+                                   {grasp, true, 6},  {above_grasp, true, 12},  {above_place, true, 18},
+                                   {place, true, 12}, {place, false, 6},        {above_place, false, 12}};
     const Eigen::Quaterniond q_down(0.0, 1.0, 0.0, 0.0);  // TCP z axis pointing down
     const double open_width_m = 0.08, grasp_width_m = 2 * object_half.x();
 

@@ -7,7 +7,7 @@ namespace cavla {
 
 ReferencePath ReferencePath::random(const Eigen::Isometry3d& X_BE0, std::uint64_t seed, double max_amplitude_m) {
   std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<double> a(-max_amplitude_m, max_amplitude_m), w(1.5, 4.0), yaw(-0.3, 0.3);
+  std::uniform_real_distribution<double> a(-max_amplitude_m, max_amplitude_m), w(1.0, 2.5), yaw(-0.3, 0.3);
   ReferencePath p;
   p.X_BE0 = X_BE0;
   p.amplitude_m = Eigen::Vector3d(a(rng), a(rng), a(rng));

@@ -68,7 +68,7 @@ struct Problem {
   // Derived.
   std::vector<LinearRow> constraints;
   std::vector<LinearRow> jerk_residuals;  // linear residuals (jerk and velocity), bounds unused
-  Eigen::MatrixXd initial;                // points x dim: the guess, also the posture target
+  Eigen::MatrixXd initial;                // points x dim: the starting point
 
   int var(int i, int d) const { return i * dim + d; }
   int n() const { return points * dim; }
@@ -78,12 +78,14 @@ struct Problem {
   void build(bool final_chunk, double jerk_weight, double velocity_weight, double posture_weight) {
     constraints.clear();
     jerk_residuals.clear();
-    // Posture term toward the initial guess (IK or warm start): it resolves the arm's
-    // redundancy, where tracking is flat and a Gauss-Newton step would overshoot.
+    // Posture term toward the current configuration: it resolves the arm's redundancy (the
+    // null space, where tracking is flat and a Gauss-Newton step would overshoot) with the least
+    // self-motion. Anchoring to the previous plan instead would carry its self-motion along.
     const double sp = std::sqrt(posture_weight);
     for (int i = 3; i < points; ++i) {
-      for (int d = 0; d < dim && robot; ++d)
-        jerk_residuals.push_back({{{var(i, d), sp}}, 0.0, 0.0, -sp * initial(i, d)});
+      for (int d = 0; d < dim && robot; ++d) {
+        jerk_residuals.push_back({{{var(i, d), sp}}, 0.0, 0.0, -sp * start(1, d)});
+      }
     }
     const double h2 = h * h, h3 = h2 * h;
     for (int d = 0; d < dim; ++d) {
@@ -554,7 +556,7 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
     for (size_t k = 0; k < req.chunk.waypoints.size(); ++k) {
       if (joint) {
         IkOptions ik;
-        ik.restarts = 2;
+        ik.restarts = 0;  // random restarts would jump between redundancy branches
         const IkResult r = robot.inverse_kinematics(req.chunk.waypoints[k].X_BE, seed, ik);
         seed = r.q;  // best attempt even when not converged: it is only a starting point
         guess.push_back(seed);

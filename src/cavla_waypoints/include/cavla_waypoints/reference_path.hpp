@@ -18,7 +18,8 @@ struct ReferencePath {
   double yaw_omega_rad_s = 1.0;
 
   /// A seeded random path from X_BE0 with amplitudes up to `max_amplitude_m` and angular
-  /// frequencies in [1.5, 4] rad/s (peak speeds of a few tens of cm/s).
+  /// frequencies in [1, 2.5] rad/s: peak TCP speeds up to about 0.35 m/s and accelerations up to
+  /// about 0.9 m/s^2 per axis, the range of tabletop demonstrations.
   static ReferencePath random(const Eigen::Isometry3d& X_BE0, std::uint64_t seed, double max_amplitude_m = 0.08);
 
   Eigen::Isometry3d pose(double t_s) const;

@@ -59,7 +59,8 @@ struct SmoothingOptions {
   int knots_per_waypoint = 1;      ///< knot spacing = chunk period / this
   bool final_chunk = false;        ///< end at rest (zero velocity and acceleration)
   // Objective weights.
-  double jerk_weight = 1.0;               ///< on (jerk / jerk limit)^2, integrated over time
+  double jerk_weight = 100.0;             ///< on (jerk / jerk limit)^2 integrated over time; the limits
+                                          ///< are far above comfortable jerk, hence the weight
   double velocity_weight = 1e-3;          ///< on (velocity / velocity limit)^2, integrated
   double posture_weight_per_rad2 = 1.0;   ///< joint mode: toward the IK / warm-start posture
   double position_weight_per_m2 = 1e6;    ///< on squared waypoint position error
