@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The README's main-job command. At this stage of the workspace it installs, builds, and runs
-# the `cavla` command on the bundled data: the LIBERO-Object tasks and a recorded episode.
+# the `cavla` command on the bundled data: the LIBERO-Object tasks, a recorded episode, and a
+# replay of that episode's waypoints through the trajectory smoother.
 # Everything printed is computed from the files. Outputs go to runs/demo/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -9,7 +10,7 @@ cd "$(dirname "$0")/.."
 ./scripts/build.sh
 cavla=install/cavla_pipeline/bin/cavla
 out=runs/demo
-mkdir -p "$out"
+mkdir -p "$out/replay"
 
 step() { printf '\n=== %s\n' "$*"; }
 
@@ -49,5 +50,20 @@ PY
 
 step "A frame of the episode: RGB | depth | segmentation per camera -> $out/frame_step30.png"
 "$cavla" episode frame "$episode" --step 30 --out "$out/frame_step30.png"
+
+step "Replay the demo's ground-truth waypoints through the Ipopt smoother (8-waypoint chunks at 20 Hz,
+    replanned every 0.05 s from the exact hand-off state) -> $out/replay/"
+"$cavla" replay --episode "$episode" --out "$out/replay" > /dev/null
+/usr/bin/python3 - "$out/replay/metrics.json" <<'PY'
+import json, sys
+m = json.load(open(sys.argv[1]))
+print(f'{m["steps"]} steps in {m["chunks"]} chunks ({m["slowed_down"]} slowed down, {m["refused"]} refused); '
+      f'executed trajectory: {m["validation"]}')
+print(f'ADE {m["ade_m"]*1e3:.3f} mm, FDE {m["fde_m"]*1e3:.3f} mm, rotation mean/max '
+      f'{m["rot_mean_deg"]:.3f}/{m["rot_max_deg"]:.3f} deg, DTW {m["dtw_m"]*1e3:.3f} mm, '
+      f'Frechet {m["frechet_m"]*1e3:.3f} mm, gripper accuracy {m["gripper_accuracy"]:.2f}')
+print(f'chunk solve time: median {m["chunk_solve_ms_p50"]:.2f} ms, max {m["chunk_solve_ms_max"]:.2f} ms')
+print("plots: positions.png paths.png joints.png gripper.png, summary: report.md")
+PY
 
 printf '\ndemo.sh: done; outputs in %s/\n' "$out"

@@ -48,6 +48,7 @@ if(BUILD_TESTING)
   find_package(GTest REQUIRED)
   add_executable(cavla_waypoints_tests
     test/test_bspline.cpp
+    test/test_replay.cpp
     test/test_robot_model.cpp
     test/test_smoother.cpp
     test/test_validator.cpp)

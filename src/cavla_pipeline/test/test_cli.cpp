@@ -136,7 +136,7 @@ TEST(CavlaCli, BadInputExitsNonZeroWithAMessage) {
 
 TEST(CavlaCli, EveryVerbHasHelp) {
   for (const std::string verb : {"", "task", "task show", "task list", "episode", "episode info", "episode frame",
-                                 "waypoints", "waypoints smooth", "bench", "bench waypoints"}) {
+                                 "waypoints", "waypoints smooth", "bench", "bench waypoints", "replay"}) {
     const CliRun r = cavla(verb + " --help");
     EXPECT_EQ(r.exit_code, 0) << verb;
     EXPECT_NE(r.out.find("Usage"), std::string::npos) << verb << ": " << r.out;
@@ -182,4 +182,22 @@ TEST(CavlaCli, WaypointsSmoothRefusesAMalformedCsvNamingTheLine) {
                          " --out /dev/null");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find(in + ":3:1: expected 9 columns"), std::string::npos) << r.err;
+}
+
+TEST(CavlaCli, ReplayWritesMetricsPlotsAndAReport) {
+  const std::string dir = (fs::path(::testing::TempDir()) / "replay").string();
+  fs::remove_all(dir);
+  const CliRun r = cavla("replay --robot " + std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --episode " +
+                         kEpisode + " --out " + dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  for (const char* key :
+       {"ade_m", "fde_m", "rot_mean_deg", "rot_max_deg", "dtw_m", "frechet_m", "gripper_accuracy", "duration_ratio"}) {
+    EXPECT_TRUE(j.contains(key)) << key;
+  }
+  EXPECT_LE(j["ade_m"].get<double>(), 0.005);
+  EXPECT_EQ(j["executed_valid"], true);
+  for (const char* file : {"metrics.json", "positions.png", "paths.png", "joints.png", "gripper.png", "report.md"}) {
+    EXPECT_TRUE(fs::exists(dir + "/" + file)) << file;
+  }
 }
