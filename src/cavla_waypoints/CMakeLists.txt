@@ -5,6 +5,7 @@ find_package(cavla_common REQUIRED)
 find_package(Eigen3 REQUIRED NO_MODULE)
 find_package(orocos_kdl REQUIRED)
 find_package(urdfdom REQUIRED)
+find_package(ompl REQUIRED)  # no imported target: OMPL_INCLUDE_DIRS and OMPL_LIBRARIES
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
 # kdl_parser's CMake config is catkin-generated and drags ROS 1 packages; find it directly.
@@ -16,6 +17,7 @@ set(CMAKE_INSTALL_RPATH_USE_LINK_PATH ON)
 
 add_library(cavla_waypoints SHARED
   src/bspline.cpp
+  src/reach.cpp
   src/reference_path.cpp
   src/replay.cpp
   src/robot_model.cpp
@@ -26,11 +28,12 @@ cavla_target_defaults(cavla_waypoints)
 target_include_directories(cavla_waypoints PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-# KDL, urdfdom and Ipopt stay out of the public headers (pimpl), so they link privately.
-target_include_directories(cavla_waypoints SYSTEM PRIVATE ${orocos_kdl_INCLUDE_DIRS} ${KDL_PARSER_INCLUDE_DIR})
+# KDL, urdfdom, Ipopt and OMPL stay out of the public headers (pimpl), so they link privately.
+target_include_directories(cavla_waypoints SYSTEM PRIVATE ${orocos_kdl_INCLUDE_DIRS} ${KDL_PARSER_INCLUDE_DIR}
+  ${OMPL_INCLUDE_DIRS})
 target_link_libraries(cavla_waypoints
   PUBLIC cavla_common::cavla_common Eigen3::Eigen
-  PRIVATE ${orocos_kdl_LIBRARIES} ${KDL_PARSER_LIBRARY} urdfdom::urdfdom_model PkgConfig::IPOPT)
+  PRIVATE ${orocos_kdl_LIBRARIES} ${KDL_PARSER_LIBRARY} urdfdom::urdfdom_model PkgConfig::IPOPT ${OMPL_LIBRARIES})
 
 option(CAVLA_BUILD_EXAMPLES "Build the numbered examples" ON)
 if(CAVLA_BUILD_EXAMPLES)
@@ -48,6 +51,7 @@ if(BUILD_TESTING)
   find_package(GTest REQUIRED)
   add_executable(cavla_waypoints_tests
     test/test_bspline.cpp
+    test/test_reach.cpp
     test/test_replay.cpp
     test/test_robot_model.cpp
     test/test_smoother.cpp

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cavla_common/errors.hpp>
 #include <cavla_common/rotation.hpp>
+#include <cavla_waypoints/reach.hpp>
 #include <cavla_waypoints/reference_path.hpp>
 #include <cavla_waypoints/smoother.hpp>
 #include <cavla_waypoints/validator.hpp>
@@ -88,6 +89,19 @@ nlohmann::json stats(std::vector<double> v) {
   for (double x : v) sum += x;
   return {{"p50", pct(0.5)}, {"p99", pct(0.99)},       {"min", v.front()},
           {"max", v.back()}, {"mean", sum / v.size()}, {"n", v.size()}};
+}
+
+/// The "machine" block of every bench JSON.
+nlohmann::json machine_json() {
+  std::string cpu = "unknown";
+  std::ifstream cpuinfo("/proc/cpuinfo");
+  for (std::string line; std::getline(cpuinfo, line);) {
+    if (line.rfind("model name", 0) == 0) {
+      cpu = line.substr(line.find(':') + 2);
+      break;
+    }
+  }
+  return {{"cores", std::thread::hardware_concurrency()}, {"cpu", cpu}, {"build_type", CAVLA_BUILD_TYPE}};
 }
 
 /// A seeded random feasible chunk: minimum-jerk motion of up to `reach_m` from the pose at q.
@@ -296,19 +310,82 @@ void add_bench_verbs(CLI::App& app) {
                                                 {"solved", solved},
                                                 {"slowed_down", slowed},
                                                 {"refused", refused}};
-    std::string cpu = "unknown";
-    std::ifstream cpuinfo("/proc/cpuinfo");
-    for (std::string line; std::getline(cpuinfo, line);) {
-      if (line.rfind("model name", 0) == 0) {
-        cpu = line.substr(line.find(':') + 2);
-        break;
-      }
-    }
-    const nlohmann::json out = {
-        {"bench", "waypoints"},
-        {"machine", {{"cores", std::thread::hardware_concurrency()}, {"cpu", cpu}, {"build_type", CAVLA_BUILD_TYPE}}},
-        {"metrics", metrics}};
+    const nlohmann::json out = {{"bench", "waypoints"}, {"machine", machine_json()}, {"metrics", metrics}};
     std::ofstream(a->out) << out.dump(2) << "\n";
+    std::cout << out.dump(2) << "\n";
+  });
+
+  struct ReachArgs {
+    std::string out = "bench_reach.json", robot = "configs/robots/panda.yaml", planner = "RRTConnect";
+    int scenes = 24;
+    double budget_s = 1.0, voxel_m = 0.02;
+    unsigned seed = 1;
+  };
+  auto r = std::make_shared<ReachArgs>();
+  CLI::App* reach = bench->add_subcommand(
+      "reach",
+      "Collision-free reaching on seeded cluttered tabletop scenes (a wall of boxes between start and\n"
+      "goal, loose boxes, a table). A scene counts as solvable when a plan exists within 10x the budget.\n"
+      "Reports OMPL planning time, solved and collision-free counts (dense check without padding).");
+  reach->add_option("--out", r->out, "Output JSON")->capture_default_str();
+  reach->add_option("--robot", r->robot, "Robot config")->capture_default_str();
+  reach->add_option("--scenes", r->scenes, "Number of scenes")->capture_default_str()->check(CLI::Range(1, 10000));
+  reach->add_option("--budget", r->budget_s, "Planning budget per call, s")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  reach->add_option("--voxel", r->voxel_m, "Voxel edge, m")->capture_default_str()->check(CLI::PositiveNumber);
+  reach->add_option("--planner", r->planner, "OMPL planner")->capture_default_str();
+  reach->add_option("--seed", r->seed, "Random seed")->capture_default_str();
+  reach->callback([r] {
+    const RobotModel robot = RobotModel::load(r->robot);
+    const Reacher reacher(robot, r->seed);
+    std::vector<double> plan_ms, total_ms;
+    long solvable = 0, solved = 0, collision_free = 0, direct = 0, planned = 0;
+    nlohmann::json failures = nlohmann::json::array();
+    for (int i = 0; i < r->scenes; ++i) {
+      const TabletopScene scene = TabletopScene::random(robot, r->seed * 1000u + static_cast<unsigned>(i));
+      const OccupancyMap map = OccupancyMap::from_points(scene.cloud_B, r->voxel_m);
+      ReachRequest req;
+      req.q_start = scene.q_start;
+      req.X_BE_goal = scene.X_BE_goal;
+      req.planner = r->planner;
+      req.planning_budget_s = r->budget_s;
+      ReachResult res = reacher.reach(req, map);
+      const bool first_ok = res.ok();
+      if (!first_ok && res.status == ReachStatus::kTimeout) {  // solvable at all?
+        req.planning_budget_s = 10.0 * r->budget_s;
+        res = reacher.reach(req, map);
+      }
+      std::cerr << "\rbench reach: " << i + 1 << "/" << r->scenes << std::flush;
+      if (!res.ok() && res.status != ReachStatus::kSmoothingFailed) {
+        failures.push_back({{"scene", i}, {"status", to_string(res.status)}, {"message", res.message}});
+        continue;
+      }
+      ++solvable;
+      if (!first_ok) {
+        failures.push_back(
+            {{"scene", i}, {"status", to_string(res.status)}, {"message", "needed the longer budget: " + res.message}});
+        continue;
+      }
+      ++solved;
+      direct += res.status == ReachStatus::kDirect ? 1 : 0;
+      planned += res.status == ReachStatus::kPlanned ? 1 : 0;
+      if (res.status == ReachStatus::kPlanned) plan_ms.push_back(res.plan_time_ms);
+      total_ms.push_back(res.total_time_ms);
+      const CollisionChecker exact(robot, map, 0.0);
+      bool free = !res.trajectory.samples.empty();
+      for (const auto& s : res.trajectory.samples) free = free && !exact.collides(s.q);
+      collision_free += free ? 1 : 0;
+    }
+    std::cerr << "\n";
+    nlohmann::json metrics;
+    metrics["reach_plan_ms"] = stats(plan_ms);
+    metrics["reach_total_ms"] = stats(total_ms);
+    metrics["reach_scenes_count"] = {
+        {"value", solvable}, {"scenes", r->scenes}, {"solved", solved},    {"collision_free", collision_free},
+        {"direct", direct},  {"planned", planned},  {"failures", failures}};
+    const nlohmann::json out = {{"bench", "reach"}, {"machine", machine_json()}, {"metrics", metrics}};
+    std::ofstream(r->out) << out.dump(2) << "\n";
     std::cout << out.dump(2) << "\n";
   });
 }

@@ -47,6 +47,7 @@ struct LinearRow {
   std::vector<std::pair<int, double>> terms;
   double lo = 0.0, hi = 0.0;
   double constant = 0.0;
+  int order = 0;  ///< for limit rows: 1 velocity, 2 acceleration, 3 jerk (0 otherwise)
 };
 
 /// One attempt at one time scale.
@@ -57,9 +58,11 @@ struct Problem {
   Eigen::Matrix<double, 3, Eigen::Dynamic> start;  // fixed leading control points
   // Waypoints (times already scaled).
   std::vector<double> t;
-  std::vector<Eigen::Vector3d> p;  // target positions
-  std::vector<Eigen::Matrix3d> R;  // target rotations (joint mode)
-  std::vector<Eigen::Vector3d> r;  // target rotation vectors (Cartesian mode)
+  std::vector<Eigen::Vector3d> p;          // target positions
+  std::vector<Eigen::Matrix3d> R;          // target rotations (joint mode)
+  std::vector<Eigen::Vector3d> r;          // target rotation vectors (Cartesian mode)
+  std::vector<Eigen::VectorXd> q_targets;  // joint targets instead of poses (joint mode, optional)
+  double sqrt_wq = 0.0;
   // Limits per coordinate.
   Eigen::VectorXd pos_lo, pos_hi, vel, acc, jerk;
   // Weights.
@@ -94,19 +97,19 @@ struct Problem {
         const double sv = std::sqrt(velocity_weight * h);
         jerk_residuals.push_back({{{var(i, d), -k * sv}, {var(i + 1, d), k * sv}}, 0.0, 0.0});
         if (i + 1 <= 2) continue;  // both points fixed by the start state
-        constraints.push_back({{{var(i, d), -k}, {var(i + 1, d), k}}, -1.0, 1.0});
+        constraints.push_back({{{var(i, d), -k}, {var(i + 1, d), k}}, -1.0, 1.0, 0.0, 1});
       }
       for (int i = 0; i + 2 < points; ++i) {
         if (i + 2 <= 2) continue;
         const double k = 1.0 / (h2 * acc(d));
-        constraints.push_back({{{var(i, d), k}, {var(i + 1, d), -2.0 * k}, {var(i + 2, d), k}}, -1.0, 1.0});
+        constraints.push_back({{{var(i, d), k}, {var(i + 1, d), -2.0 * k}, {var(i + 2, d), k}}, -1.0, 1.0, 0.0, 2});
       }
       const double k = 1.0 / (h3 * jerk(d));
       const double scale = std::sqrt(jerk_weight * h);
       for (int i = 0; i + 3 < points; ++i) {
         const std::vector<std::pair<int, double>> terms = {
             {var(i, d), -k}, {var(i + 1, d), 3.0 * k}, {var(i + 2, d), -3.0 * k}, {var(i + 3, d), k}};
-        constraints.push_back({terms, -1.0, 1.0});
+        constraints.push_back({terms, -1.0, 1.0, 0.0, 3});
         LinearRow residual;
         for (const auto& [v, c] : terms) residual.terms.push_back({v, c * scale});
         jerk_residuals.push_back(residual);
@@ -119,7 +122,13 @@ struct Problem {
   }
 
   /// Tracking residual (6) and its Jacobian with respect to the coordinates (6 x dim) at x.
-  void tracking(const Eigen::VectorXd& coords, size_t k, Eigen::Matrix<double, 6, 1>& res, Matrix6X& G) const {
+  void tracking(const Eigen::VectorXd& coords, size_t k, Eigen::VectorXd& res, Eigen::MatrixXd& G) const {
+    if (!q_targets.empty()) {  // joint targets (a planned joint path): a linear residual
+      res = sqrt_wq * (coords - q_targets[k]);
+      G = sqrt_wq * Eigen::MatrixXd::Identity(dim, dim);
+      return;
+    }
+    res.resize(6);
     G.resize(6, dim);
     if (robot) {
       Eigen::Isometry3d X;
@@ -341,8 +350,8 @@ class SplineNlp : public Ipopt::TNLP {
       }
     }
     Eigen::VectorXd coords(p_->dim);
-    Eigen::Matrix<double, 6, 1> res;
-    Matrix6X G;
+    Eigen::VectorXd res;
+    Eigen::MatrixXd G;
     for (size_t k = 0; k < p_->t.size(); ++k) {
       int first;
       double w[4];
@@ -519,6 +528,19 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
       CubicBSpline::start_control_points(req.current.position, req.current.velocity, req.current.acceleration, pb.h);
   pb.sqrt_wp = std::sqrt(o.position_weight_per_m2);
   pb.sqrt_wr = std::sqrt(o.rotation_weight_per_rad2);
+  pb.sqrt_wq = std::sqrt(o.joint_weight_per_rad2);
+  if (!req.joint_targets.empty()) {
+    if (!joint || req.joint_targets.size() != req.chunk.waypoints.size()) {
+      throw WaypointsError("smoothing request: joint_targets need joint mode and one entry per waypoint");
+    }
+    for (size_t k = 0; k < req.joint_targets.size(); ++k) {
+      if (req.joint_targets[k].size() != dim || !req.joint_targets[k].allFinite()) {
+        throw WaypointsError("smoothing request: joint target " + std::to_string(k) + " must have " +
+                             std::to_string(dim) + " finite entries");
+      }
+    }
+    pb.q_targets = req.joint_targets;
+  }
   const Eigen::Matrix3d R_ref = req.current.reference.normalized().toRotationMatrix();
   if (joint) {
     pb.robot = &robot;
@@ -554,7 +576,9 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
   if (!req.warm_start) {
     Eigen::VectorXd seed = req.current.position;
     for (size_t k = 0; k < req.chunk.waypoints.size(); ++k) {
-      if (joint) {
+      if (joint && !req.joint_targets.empty()) {
+        guess.push_back(req.joint_targets[k]);
+      } else if (joint) {
         IkOptions ik;
         ik.restarts = 0;  // random restarts would jump between redundancy branches
         const IkResult r = robot.inverse_kinematics(req.chunk.waypoints[k].X_BE, seed, ik);
@@ -574,8 +598,13 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
   const std::vector<double> scales = {1.0, 1.25, 1.5, 2.0, 3.0, 4.0};
   std::string last_reason;  // why the last attempt did not meet limits and tracking
   std::string failure;      // why the solver itself failed
+  // The time stretch that the unconstrained (pass 0) solution of the first attempt would need:
+  // velocity scales with 1/s, acceleration with 1/s^2, jerk with 1/s^3. Attempts below it are
+  // skipped, and a need beyond max_time_scale is refused at once.
+  double needed_scale = 1.0;
   for (double scale : scales) {
     if (scale > o.max_time_scale + 1e-12) break;
+    if (scale < needed_scale * 0.999 && scale != scales.back()) continue;
     const double duration = req.chunk.waypoints.back().time_from_start_s * scale;
     pb.segments = std::max(1, static_cast<int>(std::ceil(duration / pb.h - 1e-9)));
     pb.points = pb.segments + 3;
@@ -645,6 +674,14 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
       if (IsValid(app->Statistics())) result.iterations += app->Statistics()->IterationCount();
       if (status != Ipopt::Solve_Succeeded && status != Ipopt::Solved_To_Acceptable_Level) break;
       solution = nlp->solution();
+      if (pass == 0 && scale == scales.front()) {
+        for (const auto& row : pb.constraints) {
+          if (row.order == 0) continue;
+          double v = 0.0;
+          for (const auto& [var, c] : row.terms) v += c * solution(var / dim, var % dim);
+          needed_scale = std::max(needed_scale, std::pow(std::abs(v), 1.0 / row.order));
+        }
+      }
       const bool all = rows.size() == pb.constraints.size() && bounds;
       if (all) break;
       bool added = false;
@@ -703,6 +740,12 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
       std::ostringstream s;
       s << "waypoint " << worst << " missed by " << max_p * 1e3 << " mm / " << max_r * 180.0 / M_PI
         << " deg within the limits at time scale " << scale;
+      if (needed_scale > o.max_time_scale) {
+        s << "; the waypoints need about x" << needed_scale << " of their timing, more than max_time_scale "
+          << o.max_time_scale;
+        last_reason = s.str();
+        break;
+      }
       last_reason = s.str();
       result.spline = spline;
       continue;

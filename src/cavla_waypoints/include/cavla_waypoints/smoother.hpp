@@ -34,6 +34,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "cavla_waypoints/bspline.hpp"
 #include "cavla_waypoints/robot_model.hpp"
@@ -65,6 +66,7 @@ struct SmoothingOptions {
   double posture_weight_per_rad2 = 1.0;   ///< joint mode: toward the IK / warm-start posture
   double position_weight_per_m2 = 1e6;    ///< on squared waypoint position error
   double rotation_weight_per_rad2 = 1e4;  ///< on squared waypoint rotation error
+  double joint_weight_per_rad2 = 1e6;     ///< on squared joint-target error (joint_targets)
   // Cartesian mode only: angular limits of the TCP (Franka's published values).
   double angular_speed_rad_s = 2.5;
   double angular_acceleration_rad_s2 = 25.0;
@@ -92,6 +94,10 @@ struct SmoothingRequest {
   ActionChunk chunk;
   // Options (limits come from the RobotModel).
   SmoothingOptions options;
+  /// Joint mode only, optional: track these configurations (one per waypoint) instead of the
+  /// waypoint poses, e.g. a collision-free path from the planner. Waypoint poses still serve
+  /// the tracking-error report and the gripper.
+  std::vector<Eigen::VectorXd> joint_targets;
   /// Warm start: a previous solution, read from `offset_s` on (the hand-off time).
   std::optional<CubicBSpline> warm_start;
   double warm_start_offset_s = 0.0;

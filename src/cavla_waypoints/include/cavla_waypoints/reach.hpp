@@ -1,0 +1,174 @@
+#pragma once
+/// @file reach.hpp
+/// Collision-free reaching: an occupancy map from a point cloud in the base frame, capsule
+/// checks of the arm against it, and joint-space planning with OMPL when the straight way is
+/// blocked. The planned path is simplified, smoothed with the WaypointSmoother (joint targets)
+/// and checked again on the dense 1 kHz samples.
+///
+/// @code
+///   cavla::OccupancyStats stats;
+///   const auto map = cavla::OccupancyMap::from_points(cloud_B, 0.02, &robot, &q_now, &stats);
+///   cavla::Reacher reacher(robot);
+///   cavla::ReachRequest request;
+///   request.q_start = q_now;
+///   request.X_BE_goal = X_BE_first_waypoint;
+///   const cavla::ReachResult result = reacher.reach(request, map);
+///   if (result.ok()) publish(result.trajectory);
+/// @endcode
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <cavla_common/types.hpp>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "cavla_waypoints/robot_model.hpp"
+#include "cavla_waypoints/smoother.hpp"
+
+namespace cavla {
+
+/// What building an occupancy map kept and dropped.
+struct OccupancyStats {
+  std::size_t input_points = 0;
+  std::size_t non_finite_dropped = 0;  ///< NaN or infinite points
+  std::size_t robot_excluded = 0;      ///< points on the robot's own links
+  std::size_t occupied_voxels = 0;
+};
+
+/// Occupied voxels of a point cloud in the base frame.
+class OccupancyMap {
+ public:
+  /// Voxelizes `p_B` with edge `voxel_m`. When `robot` and `q` are given, points within the
+  /// robot's capsules at q (plus `self_padding_m`) are excluded: the arm sees itself in its
+  /// cameras. Non-finite points are dropped and counted. Throws WaypointsError on voxel_m <= 0.
+  static OccupancyMap from_points(const std::vector<Eigen::Vector3d>& p_B, double voxel_m,
+                                  const RobotModel* robot = nullptr, const Eigen::VectorXd* q = nullptr,
+                                  OccupancyStats* stats = nullptr, double self_padding_m = 0.03);
+
+  double voxel_m() const { return voxel_m_; }
+  const std::vector<Eigen::Vector3d>& centers() const { return centers_; }  ///< voxel centres, m
+  std::size_t size() const { return centers_.size(); }
+
+  /// Calls `f(centre)` for every voxel whose bucket overlaps the box [lo, hi]; stops and
+  /// returns true as soon as `f` does. Buckets are 8 voxels wide, so a query touches few.
+  template <typename F>
+  bool any_near(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, F&& f) const;
+
+ private:
+  static std::uint64_t bucket_key(const Eigen::Array3i& cell);
+  double voxel_m_ = 0.02;
+  double bucket_m_ = 0.16;
+  std::vector<Eigen::Vector3d> centers_;
+  std::unordered_map<std::uint64_t, std::vector<Eigen::Vector3d>> buckets_;
+};
+
+template <typename F>
+bool OccupancyMap::any_near(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, F&& f) const {
+  const Eigen::Array3i a = (lo / bucket_m_).array().floor().cast<int>(),
+                       b = (hi / bucket_m_).array().floor().cast<int>();
+  for (int x = a.x(); x <= b.x(); ++x) {
+    for (int y = a.y(); y <= b.y(); ++y) {
+      for (int z = a.z(); z <= b.z(); ++z) {
+        const auto it = buckets_.find(bucket_key(Eigen::Array3i(x, y, z)));
+        if (it == buckets_.end()) continue;
+        for (const Eigen::Vector3d& c : it->second) {
+          if (f(c)) return true;
+        }
+      }
+    }
+  }
+  return false;
+}
+
+/// Capsules of the arm against an occupancy map, with padding.
+class CollisionChecker {
+ public:
+  CollisionChecker(const RobotModel& robot, const OccupancyMap& map, double padding_m = 0.01);
+  /// Whether any capsule at q comes within padding of an occupied voxel (voxels count as their
+  /// circumscribed sphere, so nothing between sample points is missed within a voxel).
+  bool collides(const Eigen::VectorXd& q) const;
+  /// Whether the straight joint-space segment q0-q1 collides, checked every `step_rad`.
+  bool segment_collides(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1, double step_rad = 0.01) const;
+  std::size_t checks() const { return checks_; }
+
+ private:
+  const RobotModel& robot_;
+  const OccupancyMap& map_;
+  double padding_m_;
+  mutable std::size_t checks_ = 0;
+};
+
+enum class ReachStatus {
+  kDirect,   ///< the straight joint-space way was free; no planning needed
+  kPlanned,  ///< planned around obstacles
+  kTimeout,  ///< no path within the planning budget
+  kStartInCollision,
+  kGoalInCollision,
+  kGoalUnreachable,  ///< IK found no configuration for the goal pose
+  kSmoothingFailed,  ///< a path was found but its smoothed trajectory collided or was refused
+};
+const char* to_string(ReachStatus s);
+
+struct ReachRequest {
+  // Current state (at rest).
+  Eigen::VectorXd q_start;
+  // Target: a pose (solved with IK from q_start) or a configuration.
+  Eigen::Isometry3d X_BE_goal = Eigen::Isometry3d::Identity();
+  std::optional<Eigen::VectorXd> q_goal;
+  // Options.
+  double planning_budget_s = 1.0;         ///< must be > 0
+  std::string planner = "RRTConnect";     ///< RRTConnect, RRT, BiTRRT, PRM, KPIECE1
+  double padding_m = 0.01;                ///< clearance kept from occupied voxels
+  double max_joint_speed_fraction = 0.5;  ///< path timing: fraction of the velocity limits
+};
+
+struct ReachResult {
+  ReachStatus status = ReachStatus::kTimeout;
+  std::string message;
+  std::vector<Eigen::VectorXd> path;  ///< simplified joint-space path, start to goal
+  Eigen::VectorXd q_goal;
+  Trajectory trajectory;        ///< smoothed, at rest at both ends (empty unless ok())
+  bool collision_free = false;  ///< every dense sample checked
+  double plan_time_ms = 0.0;    ///< OMPL solve + simplify
+  double total_time_ms = 0.0;
+
+  bool ok() const { return status == ReachStatus::kDirect || status == ReachStatus::kPlanned; }
+};
+
+class Reacher {
+ public:
+  /// `seed` seeds OMPL's random numbers; OMPL takes a seed once per process, before its first
+  /// planner, so the first Reacher's seed holds for the whole process.
+  explicit Reacher(RobotModel robot, std::uint64_t seed = 1);
+  ~Reacher();
+  /// Throws WaypointsError on bad input (a budget <= 0, a start of the wrong size, an unknown
+  /// planner); every expected outcome is a status.
+  ReachResult reach(const ReachRequest& request, const OccupancyMap& map) const;
+  const RobotModel& robot() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace cavla
+
+namespace cavla {
+
+/// A seeded cluttered tabletop for tests and benchmarks: a table point cloud, a wall of boxes
+/// between a start and a goal pose on either side of it, and a few loose boxes. Poses keep the
+/// TCP orientation of the rest posture (pointing down).
+struct TabletopScene {
+  Eigen::VectorXd q_start;                                         ///< collision-free start (IK of the start pose)
+  Eigen::Isometry3d X_BE_goal;                                     ///< goal pose behind the wall
+  std::vector<Eigen::Vector3d> cloud_B;                            ///< surface points of the table and boxes, m
+  std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> boxes;  ///< (centre, half extents)
+
+  static TabletopScene random(const RobotModel& robot, std::uint64_t seed);
+};
+
+}  // namespace cavla
