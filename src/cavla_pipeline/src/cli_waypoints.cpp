@@ -107,20 +107,8 @@ nlohmann::json machine_json() {
 /// A seeded random feasible chunk: minimum-jerk motion of up to `reach_m` from the pose at q.
 ActionChunk random_chunk(const RobotModel& robot, const Eigen::VectorXd& q, std::mt19937& rng, double reach_m) {
   std::uniform_real_distribution<double> u(-1.0, 1.0);
-  const Eigen::Isometry3d X0 = robot.forward_kinematics(q);
   const Eigen::Vector3d dp = reach_m * Eigen::Vector3d(u(rng), u(rng), u(rng));
-  const double yaw = 0.2 * u(rng);
-  ActionChunk chunk;
-  for (int k = 1; k <= 8; ++k) {
-    const double s = k / 8.0, h = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
-    Waypoint w;
-    w.time_from_start_s = 0.05 * k;
-    w.X_BE = X0;
-    w.X_BE.translation() += h * dp;
-    w.X_BE.linear() = Eigen::AngleAxisd(h * yaw, Eigen::Vector3d::UnitZ()) * X0.linear();
-    chunk.waypoints.push_back(w);
-  }
-  return chunk;
+  return min_jerk_chunk(robot.forward_kinematics(q), dp, 8, 0.2 * u(rng));
 }
 
 }  // namespace

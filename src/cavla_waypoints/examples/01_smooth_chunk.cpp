@@ -1,4 +1,5 @@
 // 01: smooth one 8-waypoint chunk from the Panda's rest posture and validate the result.
+#include <cavla_waypoints/reference_path.hpp>
 #include <cavla_waypoints/smoother.hpp>
 #include <cavla_waypoints/validator.hpp>
 #include <cstdlib>
@@ -11,17 +12,9 @@ int main(int argc, char** argv) {
   const Eigen::Isometry3d X0 = robot.forward_kinematics(q0);
 
   // Eight waypoints at 20 Hz: 6 cm forward and 4 cm down from rest to rest along a
-  // minimum-jerk profile, closing the gripper at the end.
-  cavla::ActionChunk chunk;
-  for (int k = 1; k <= 8; ++k) {
-    const double s = k / 8.0, h = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
-    cavla::Waypoint w;
-    w.time_from_start_s = 0.05 * k;
-    w.X_BE = X0;
-    w.X_BE.translation() += h * Eigen::Vector3d(0.06, 0.0, -0.04);
-    w.gripper = k >= 7 ? 1.0 : 0.0;
-    chunk.waypoints.push_back(w);
-  }
+  // minimum-jerk profile, closing the gripper for the last two.
+  cavla::ActionChunk chunk = cavla::min_jerk_chunk(X0, Eigen::Vector3d(0.06, 0.0, -0.04));
+  for (size_t k = 6; k < chunk.waypoints.size(); ++k) chunk.waypoints[k].gripper = 1.0;
   cavla::SmoothingRequest request;
   const Eigen::VectorXd zero = Eigen::VectorXd::Zero(robot.num_joints());
   request.current = cavla::SmoothingRequest::joint_state(q0, zero, zero);

@@ -38,4 +38,20 @@ ActionChunk ReferencePath::chunk(double t0, int K, double period, double gripper
   return c;
 }
 
+ActionChunk min_jerk_chunk(const Eigen::Isometry3d& X_BE0, const Eigen::Vector3d& dp_m, int K, double yaw_rad,
+                           double period_s) {
+  ActionChunk chunk;
+  chunk.period_s = period_s;
+  for (int k = 1; k <= K; ++k) {
+    const double s = static_cast<double>(k) / K, h = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
+    Waypoint w;
+    w.time_from_start_s = period_s * k;
+    w.X_BE = X_BE0;
+    w.X_BE.translation() += h * dp_m;
+    w.X_BE.linear() = Eigen::AngleAxisd(h * yaw_rad, Eigen::Vector3d::UnitZ()) * X_BE0.linear();
+    chunk.waypoints.push_back(w);
+  }
+  return chunk;
+}
+
 }  // namespace cavla

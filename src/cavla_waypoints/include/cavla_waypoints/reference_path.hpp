@@ -27,4 +27,9 @@ struct ReferencePath {
   ActionChunk chunk(double t0_s, int K = 8, double period_s = 0.05, double gripper = 0.0) const;
 };
 
+/// K waypoints `period_s` apart from X_BE0 along a minimum-jerk profile (rest to rest) to X_BE0
+/// moved by dp_m and turned by yaw_rad about the base z axis.
+ActionChunk min_jerk_chunk(const Eigen::Isometry3d& X_BE0, const Eigen::Vector3d& dp_m, int K = 8, double yaw_rad = 0.0,
+                           double period_s = 0.05);
+
 }  // namespace cavla
