@@ -36,7 +36,7 @@ if [ "$print_dirs" -eq 1 ]; then echo "$build $install $logs"; exit 0; fi
 select=()
 if [ "$sanitize" -eq 1 ]; then
   # libtorch is not built with sanitizers: skip the packages that use it and all above them.
-  torch_pkgs=$(grep -l 'find_package(Torch' src/*/CMakeLists.txt 2>/dev/null | xargs -r -n1 dirname | xargs -r -n1 basename)
+  torch_pkgs=$( (grep -l 'find_package(Torch' src/*/CMakeLists.txt 2>/dev/null || true) | xargs -r -n1 dirname | xargs -r -n1 basename)
   if [ -n "$torch_pkgs" ]; then
     # shellcheck disable=SC2086
     skip=$(colcon list --names-only --packages-above $torch_pkgs | tr '\n' ' ')

@@ -21,5 +21,10 @@ function(cavla_target_defaults target)
     target_compile_options(${target} PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer
                                              -fno-sanitize-recover=undefined)
     target_link_options(${target} PUBLIC -fsanitize=address,undefined)
+    # Under ASan, Eigen switches to its own aligned malloc (it does not trust ASan's
+    # alignment). Template code shared with libraries built without ASan (KDL, OMPL) then
+    # frees with plain free() what our code allocated that way. ASan's malloc is 16-byte
+    # aligned on x86-64 (checked), so keep Eigen on plain malloc like the libraries.
+    target_compile_definitions(${target} PRIVATE EIGEN_MALLOC_ALREADY_ALIGNED=1)
   endif()
 endfunction()
