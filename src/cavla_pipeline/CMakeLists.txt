@@ -3,6 +3,7 @@ project(cavla_pipeline VERSION 0.1.0 LANGUAGES CXX)
 
 find_package(cavla_common REQUIRED)
 find_package(cavla_waypoints REQUIRED)
+find_package(cavla_sim REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 include(GNUInstallDirs)
@@ -14,12 +15,13 @@ add_executable(cavla
   src/main.cpp
   src/cli_episode.cpp
   src/cli_replay.cpp
+  src/cli_sim.cpp
   src/cli_task.cpp
   src/cli_waypoints.cpp
   src/plot.cpp)
 cavla_target_defaults(cavla)
 target_compile_definitions(cavla PRIVATE CAVLA_BUILD_TYPE="${CMAKE_BUILD_TYPE}")
-target_link_libraries(cavla PRIVATE cavla_common::cavla_common cavla_waypoints::cavla_waypoints CLI11::CLI11 opencv_core opencv_imgproc opencv_imgcodecs)
+target_link_libraries(cavla PRIVATE cavla_common::cavla_common cavla_waypoints::cavla_waypoints cavla_sim::cavla_sim CLI11::CLI11 opencv_core opencv_imgproc opencv_imgcodecs)
 target_include_directories(cavla SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 
 include(CTest)

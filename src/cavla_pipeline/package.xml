@@ -9,6 +9,7 @@
   <buildtool_depend>cmake</buildtool_depend>
   <depend>cavla_common</depend>
   <depend>cavla_waypoints</depend>
+  <depend>cavla_sim</depend>
   <depend>cli11</depend>
   <depend>opencv</depend>
   <test_depend>gtest</test_depend>

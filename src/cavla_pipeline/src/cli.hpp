@@ -12,5 +12,6 @@ void add_episode_verbs(CLI::App& app);    // cli_episode.cpp
 void add_waypoints_verbs(CLI::App& app);  // cli_waypoints.cpp
 void add_bench_verbs(CLI::App& app);      // cli_waypoints.cpp (bench waypoints)
 void add_replay_verbs(CLI::App& app);     // cli_replay.cpp
+void add_sim_verbs(CLI::App& app);        // cli_sim.cpp
 
 }  // namespace cavla::cli

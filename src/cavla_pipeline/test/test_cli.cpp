@@ -135,8 +135,9 @@ TEST(CavlaCli, BadInputExitsNonZeroWithAMessage) {
 }
 
 TEST(CavlaCli, EveryVerbHasHelp) {
-  for (const std::string verb : {"", "task", "task show", "task list", "episode", "episode info", "episode frame",
-                                 "waypoints", "waypoints smooth", "bench", "bench waypoints", "replay"}) {
+  for (const std::string verb :
+       {"", "task", "task show", "task list", "episode", "episode info", "episode frame", "waypoints",
+        "waypoints smooth", "bench", "bench waypoints", "replay", "sim", "sim render"}) {
     const CliRun r = cavla(verb + " --help");
     EXPECT_EQ(r.exit_code, 0) << verb;
     EXPECT_NE(r.out.find("Usage"), std::string::npos) << verb << ": " << r.out;
@@ -200,4 +201,24 @@ TEST(CavlaCli, ReplayWritesMetricsPlotsAndAReport) {
   for (const char* file : {"metrics.json", "positions.png", "paths.png", "joints.png", "gripper.png", "report.md"}) {
     EXPECT_TRUE(fs::exists(dir + "/" + file)) << file;
   }
+}
+
+TEST(CavlaCli, SimRenderWritesRgbMetricDepthAndSegmentation) {
+  const std::string dir = (fs::path(::testing::TempDir()) / "sim_render").string();
+  fs::remove_all(dir);
+  const CliRun r = cavla("sim render --bddl " + kKetchup + " --cameras " + std::string(CAVLA_CONFIG_DIR) +
+                         "/cameras/tabletop.yaml --catalog " + std::string(CAVLA_CONFIG_DIR) +
+                         "/sim/objects.yaml --size 64 --out " + dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["objects"].size(), 7u);
+  EXPECT_GT(j["depth_min_m"].get<double>(), 0.5);
+  for (const char* file : {"rgb.png", "depth.png", "segmentation.png", "depth_m.tiff", "scene.xml", "render.json"}) {
+    EXPECT_TRUE(fs::exists(dir + "/" + file)) << file;
+  }
+  const CliRun bad = cavla("sim render --bddl " + kKetchup + " --cameras " + std::string(CAVLA_CONFIG_DIR) +
+                           "/cameras/tabletop.yaml --catalog " + std::string(CAVLA_CONFIG_DIR) +
+                           "/sim/objects.yaml --camera overhead --out " + dir);
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_NE(bad.err.find("unknown camera 'overhead'"), std::string::npos) << bad.err;
 }

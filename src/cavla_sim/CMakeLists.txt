@@ -1,0 +1,44 @@
+cmake_minimum_required(VERSION 3.16)
+project(cavla_sim VERSION 0.1.0 LANGUAGES CXX)
+
+find_package(cavla_common REQUIRED)
+find_package(mujoco REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(EGL REQUIRED IMPORTED_TARGET egl)
+include(GNUInstallDirs)
+set(CMAKE_INSTALL_RPATH_USE_LINK_PATH ON)
+
+add_library(cavla_sim SHARED
+  src/renderer.cpp
+  src/scene.cpp)
+add_library(cavla_sim::cavla_sim ALIAS cavla_sim)
+cavla_target_defaults(cavla_sim)
+target_include_directories(cavla_sim PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+# MuJoCo and EGL stay out of the public headers.
+target_link_libraries(cavla_sim PUBLIC cavla_common::cavla_common PRIVATE mujoco::mujoco PkgConfig::EGL)
+
+include(CTest)
+if(BUILD_TESTING)
+  find_package(GTest REQUIRED)
+  add_executable(cavla_sim_tests test/test_scene.cpp test/test_renderer.cpp)
+  cavla_target_defaults(cavla_sim_tests)
+  target_link_libraries(cavla_sim_tests PRIVATE cavla_sim GTest::gtest_main)
+  target_compile_definitions(cavla_sim_tests PRIVATE
+    CAVLA_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../test_data"
+    CAVLA_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../configs")
+  include(GoogleTest)
+  gtest_discover_tests(cavla_sim_tests)
+endif()
+
+install(TARGETS cavla_sim EXPORT cavla_simTargets
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+set(config_dir ${CMAKE_INSTALL_LIBDIR}/cmake/cavla_sim)
+install(EXPORT cavla_simTargets NAMESPACE cavla_sim:: DESTINATION ${config_dir})
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/cavla_simConfig.cmake
+  "include(CMakeFindDependencyMacro)\nfind_dependency(cavla_common)\ninclude(\"\${CMAKE_CURRENT_LIST_DIR}/cavla_simTargets.cmake\")\n")
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/cavla_simConfig.cmake DESTINATION ${config_dir})

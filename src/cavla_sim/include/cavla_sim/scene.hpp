@@ -1,0 +1,76 @@
+#pragma once
+/// @file scene.hpp
+/// Scenes of the MuJoCo bench, generated as MJCF from a BDDL TaskSpec: a table, primitive
+/// objects from the catalog (configs/sim/objects.yaml) placed by sampling the BDDL `:ranges`
+/// with a seed, flat target areas, and the static cameras of the camera config.
+///
+/// @code
+///   const auto catalog = cavla::Catalog::load("configs/sim/objects.yaml");
+///   const auto scene = cavla::build_scene(task, catalog, cameras, seed);  // scene.mjcf
+/// @endcode
+///
+/// The arm is not part of these scenes yet; wrist cameras (mounted on the end effector) are
+/// refused until it is.
+
+#include <Eigen/Geometry>
+#include <array>
+#include <cavla_common/task.hpp>
+#include <cavla_common/types.hpp>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace cavla {
+
+/// One object type of the catalog.
+struct ObjectType {
+  std::string type;
+  std::string shape;       ///< "box", "cylinder" or "basket" (an open box)
+  Eigen::Vector3d size_m;  ///< full extents (cylinder: diameter, diameter, height)
+  double mass_kg = 0.1;
+  std::array<double, 4> rgba{};
+  std::string grasp;  ///< "top" or "none"
+};
+
+/// A flat coloured area of the table.
+struct AreaType {
+  std::string type;
+  Eigen::Vector2d size_m;
+  std::array<double, 4> rgba{};
+};
+
+struct Catalog {
+  std::vector<ObjectType> objects;
+  std::vector<AreaType> areas;
+  Eigen::Vector2d table_size_m{0.8, 1.2};
+  Eigen::Vector2d table_centre_m{0.55, 0.0};  ///< BDDL region frame origin in the base frame
+  std::array<double, 4> table_rgba{0.6, 0.5, 0.4, 1.0};
+
+  /// Loads and validates a catalog YAML (every key checked).
+  static Catalog load(const std::string& path);
+  const ObjectType* find_object(const std::string& type) const;
+  const AreaType* find_area(const std::string& type) const;
+  /// "a, b, c": the supported object and area types, for error messages.
+  std::string supported() const;
+};
+
+/// An object instance where the sampler put it.
+struct PlacedObject {
+  std::string name;  ///< BDDL instance name, also the MJCF body name
+  std::string type;
+  Eigen::Isometry3d X_BO = Eigen::Isometry3d::Identity();  ///< body frame at the object's base centre
+};
+
+struct Scene {
+  std::string mjcf;
+  std::vector<PlacedObject> objects;
+  std::vector<CameraModel> cameras;
+};
+
+/// Builds the scene of `task`. Throws SimError, listing what is supported, for fixtures other
+/// than floor/table, unknown object types, predicates other than On in :init, regions with no
+/// or empty ranges, wrist cameras, and placements that still overlap after `max_tries` samples.
+Scene build_scene(const TaskSpec& task, const Catalog& catalog, const std::vector<CameraModel>& cameras,
+                  std::uint64_t seed, int max_tries = 200);
+
+}  // namespace cavla
