@@ -69,7 +69,9 @@ struct GlContext {
       eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
       eglDestroyContext(display, egl);
     }
-    if (display != EGL_NO_DISPLAY) eglTerminate(display);
+    // No eglTerminate: the display is shared by every context in the process, and terminating it
+    // unloads Mesa's driver, whose teardown leaks a few bytes that LeakSanitizer then reports
+    // against an unloaded (unsymbolizable) module.
   }
 };
 
