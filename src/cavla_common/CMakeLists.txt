@@ -3,7 +3,6 @@ project(cavla_common VERSION 0.1.0 LANGUAGES CXX)
 
 include(cmake/CavlaTargetDefaults.cmake)
 include(GNUInstallDirs)
-include(CMakePackageConfigHelpers)
 set(CMAKE_INSTALL_RPATH_USE_LINK_PATH ON)
 
 find_package(Eigen3 REQUIRED NO_MODULE)
@@ -61,22 +60,9 @@ if(BUILD_TESTING)
   gtest_discover_tests(cavla_common_tests)
 endif()
 
-install(TARGETS cavla_common EXPORT cavla_commonTargets
-  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
-  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
-  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 if(CAVLA_BUILD_EXAMPLES)
   install(TARGETS cavla_common_02_write_synthetic_episode RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
-set(config_dir ${CMAKE_INSTALL_LIBDIR}/cmake/cavla_common)
-install(EXPORT cavla_commonTargets NAMESPACE cavla_common:: DESTINATION ${config_dir})
-configure_package_config_file(cmake/cavla_commonConfig.cmake.in
-  ${CMAKE_CURRENT_BINARY_DIR}/cavla_commonConfig.cmake INSTALL_DESTINATION ${config_dir})
-write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/cavla_commonConfigVersion.cmake
-  COMPATIBILITY SameMajorVersion)
-install(FILES
-  ${CMAKE_CURRENT_BINARY_DIR}/cavla_commonConfig.cmake
-  ${CMAKE_CURRENT_BINARY_DIR}/cavla_commonConfigVersion.cmake
-  cmake/CavlaTargetDefaults.cmake
-  DESTINATION ${config_dir})
+cavla_install_library(cavla_common DEPENDENCIES Eigen3 nlohmann_json spdlog
+  EXTRA_CONFIG "include(\"\${CMAKE_CURRENT_LIST_DIR}/CavlaTargetDefaults.cmake\")")
+install(FILES cmake/CavlaTargetDefaults.cmake DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/cavla_common)

@@ -32,13 +32,4 @@ if(BUILD_TESTING)
   gtest_discover_tests(cavla_sim_tests)
 endif()
 
-install(TARGETS cavla_sim EXPORT cavla_simTargets
-  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
-  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
-  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-set(config_dir ${CMAKE_INSTALL_LIBDIR}/cmake/cavla_sim)
-install(EXPORT cavla_simTargets NAMESPACE cavla_sim:: DESTINATION ${config_dir})
-file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/cavla_simConfig.cmake
-  "include(CMakeFindDependencyMacro)\nfind_dependency(cavla_common)\ninclude(\"\${CMAKE_CURRENT_LIST_DIR}/cavla_simTargets.cmake\")\n")
-install(FILES ${CMAKE_CURRENT_BINARY_DIR}/cavla_simConfig.cmake DESTINATION ${config_dir})
+cavla_install_library(cavla_sim DEPENDENCIES cavla_common)

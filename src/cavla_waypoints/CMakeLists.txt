@@ -12,7 +12,6 @@ pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
 find_library(KDL_PARSER_LIBRARY kdl_parser REQUIRED)
 find_path(KDL_PARSER_INCLUDE_DIR kdl_parser/kdl_parser.hpp REQUIRED)
 include(GNUInstallDirs)
-include(CMakePackageConfigHelpers)
 set(CMAKE_INSTALL_RPATH_USE_LINK_PATH ON)
 
 add_library(cavla_waypoints SHARED
@@ -64,20 +63,4 @@ if(BUILD_TESTING)
   gtest_discover_tests(cavla_waypoints_tests DISCOVERY_TIMEOUT 30)
 endif()
 
-install(TARGETS cavla_waypoints EXPORT cavla_waypointsTargets
-  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
-  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
-  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-set(config_dir ${CMAKE_INSTALL_LIBDIR}/cmake/cavla_waypoints)
-install(EXPORT cavla_waypointsTargets NAMESPACE cavla_waypoints:: DESTINATION ${config_dir})
-file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/cavla_waypointsConfig.cmake.in [=[
-@PACKAGE_INIT@
-include(CMakeFindDependencyMacro)
-find_dependency(cavla_common)
-find_dependency(Eigen3)
-include("${CMAKE_CURRENT_LIST_DIR}/cavla_waypointsTargets.cmake")
-]=])
-configure_package_config_file(${CMAKE_CURRENT_BINARY_DIR}/cavla_waypointsConfig.cmake.in
-  ${CMAKE_CURRENT_BINARY_DIR}/cavla_waypointsConfig.cmake INSTALL_DESTINATION ${config_dir})
-install(FILES ${CMAKE_CURRENT_BINARY_DIR}/cavla_waypointsConfig.cmake DESTINATION ${config_dir})
+cavla_install_library(cavla_waypoints DEPENDENCIES cavla_common Eigen3)

@@ -28,3 +28,30 @@ function(cavla_target_defaults target)
     target_compile_definitions(${target} PRIVATE EIGEN_MALLOC_ALREADY_ALIGNED=1)
   endif()
 endfunction()
+
+# cavla_install_library(<target> [DEPENDENCIES pkg...] [EXTRA_CONFIG code])
+# Installs a package's library, its public headers (include/) and a <target>Config.cmake that
+# finds the listed packages and exports <target>::<target>, so that every package installs the
+# same way.
+function(cavla_install_library target)
+  cmake_parse_arguments(ARG "" "EXTRA_CONFIG" "DEPENDENCIES" ${ARGN})
+  include(GNUInstallDirs)
+  include(CMakePackageConfigHelpers)
+  install(TARGETS ${target} EXPORT ${target}Targets
+    LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+    ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+    RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  set(config_dir ${CMAKE_INSTALL_LIBDIR}/cmake/${target})
+  install(EXPORT ${target}Targets NAMESPACE ${target}:: DESTINATION ${config_dir})
+  set(content "include(CMakeFindDependencyMacro)\n")
+  foreach(dep IN LISTS ARG_DEPENDENCIES)
+    string(APPEND content "find_dependency(${dep})\n")
+  endforeach()
+  string(APPEND content "include(\"\${CMAKE_CURRENT_LIST_DIR}/${target}Targets.cmake\")\n${ARG_EXTRA_CONFIG}\n")
+  file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/${target}Config.cmake "${content}")
+  write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/${target}ConfigVersion.cmake
+    VERSION ${PROJECT_VERSION} COMPATIBILITY SameMajorVersion)
+  install(FILES ${CMAKE_CURRENT_BINARY_DIR}/${target}Config.cmake ${CMAKE_CURRENT_BINARY_DIR}/${target}ConfigVersion.cmake
+    DESTINATION ${config_dir})
+endfunction()
