@@ -11,7 +11,7 @@ find_package(spdlog REQUIRED)
 find_package(yaml-cpp REQUIRED)
 find_package(HDF5 REQUIRED COMPONENTS CXX)
 
-add_library(cavla_common SHARED
+cavla_add_library(cavla_common
   src/config.cpp
   src/episode.cpp
   src/json.cpp
@@ -19,11 +19,6 @@ add_library(cavla_common SHARED
   src/rotation.cpp
   src/task.cpp
   src/types.cpp)
-add_library(cavla_common::cavla_common ALIAS cavla_common)
-cavla_target_defaults(cavla_common)
-target_include_directories(cavla_common PUBLIC
-  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
-  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(cavla_common
   PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json spdlog::spdlog
   PRIVATE yaml-cpp ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES})

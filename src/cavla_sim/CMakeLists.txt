@@ -8,14 +8,9 @@ pkg_check_modules(EGL REQUIRED IMPORTED_TARGET egl)
 include(GNUInstallDirs)
 set(CMAKE_INSTALL_RPATH_USE_LINK_PATH ON)
 
-add_library(cavla_sim SHARED
+cavla_add_library(cavla_sim
   src/renderer.cpp
   src/scene.cpp)
-add_library(cavla_sim::cavla_sim ALIAS cavla_sim)
-cavla_target_defaults(cavla_sim)
-target_include_directories(cavla_sim PUBLIC
-  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
-  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 # MuJoCo and EGL stay out of the public headers.
 target_link_libraries(cavla_sim PUBLIC cavla_common::cavla_common PRIVATE mujoco::mujoco PkgConfig::EGL)
 

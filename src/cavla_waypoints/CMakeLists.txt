@@ -14,7 +14,7 @@ find_path(KDL_PARSER_INCLUDE_DIR kdl_parser/kdl_parser.hpp REQUIRED)
 include(GNUInstallDirs)
 set(CMAKE_INSTALL_RPATH_USE_LINK_PATH ON)
 
-add_library(cavla_waypoints SHARED
+cavla_add_library(cavla_waypoints
   src/bspline.cpp
   src/reach.cpp
   src/reference_path.cpp
@@ -22,11 +22,6 @@ add_library(cavla_waypoints SHARED
   src/robot_model.cpp
   src/smoother.cpp
   src/validator.cpp)
-add_library(cavla_waypoints::cavla_waypoints ALIAS cavla_waypoints)
-cavla_target_defaults(cavla_waypoints)
-target_include_directories(cavla_waypoints PUBLIC
-  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
-  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 # KDL, urdfdom, Ipopt and OMPL stay out of the public headers (pimpl), so they link privately.
 target_include_directories(cavla_waypoints SYSTEM PRIVATE ${orocos_kdl_INCLUDE_DIRS} ${KDL_PARSER_INCLUDE_DIR}
   ${OMPL_INCLUDE_DIRS})

@@ -55,3 +55,16 @@ function(cavla_install_library target)
   install(FILES ${CMAKE_CURRENT_BINARY_DIR}/${target}Config.cmake ${CMAKE_CURRENT_BINARY_DIR}/${target}ConfigVersion.cmake
     DESTINATION ${config_dir})
 endfunction()
+
+# cavla_add_library(<target> <sources>...)
+# A package's shared library: the <target>::<target> alias, cavla_target_defaults(), and
+# include/ as its public header directory.
+function(cavla_add_library target)
+  include(GNUInstallDirs)
+  add_library(${target} SHARED ${ARGN})
+  add_library(${target}::${target} ALIAS ${target})
+  cavla_target_defaults(${target})
+  target_include_directories(${target} PUBLIC
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+endfunction()
