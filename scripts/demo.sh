@@ -14,10 +14,10 @@ mkdir -p "$out/replay"
 
 step() { printf '\n=== %s\n' "$*"; }
 
-step "Bundled tasks (test_data/bddl/libero_object): instruction, object count, goal"
-"$cavla" task list test_data/bddl/libero_object | tee "$out/tasks.txt"
+step "Bundled tasks (test_data/tasks/libero_object): instruction, object count, goal"
+"$cavla" task list test_data/tasks/libero_object | tee "$out/tasks.txt"
 
-task=test_data/bddl/libero_object/pick_up_the_ketchup_and_place_it_in_the_basket.bddl
+task=test_data/tasks/libero_object/pick_up_the_ketchup_and_place_it_in_the_basket.bddl
 step "One task in full: $task -> $out/task.json"
 "$cavla" task show "$task" > "$out/task.json"
 /usr/bin/python3 - "$out/task.json" <<'PY'

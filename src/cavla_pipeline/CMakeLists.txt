@@ -5,7 +5,7 @@ find_package(cavla_common REQUIRED)
 find_package(cavla_waypoints REQUIRED)
 find_package(cavla_sim REQUIRED)
 find_package(CLI11 REQUIRED)
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio)
 include(GNUInstallDirs)
 
 # Installed binaries find the workspace's libraries without LD_LIBRARY_PATH.
@@ -18,10 +18,11 @@ add_executable(cavla
   src/cli_sim.cpp
   src/cli_task.cpp
   src/cli_waypoints.cpp
-  src/plot.cpp)
+  src/plot.cpp
+  src/progress.cpp)
 cavla_target_defaults(cavla)
 target_compile_definitions(cavla PRIVATE CAVLA_BUILD_TYPE="${CMAKE_BUILD_TYPE}")
-target_link_libraries(cavla PRIVATE cavla_common::cavla_common cavla_waypoints::cavla_waypoints cavla_sim::cavla_sim CLI11::CLI11 opencv_core opencv_imgproc opencv_imgcodecs)
+target_link_libraries(cavla PRIVATE cavla_common::cavla_common cavla_waypoints::cavla_waypoints cavla_sim::cavla_sim CLI11::CLI11 opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio)
 target_include_directories(cavla SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 
 include(CTest)

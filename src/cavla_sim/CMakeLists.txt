@@ -2,22 +2,43 @@ cmake_minimum_required(VERSION 3.16)
 project(cavla_sim VERSION 0.1.0 LANGUAGES CXX)
 
 find_package(cavla_common REQUIRED)
+find_package(cavla_waypoints REQUIRED)
 find_package(mujoco REQUIRED)
+find_package(urdfdom REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(EGL REQUIRED IMPORTED_TARGET egl)
 include(GNUInstallDirs)
 set(CMAKE_INSTALL_RPATH_USE_LINK_PATH ON)
 
 cavla_add_library(cavla_sim
+  src/arm_mjcf.cpp
   src/renderer.cpp
-  src/scene.cpp)
+  src/evaluation.cpp
+  src/expert.cpp
+  src/rollout.cpp
+  src/scene.cpp
+  src/simulation.cpp
+  src/suite.cpp)
 # MuJoCo and EGL stay out of the public headers.
-target_link_libraries(cavla_sim PUBLIC cavla_common::cavla_common PRIVATE mujoco::mujoco PkgConfig::EGL)
+target_link_libraries(cavla_sim PUBLIC cavla_common::cavla_common cavla_waypoints::cavla_waypoints
+  PRIVATE mujoco::mujoco PkgConfig::EGL urdfdom::urdfdom_model)
+
+option(CAVLA_BUILD_EXAMPLES "Build the numbered examples" ON)
+if(CAVLA_BUILD_EXAMPLES)
+  foreach(example 01_expert_episode)
+    add_executable(cavla_sim_${example} examples/${example}.cpp)
+    cavla_target_defaults(cavla_sim_${example})
+    target_link_libraries(cavla_sim_${example} PRIVATE cavla_sim)
+    target_compile_definitions(cavla_sim_${example} PRIVATE
+      CAVLA_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../test_data"
+      CAVLA_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../configs")
+  endforeach()
+endif()
 
 include(CTest)
 if(BUILD_TESTING)
   find_package(GTest REQUIRED)
-  add_executable(cavla_sim_tests test/test_scene.cpp test/test_renderer.cpp)
+  add_executable(cavla_sim_tests test/test_scene.cpp test/test_renderer.cpp test/test_simulation.cpp test/test_expert.cpp)
   cavla_target_defaults(cavla_sim_tests)
   target_link_libraries(cavla_sim_tests PRIVATE cavla_sim GTest::gtest_main)
   target_compile_definitions(cavla_sim_tests PRIVATE
@@ -27,4 +48,4 @@ if(BUILD_TESTING)
   gtest_discover_tests(cavla_sim_tests)
 endif()
 
-cavla_install_library(cavla_sim DEPENDENCIES cavla_common)
+cavla_install_library(cavla_sim DEPENDENCIES cavla_common cavla_waypoints)

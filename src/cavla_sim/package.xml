@@ -8,6 +8,7 @@
 
   <buildtool_depend>cmake</buildtool_depend>
   <depend>cavla_common</depend>
+  <depend>cavla_waypoints</depend>
   <depend>mujoco</depend>
   <test_depend>gtest</test_depend>
 

@@ -1,5 +1,5 @@
 // 01: parse a BDDL task and print what a simulator or planner needs from it.
-//   cavla_common_01_parse_task test_data/bddl/libero_object/pick_up_the_ketchup_and_place_it_in_the_basket.bddl
+//   cavla_common_01_parse_task test_data/tasks/libero_object/pick_up_the_ketchup_and_place_it_in_the_basket.bddl
 #include <cavla_common/errors.hpp>
 #include <cavla_common/task.hpp>
 #include <iostream>

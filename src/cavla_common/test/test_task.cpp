@@ -11,7 +11,7 @@ using cavla::ParseError;
 
 namespace {
 
-const fs::path kLiberoDir = fs::path(CAVLA_TEST_DATA_DIR) / "bddl" / "libero_object";
+const fs::path kLiberoDir = fs::path(CAVLA_TEST_DATA_DIR) / "tasks" / "libero_object";
 
 std::vector<fs::path> libero_files() {
   std::vector<fs::path> files;

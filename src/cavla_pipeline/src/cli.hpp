@@ -4,14 +4,23 @@
 // turns that into "cavla: error: ..." and exit code 1.
 
 #include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+#include <vector>
 
 namespace cavla::cli {
 
-void add_task_verbs(CLI::App& app);       // cli_task.cpp
-void add_episode_verbs(CLI::App& app);    // cli_episode.cpp
-void add_waypoints_verbs(CLI::App& app);  // cli_waypoints.cpp
-void add_bench_verbs(CLI::App& app);      // cli_waypoints.cpp (bench waypoints)
-void add_replay_verbs(CLI::App& app);     // cli_replay.cpp
-void add_sim_verbs(CLI::App& app);        // cli_sim.cpp
+void add_task_verbs(CLI::App& app);        // cli_task.cpp
+void add_episode_verbs(CLI::App& app);     // cli_episode.cpp
+void add_waypoints_verbs(CLI::App& app);   // cli_waypoints.cpp
+void add_bench_verbs(CLI::App& app);       // cli_waypoints.cpp (bench waypoints)
+void add_replay_verbs(CLI::App& app);      // cli_replay.cpp
+void add_sim_verbs(CLI::App& app);         // cli_sim.cpp
+void add_sim_bench_verb(CLI::App& bench);  // cli_sim.cpp (bench sim)
+
+// Shared by the bench verbs (cli_waypoints.cpp).
+/// Percentile statistics of `v` in the design brief's metric shape (p50, p99, min, max, mean, n).
+nlohmann::json stats(std::vector<double> v);
+/// The "machine" block of every bench JSON.
+nlohmann::json machine_json();
 
 }  // namespace cavla::cli

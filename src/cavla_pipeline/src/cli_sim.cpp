@@ -1,9 +1,14 @@
-// cavla sim render --bddl FILE [--cameras YAML] [--camera NAME] [--seed S] [--size N] --out DIR
+// cavla sim render   --bddl FILE [--seed S] [--size N] --out DIR        one RGB-D + segmentation frame per camera
+// cavla sim generate --suite S --episodes-per-task N --out DIR --seed S [--tasks a,b]
+// cavla sim eval     --policy expert --suite S --split seen|similar|unseen|all --trials N --seed S --out DIR [--video
+// K] cavla bench sim    --out F.json                                        physics, rendering and generation speed
+#include <unistd.h>
 #include <cavla_common/config.hpp>
 #include <cavla_common/errors.hpp>
 #include <cavla_sim/errors.hpp>
-#include <cavla_sim/renderer.hpp>
-#include <cavla_sim/scene.hpp>
+#include <cavla_sim/evaluation.hpp>
+#include <cavla_sim/expert.hpp>
+#include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -11,95 +16,382 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
 
 #include "cli.hpp"
+#include "progress.hpp"
+
+namespace fs = std::filesystem;
 
 namespace cavla::cli {
+namespace {
+
+cv::Mat bgr_of(const RgbdFrame& f) {
+  cv::Mat rgb(f.rgb.height, f.rgb.width, CV_8UC3, const_cast<std::uint8_t*>(f.rgb.data.data())), bgr;
+  cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
+  return bgr;
+}
+
+/// Depth as a turbo colour map (near = red), invalid pixels black; returns the valid range.
+cv::Mat depth_picture(const RgbdFrame& f, double& lo, double& hi) {
+  lo = 1e9, hi = 0.0;
+  for (float z : f.depth.data) {
+    if (z > 0.0f) lo = std::min(lo, static_cast<double>(z)), hi = std::max(hi, static_cast<double>(z));
+  }
+  cv::Mat gray(f.depth.height, f.depth.width, CV_8UC1), coloured;
+  for (size_t i = 0; i < f.depth.data.size(); ++i) {
+    const float z = f.depth.data[i];
+    gray.data[i] = z > 0.0f ? static_cast<uchar>(std::lround(255.0 * (1.0 - (z - lo) / std::max(1e-6, hi - lo)))) : 0;
+  }
+  cv::applyColorMap(gray, coloured, cv::COLORMAP_TURBO);
+  for (size_t i = 0; i < f.depth.data.size(); ++i) {
+    if (!(f.depth.data[i] > 0.0f)) coloured.at<cv::Vec3b>(static_cast<int>(i)) = cv::Vec3b(0, 0, 0);
+  }
+  return coloured;
+}
+
+cv::Mat segmentation_picture(const RgbdFrame& f) {
+  cv::Mat seg(f.rgb.height, f.rgb.width, CV_8UC3);
+  for (size_t i = 0; i < f.segmentation->data.size(); ++i) {
+    const int id = f.segmentation->data[i];
+    const auto k = static_cast<unsigned>(id + 1);
+    seg.at<cv::Vec3b>(static_cast<int>(i)) =
+        id < 0 ? cv::Vec3b(0, 0, 0)
+               : cv::Vec3b(static_cast<uchar>(40 + (k * 97u) % 216), static_cast<uchar>(40 + (k * 57u) % 216),
+                           static_cast<uchar>(40 + (k * 171u) % 216));
+  }
+  return seg;
+}
+
+/// Rollout videos: every camera's RGB side by side, scaled to 256 px high, at 20 fps.
+class VideoRecorder {
+ public:
+  explicit VideoRecorder(std::string dir) : dir_(std::move(dir)) {}
+  void add(const std::string& task, int trial, const std::map<std::string, RgbdFrame>& frames) {
+    const std::string key = task + "_trial" + std::to_string(trial);
+    if (key != key_) {
+      writer_.release();
+      key_ = key;
+      paths_.push_back(dir_ + "/" + key + ".mp4");
+    }
+    std::vector<cv::Mat> tiles;
+    for (const auto& [name, f] : frames) {
+      cv::Mat t;
+      cv::resize(bgr_of(f), t, cv::Size(256 * f.rgb.width / f.rgb.height, 256), 0, 0, cv::INTER_NEAREST);
+      cv::putText(t, name, cv::Point(6, 18), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(255, 255, 255), 1);
+      tiles.push_back(t);
+    }
+    if (tiles.empty()) return;
+    cv::Mat frame;
+    cv::hconcat(tiles, frame);
+    if (!writer_.isOpened()) {
+      writer_.open(paths_.back(), cv::VideoWriter::fourcc('m', 'p', '4', 'v'), 20.0, frame.size());
+      if (!writer_.isOpened()) throw Error("cannot write video '" + paths_.back() + "' (no MP4 encoder?)");
+    }
+    writer_.write(frame);
+  }
+  std::vector<std::string> finish() {
+    writer_.release();
+    return paths_;
+  }
+
+ private:
+  std::string dir_, key_;
+  cv::VideoWriter writer_;
+  std::vector<std::string> paths_;
+};
+
+std::vector<std::string> split_list(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream in(s);
+  for (std::string item; std::getline(in, item, ',');) {
+    if (!item.empty()) out.push_back(item);
+  }
+  return out;
+}
+
+PolicyFactory policy_factory(const std::string& policy) {
+  if (policy == "expert") {
+    return [](const BenchSetup& setup) -> std::unique_ptr<Policy> {
+      return std::make_unique<ScriptedExpert>(setup.robot);
+    };
+  }
+  throw InvalidArgument("unknown policy '" + policy +
+                        "': this build offers 'expert' (learned checkpoints arrive with cavla_core)");
+}
+
+}  // namespace
 
 void add_sim_verbs(CLI::App& app) {
   CLI::App* sim =
-      app.add_subcommand("sim", "The MuJoCo bench (scenes and cameras so far; the arm, expert and evaluation follow)");
+      app.add_subcommand("sim", "The MuJoCo bench: scenes, cameras, the scripted expert, demos and evaluation");
   sim->require_subcommand(1);
-  struct Args {
+
+  // --- sim render
+  struct RenderArgs {
     std::string bddl, out, cameras = "configs/cameras/tabletop.yaml", catalog = "configs/sim/objects.yaml",
-                           camera = "agentview";
+                           robot = "configs/robots/panda.yaml", camera;
     unsigned seed = 0;
     int size = 128;
   };
-  auto a = std::make_shared<Args>();
+  auto a = std::make_shared<RenderArgs>();
   CLI::App* render = sim->add_subcommand(
       "render",
-      "Build the scene of a BDDL task (objects placed from its :ranges with the seed), render one static\n"
-      "camera headless, and write DIR/rgb.png, DIR/depth.png (turbo, near = red), DIR/segmentation.png,\n"
-      "DIR/depth_m.tiff (float metres), DIR/scene.xml and DIR/render.json (backend, camera model,\n"
-      "depth range, object placements).");
+      "Build the scene of a BDDL task with the arm at rest (objects placed from its :ranges with the\n"
+      "seed), render every camera headless, and write per camera DIR/<camera>_rgb.png,\n"
+      "<camera>_depth.png (turbo, near = red), <camera>_segmentation.png and <camera>_depth_m.tiff\n"
+      "(float metres); plus DIR/scene.xml and DIR/render.json (backend, camera models, depth ranges,\n"
+      "object placements).");
   render->add_option("--bddl", a->bddl, "BDDL task")->required()->check(CLI::ExistingFile);
   render->add_option("--out", a->out, "Output directory")->required();
   render->add_option("--cameras", a->cameras, "Camera config")->capture_default_str();
   render->add_option("--catalog", a->catalog, "Object catalog")->capture_default_str();
-  render->add_option("--camera", a->camera, "Camera to render")->capture_default_str();
+  render->add_option("--robot", a->robot, "Robot config")->capture_default_str();
+  render->add_option("--camera", a->camera, "Render only this camera (default: every camera)");
   render->add_option("--seed", a->seed, "Placement seed")->capture_default_str();
-  render->add_option("--size", a->size, "Image width and height, px")
-      ->capture_default_str()
-      ->check(CLI::Range(8, 1024));
+  render->add_option("--size", a->size, "Image width and height, px")->capture_default_str()->check(CLI::Range(8, 512));
   render->callback([a] {
     const TaskSpec task = load_bddl(a->bddl);
-    const Catalog catalog = Catalog::load(a->catalog);
-    std::vector<CameraModel> cameras;
-    for (const auto& c : load_cameras(a->cameras)) {
-      if (!c.X_EC) cameras.push_back(c);  // wrist cameras need the arm, not loaded yet
+    const RobotModel robot = RobotModel::load(a->robot);
+    const BenchSetup setup{robot, Catalog::load(a->catalog), load_cameras(a->cameras)};
+    auto simulation = make_simulation(setup, task, a->seed, true);
+    fs::create_directories(a->out);
+    std::ofstream(a->out + "/scene.xml") << simulation->scene().mjcf;
+    nlohmann::json cameras = nlohmann::json::array();
+    std::vector<std::string> names;
+    for (const CameraModel& c : setup.cameras) names.push_back(c.name);
+    if (!a->camera.empty()) names = {a->camera};  // an unknown name fails in render()
+    for (const std::string& name : names) {
+      const RgbdFrame f = simulation->render(name, a->size, a->size);
+      const CameraModel cam = simulation->camera_model(name, a->size, a->size);
+      const std::string base = a->out + "/" + name;
+      cv::imwrite(base + "_rgb.png", bgr_of(f));
+      cv::Mat depth(a->size, a->size, CV_32FC1, const_cast<float*>(f.depth.data.data()));
+      cv::imwrite(base + "_depth_m.tiff", depth);
+      double lo = 0.0, hi = 0.0;
+      cv::imwrite(base + "_depth.png", depth_picture(f, lo, hi));
+      cv::imwrite(base + "_segmentation.png", segmentation_picture(f));
+      cameras.push_back({{"name", cam.name},
+                         {"width", cam.width},
+                         {"height", cam.height},
+                         {"fx", cam.fx},
+                         {"fy", cam.fy},
+                         {"cx", cam.cx},
+                         {"cy", cam.cy},
+                         {"depth_min_m", lo},
+                         {"depth_max_m", hi}});
     }
-    const Scene scene = build_scene(task, catalog, cameras, a->seed);
-    Renderer renderer(scene.mjcf, a->size, a->size);
-    const RgbdFrame f = renderer.render(a->camera, a->size, a->size);
-    const CameraModel cam = renderer.camera_model(a->camera, a->size, a->size);
-    std::filesystem::create_directories(a->out);
-    std::ofstream(a->out + "/scene.xml") << scene.mjcf;
-    cv::Mat rgb(a->size, a->size, CV_8UC3, const_cast<std::uint8_t*>(f.rgb.data.data())), bgr;
-    cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
-    cv::imwrite(a->out + "/rgb.png", bgr);
-    cv::Mat depth(a->size, a->size, CV_32FC1, const_cast<float*>(f.depth.data.data()));
-    cv::imwrite(a->out + "/depth_m.tiff", depth);
-    double lo = 1e9, hi = 0.0;
-    for (float z : f.depth.data) {
-      if (z > 0.0f) lo = std::min(lo, static_cast<double>(z)), hi = std::max(hi, static_cast<double>(z));
-    }
-    cv::Mat gray(a->size, a->size, CV_8UC1), coloured;
-    for (int i = 0; i < a->size * a->size; ++i) {
-      const float z = f.depth.data[static_cast<size_t>(i)];
-      gray.data[i] = z > 0.0f ? static_cast<uchar>(std::lround(255.0 * (1.0 - (z - lo) / std::max(1e-6, hi - lo)))) : 0;
-    }
-    cv::applyColorMap(gray, coloured, cv::COLORMAP_TURBO);
-    cv::imwrite(a->out + "/depth.png", coloured);
-    cv::Mat seg(a->size, a->size, CV_8UC3);
-    for (int i = 0; i < a->size * a->size; ++i) {
-      const int id = f.segmentation->data[static_cast<size_t>(i)];
-      const auto k = static_cast<unsigned>(id + 1);
-      seg.at<cv::Vec3b>(i / a->size, i % a->size) =
-          id < 0 ? cv::Vec3b(0, 0, 0)
-                 : cv::Vec3b(static_cast<uchar>(40 + (k * 97u) % 216), static_cast<uchar>(40 + (k * 57u) % 216),
-                             static_cast<uchar>(40 + (k * 171u) % 216));
-    }
-    cv::imwrite(a->out + "/segmentation.png", seg);
     nlohmann::json objects = nlohmann::json::array();
-    for (const auto& o : scene.objects) {
+    for (const auto& o : simulation->scene().objects) {
       const Eigen::Vector3d p = o.X_BO.translation();
       objects.push_back({{"name", o.name}, {"type", o.type}, {"xyz", {p.x(), p.y(), p.z()}}});
     }
-    const nlohmann::json out = {{"backend", renderer.backend()},
-                                {"camera",
-                                 {{"name", cam.name},
-                                  {"width", cam.width},
-                                  {"height", cam.height},
-                                  {"fx", cam.fx},
-                                  {"fy", cam.fy},
-                                  {"cx", cam.cx},
-                                  {"cy", cam.cy}}},
-                                {"depth_min_m", lo},
-                                {"depth_max_m", hi},
-                                {"objects", objects},
-                                {"seed", a->seed}};
+    const nlohmann::json out = {{"cameras", cameras}, {"objects", objects}, {"seed", a->seed}};
     std::ofstream(a->out + "/render.json") << out.dump(2) << "\n";
+    std::cout << out.dump(2) << "\n";
+  });
+
+  // --- sim generate
+  struct GenerateArgs {
+    std::string suite, out, tasks;
+    int episodes = 50;
+    std::uint64_t seed = 0;
+  };
+  auto g = std::make_shared<GenerateArgs>();
+  CLI::App* generate =
+      sim->add_subcommand("generate",
+                          "Record scripted-expert demonstrations of a suite's tasks: DIR/<task>.hdf5 per task, in the\n"
+                          "LIBERO layout plus depth, segmentation and SE(3) waypoints (see the design brief). Only\n"
+                          "successful demos are kept; DIR/generate.json reports attempts and success rate per task.");
+  generate->add_option("--suite", g->suite, "Suite config (configs/suites/*.yaml)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  generate->add_option("--episodes-per-task", g->episodes, "Successful demos per task")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 10000));
+  generate->add_option("--out", g->out, "Output directory")->required();
+  generate->add_option("--seed", g->seed, "Seed of the episode seeds")->capture_default_str();
+  generate->add_option("--tasks", g->tasks, "Only these task ids (comma-separated)");
+  generate->callback([g] {
+    const Suite suite = Suite::load(g->suite);
+    const std::vector<std::string> only = split_list(g->tasks);
+    const std::vector<SelectedTask> selected = suite.select("all", 0, only);
+    const BenchSetup setup = BenchSetup::load(suite);
+    fs::create_directories(g->out);
+    nlohmann::json report = {{"suite", suite.name}, {"seed", g->seed}, {"tasks", nlohmann::json::array()}};
+    ProgressBar bar("sim generate", static_cast<int>(selected.size()) * g->episodes);
+    int base = 0;
+    for (const SelectedTask& s : selected) {
+      GenerateOptions options;
+      options.episodes = g->episodes;
+      options.seed = g->seed;
+      options.on_progress = [&](int done, int, const std::string& task) { bar.update(base + done, task); };
+      const std::size_t index = static_cast<std::size_t>(s.task - suite.tasks.data());
+      const GenerateResult r = generate_demos(suite, index, setup, g->out + "/" + s.task->id + ".hdf5", options);
+      base += g->episodes;
+      report["tasks"].push_back({{"task", r.task},
+                                 {"path", r.path},
+                                 {"kept", r.kept},
+                                 {"attempts", r.attempts},
+                                 {"success_rate", r.success_rate},
+                                 {"wall_s", r.wall_s},
+                                 {"failures", r.failures}});
+      if (r.kept < g->episodes) {
+        bar.finish();
+        std::ofstream(g->out + "/generate.json") << report.dump(2) << "\n";
+        throw Error("task " + r.task + ": only " + std::to_string(r.kept) + " of " + std::to_string(g->episodes) +
+                    " demos succeeded in " + std::to_string(r.attempts) + " attempts (see generate.json)");
+      }
+    }
+    bar.finish();
+    std::ofstream(g->out + "/generate.json") << report.dump(2) << "\n";
+    std::cout << report.dump(2) << "\n";
+  });
+
+  // --- sim eval
+  struct EvalArgs {
+    std::string suite, out, policy = "expert", split = "all", tasks;
+    int trials = 10, split_index = 0, video = 0;
+    std::uint64_t seed = 0;
+  };
+  auto e = std::make_shared<EvalArgs>();
+  CLI::App* eval =
+      sim->add_subcommand("eval",
+                          "Closed-loop success evaluation on the bench: every selected task, N seeded trials. Writes\n"
+                          "DIR/results.json (per split and per task: trials, successes, rate, Wilson 95% interval,\n"
+                          "mean episode length) and DIR/results.md (a table per split); --video K records the first K\n"
+                          "episodes as MP4 (all cameras side by side) in DIR/videos/.");
+  eval->add_option("--policy", e->policy, "expert (checkpoints: with cavla_core)")->capture_default_str();
+  eval->add_option("--suite", e->suite, "Suite config")->required()->check(CLI::ExistingFile);
+  eval->add_option("--split", e->split, "seen, similar, unseen or all")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"seen", "similar", "unseen", "all"}));
+  eval->add_option("--split-index", e->split_index, "Which of the suite's splits")->capture_default_str();
+  eval->add_option("--trials", e->trials, "Trials per task")->capture_default_str()->check(CLI::Range(1, 100000));
+  eval->add_option("--seed", e->seed, "Seed of the episode seeds")->capture_default_str();
+  eval->add_option("--tasks", e->tasks, "Only these task ids (comma-separated)");
+  eval->add_option("--video", e->video, "Record the first K episodes")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 1000));
+  eval->add_option("--out", e->out, "Output directory")->required();
+  eval->callback([e] {
+    const Suite suite = Suite::load(e->suite);
+    fs::create_directories(e->out);
+    EvalOptions options;
+    options.split = e->split;
+    options.split_index = e->split_index;
+    options.only_tasks = split_list(e->tasks);
+    options.trials = e->trials;
+    options.seed = e->seed;
+    options.video_episodes = e->video;
+    std::unique_ptr<VideoRecorder> videos;
+    if (e->video > 0) {
+      fs::create_directories(e->out + "/videos");
+      videos = std::make_unique<VideoRecorder>(e->out + "/videos");
+      options.on_video = [&](const std::string& task, int trial, int, const std::map<std::string, RgbdFrame>& f) {
+        videos->add(task, trial, f);
+      };
+    }
+    ProgressBar bar("sim eval", 1);
+    bool started = false;
+    options.on_progress = [&](int done, int total, const std::string& task) {
+      if (!started) bar = ProgressBar("sim eval", total), started = true;
+      bar.update(done, task);
+    };
+    const EvalResult r = evaluate(suite, policy_factory(e->policy), options);
+    bar.finish();
+    nlohmann::json j = to_json(r);
+    if (videos) j["videos"] = videos->finish();
+    std::ofstream(e->out + "/results.json") << j.dump(2) << "\n";
+    std::ofstream(e->out + "/results.md") << to_markdown(r);
+    std::cout << to_markdown(r);
+  });
+}
+
+void add_sim_bench_verb(CLI::App& bench) {
+  struct Args {
+    std::string out = "bench_sim.json", suite = "configs/suites/tabletop10.yaml", task = "pick_soda_can_green";
+    double seconds = 20.0;
+    int demos = 50;
+  };
+  auto a = std::make_shared<Args>();
+  CLI::App* sim = bench.add_subcommand(
+      "sim",
+      "Speed of the bench: physics plus control without rendering (physics_realtime_x), with both\n"
+      "cameras' RGB-D at 20 Hz (render_2cam_20hz_realtime_x, render_frame_ms), and the time to\n"
+      "record N expert demos of one task (generate_50_demos_min, scaled to 50 when N differs).");
+  sim->add_option("--out", a->out, "Output JSON")->capture_default_str();
+  sim->add_option("--suite", a->suite, "Suite config")->capture_default_str()->check(CLI::ExistingFile);
+  sim->add_option("--task", a->task, "Task id of the suite")->capture_default_str();
+  sim->add_option("--seconds", a->seconds, "Simulated seconds per speed measurement")
+      ->capture_default_str()
+      ->check(CLI::Range(0.5, 600.0));
+  sim->add_option("--demos", a->demos, "Demos to record for the generation figure (0: skip)")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 1000));
+  sim->callback([a] {
+    using clock = std::chrono::steady_clock;
+    const Suite suite = Suite::load(a->suite);
+    const SuiteTask& st = suite.task(a->task);
+    const TaskSpec task = load_bddl(st.bddl_path);
+    const BenchSetup setup = BenchSetup::load(suite);
+    nlohmann::json metrics;
+    // The expert's motion, replayed: physics + control on a moving arm with contacts.
+    auto timed_rollout = [&](bool render, std::vector<double>* frame_ms) {
+      auto simulation = make_simulation(setup, task, 1, render);
+      ScriptedExpert expert(setup.robot);
+      expert.reset(task, *simulation);
+      const int substeps = static_cast<int>(std::lround(0.05 / simulation->timestep_s()));
+      double wall = 0.0;
+      while (simulation->time_s() < a->seconds) {
+        Observation obs;
+        obs.stamp_s = simulation->time_s();
+        obs.robot = simulation->robot_state();
+        const PolicyCommand cmd = expert.act(obs, *simulation);  // planning is not timed
+        if (cmd.trajectory) simulation->command_trajectory(*cmd.trajectory);
+        if (cmd.gripper_width_m) simulation->command_gripper(*cmd.gripper_width_m);
+        const auto t0 = clock::now();
+        if (render) {
+          for (const CameraModel& c : setup.cameras) {
+            const auto r0 = clock::now();
+            simulation->render(c.name, c.width, c.height);
+            frame_ms->push_back(std::chrono::duration<double, std::milli>(clock::now() - r0).count());
+          }
+        }
+        simulation->step(substeps);
+        wall += std::chrono::duration<double>(clock::now() - t0).count();
+      }
+      return simulation->time_s() / wall;
+    };
+    std::cerr << "bench sim: physics ..." << std::flush;
+    metrics["physics_realtime_x"] = {{"value", timed_rollout(false, nullptr)}, {"simulated_s", a->seconds}};
+    std::cerr << " rendering ..." << std::flush;
+    std::vector<double> frame_ms;
+    metrics["render_2cam_20hz_realtime_x"] = {{"value", timed_rollout(true, &frame_ms)}, {"simulated_s", a->seconds}};
+    metrics["render_frame_ms"] = stats(frame_ms);
+    std::cerr << "\n";
+    if (a->demos > 0) {
+      const std::string tmp =
+          (fs::temp_directory_path() / ("cavla_bench_sim_" + std::to_string(::getpid()) + ".hdf5")).string();
+      GenerateOptions options;
+      options.episodes = a->demos;
+      options.seed = 7;
+      ProgressBar bar("bench sim: generate", a->demos);
+      options.on_progress = [&](int done, int, const std::string&) { bar.update(done); };
+      const GenerateResult r =
+          generate_demos(suite, static_cast<std::size_t>(&st - suite.tasks.data()), setup, tmp, options);
+      bar.finish();
+      const double bytes = static_cast<double>(fs::file_size(tmp));
+      fs::remove(tmp);
+      metrics["generate_50_demos_min"] = {{"value", r.wall_s / 60.0 * 50.0 / a->demos},
+                                          {"demos", r.kept},
+                                          {"attempts", r.attempts},
+                                          {"success_rate", r.success_rate},
+                                          {"measured_min", r.wall_s / 60.0},
+                                          {"file_mb", bytes / 1e6}};
+    }
+    const nlohmann::json out = {{"bench", "sim"}, {"machine", machine_json()}, {"task", a->task}, {"metrics", metrics}};
+    std::ofstream(a->out) << out.dump(2) << "\n";
     std::cout << out.dump(2) << "\n";
   });
 }

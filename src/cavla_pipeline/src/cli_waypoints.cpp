@@ -80,6 +80,15 @@ void write_trajectory_csv(const std::string& path, const Trajectory& t, int join
   }
 }
 
+/// A seeded random feasible chunk: minimum-jerk motion of up to `reach_m` from the pose at q.
+ActionChunk random_chunk(const RobotModel& robot, const Eigen::VectorXd& q, std::mt19937& rng, double reach_m) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const Eigen::Vector3d dp = reach_m * Eigen::Vector3d(u(rng), u(rng), u(rng));
+  return min_jerk_chunk(robot.forward_kinematics(q), dp, 8, 0.2 * u(rng));
+}
+
+}  // namespace
+
 /// Percentile statistics in the design brief's metric shape.
 nlohmann::json stats(std::vector<double> v) {
   if (v.empty()) return {{"n", 0}};
@@ -103,15 +112,6 @@ nlohmann::json machine_json() {
   }
   return {{"cores", std::thread::hardware_concurrency()}, {"cpu", cpu}, {"build_type", CAVLA_BUILD_TYPE}};
 }
-
-/// A seeded random feasible chunk: minimum-jerk motion of up to `reach_m` from the pose at q.
-ActionChunk random_chunk(const RobotModel& robot, const Eigen::VectorXd& q, std::mt19937& rng, double reach_m) {
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  const Eigen::Vector3d dp = reach_m * Eigen::Vector3d(u(rng), u(rng), u(rng));
-  return min_jerk_chunk(robot.forward_kinematics(q), dp, 8, 0.2 * u(rng));
-}
-
-}  // namespace
 
 void add_waypoints_verbs(CLI::App& app) {
   CLI::App* wp = app.add_subcommand("waypoints", "Smooth SE(3) waypoints into dense, limit-respecting trajectories");
@@ -376,6 +376,7 @@ void add_bench_verbs(CLI::App& app) {
     std::ofstream(r->out) << out.dump(2) << "\n";
     std::cout << out.dump(2) << "\n";
   });
+  add_sim_bench_verb(*bench);
 }
 
 }  // namespace cavla::cli

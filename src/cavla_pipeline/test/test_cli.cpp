@@ -36,14 +36,14 @@ CliRun cavla(const std::string& args) {
 }
 
 const std::string kData = CAVLA_TEST_DATA_DIR;
-const std::string kKetchup = kData + "/bddl/libero_object/pick_up_the_ketchup_and_place_it_in_the_basket.bddl";
+const std::string kKetchup = kData + "/tasks/libero_object/pick_up_the_ketchup_and_place_it_in_the_basket.bddl";
 const std::string kEpisode = kData + "/episodes/synthetic_pick_place.hdf5";
 
 }  // namespace
 
 TEST(CavlaCli, TaskShowPrintsObjectsRegionsAndGoalsOfEveryLiberoTask) {
   int files = 0;
-  for (const auto& entry : fs::directory_iterator(kData + "/bddl/libero_object")) {
+  for (const auto& entry : fs::directory_iterator(kData + "/tasks/libero_object")) {
     if (entry.path().extension() != ".bddl") continue;
     ++files;
     const CliRun r = cavla("task show " + entry.path().string());
@@ -65,7 +65,7 @@ TEST(CavlaCli, TaskShowPrintsObjectsRegionsAndGoalsOfEveryLiberoTask) {
 }
 
 TEST(CavlaCli, TaskListSummarizesADirectory) {
-  const CliRun r = cavla("task list --json " + kData + "/bddl/libero_object");
+  const CliRun r = cavla("task list --json " + kData + "/tasks/libero_object");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   ASSERT_EQ(j.size(), 10u);
@@ -129,7 +129,7 @@ TEST(CavlaCli, BadInputExitsNonZeroWithAMessage) {
   EXPECT_NE(r.err.find("/nonexistent.bddl"), std::string::npos) << r.err;
   r = cavla("no-such-verb");
   EXPECT_NE(r.exit_code, 0);
-  r = cavla("--log-level loud task list " + kData + "/bddl/libero_object");
+  r = cavla("--log-level loud task list " + kData + "/tasks/libero_object");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("log level 'loud'"), std::string::npos) << r.err;
 }
@@ -206,19 +206,23 @@ TEST(CavlaCli, ReplayWritesMetricsPlotsAndAReport) {
 TEST(CavlaCli, SimRenderWritesRgbMetricDepthAndSegmentation) {
   const std::string dir = (fs::path(::testing::TempDir()) / "sim_render").string();
   fs::remove_all(dir);
-  const CliRun r = cavla("sim render --bddl " + kKetchup + " --cameras " + std::string(CAVLA_CONFIG_DIR) +
-                         "/cameras/tabletop.yaml --catalog " + std::string(CAVLA_CONFIG_DIR) +
-                         "/sim/objects.yaml --size 64 --out " + dir);
+  const CliRun r =
+      cavla("sim render --bddl " + kKetchup + " --cameras " + std::string(CAVLA_CONFIG_DIR) +
+            "/cameras/tabletop.yaml --catalog " + std::string(CAVLA_CONFIG_DIR) + "/sim/objects.yaml --robot " +
+            std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --size 64 --out " + dir);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["objects"].size(), 7u);
-  EXPECT_GT(j["depth_min_m"].get<double>(), 0.5);
-  for (const char* file : {"rgb.png", "depth.png", "segmentation.png", "depth_m.tiff", "scene.xml", "render.json"}) {
+  ASSERT_EQ(j["cameras"].size(), 2u);
+  EXPECT_GT(j["cameras"][0]["depth_min_m"].get<double>(), 0.5);  // agentview stands across the table
+  for (const char* file : {"agentview_rgb.png", "agentview_depth.png", "agentview_segmentation.png",
+                           "agentview_depth_m.tiff", "eye_in_hand_rgb.png", "scene.xml", "render.json"}) {
     EXPECT_TRUE(fs::exists(dir + "/" + file)) << file;
   }
-  const CliRun bad = cavla("sim render --bddl " + kKetchup + " --cameras " + std::string(CAVLA_CONFIG_DIR) +
-                           "/cameras/tabletop.yaml --catalog " + std::string(CAVLA_CONFIG_DIR) +
-                           "/sim/objects.yaml --camera overhead --out " + dir);
+  const CliRun bad =
+      cavla("sim render --bddl " + kKetchup + " --cameras " + std::string(CAVLA_CONFIG_DIR) +
+            "/cameras/tabletop.yaml --catalog " + std::string(CAVLA_CONFIG_DIR) + "/sim/objects.yaml --robot " +
+            std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --camera overhead --out " + dir);
   EXPECT_EQ(bad.exit_code, 1);
   EXPECT_NE(bad.err.find("unknown camera 'overhead'"), std::string::npos) << bad.err;
 }

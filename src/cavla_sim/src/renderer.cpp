@@ -1,8 +1,9 @@
 #include "cavla_sim/renderer.hpp"
 
+#include "render_core.hpp"
+
 #include <EGL/egl.h>
 #include <EGL/eglext.h>
-#include <mujoco/mujoco.h>
 
 #include <cavla_common/rotation.hpp>
 #include <cmath>
@@ -13,10 +14,13 @@
 #include "cavla_sim/errors.hpp"
 
 namespace cavla {
+namespace detail {
 namespace {
 
 constexpr EGLenum kPlatformSurfaceless = 0x31DD;  // EGL_PLATFORM_SURFACELESS_MESA
 constexpr EGLenum kPlatformDevice = 0x313F;       // EGL_PLATFORM_DEVICE_EXT
+
+}  // namespace
 
 /// An OpenGL context with no window: EGL, surfaceless platform first, then the device platform.
 /// (OSMesa is not offered: this MuJoCo build's GL loader cannot load from an OSMesa context.)
@@ -64,6 +68,10 @@ struct GlContext {
     }
   }
 
+  void make_current() const {
+    if (eglGetCurrentContext() != egl) eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, egl);
+  }
+
   ~GlContext() {
     if (egl != EGL_NO_CONTEXT) {
       eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
@@ -75,120 +83,109 @@ struct GlContext {
   }
 };
 
-}  // namespace
-
-struct Renderer::Impl {
-  std::unique_ptr<GlContext> gl;
-  mjModel* model = nullptr;
-  mjData* data = nullptr;
-  mjvScene scene;
-  mjvOption option;
-  mjrContext context;
-  std::vector<std::string> segment_names;  // by body id
-  int max_width = 0, max_height = 0;
-
-  ~Impl() {
-    mjr_freeContext(&context);
-    mjv_freeScene(&scene);
-    if (data) mj_deleteData(data);
-    if (model) mj_deleteModel(model);
-  }
-
-  int camera_id(const std::string& name) const {
-    const int id = mj_name2id(model, mjOBJ_CAMERA, name.c_str());
-    if (id < 0) {
-      std::string known;
-      for (int i = 0; i < model->ncam; ++i)
-        known += (known.empty() ? "" : ", ") + std::string(mj_id2name(model, mjOBJ_CAMERA, i));
-      throw SimError("unknown camera '" + name + "' (the scene has: " + (known.empty() ? "none" : known) + ")");
-    }
-    return id;
-  }
-};
-
-Renderer::Renderer(const std::string& mjcf, int max_width, int max_height) : impl_(std::make_unique<Impl>()) {
-  impl_->max_width = max_width;
-  impl_->max_height = max_height;
-  // MuJoCo's default error handler waits for Enter on stdin; turn its errors into exceptions.
+void install_mujoco_error_handler() {
   mju_user_error = [](const char* msg) { throw SimError(std::string("MuJoCo: ") + msg); };
-  impl_->gl = std::make_unique<GlContext>();
+}
+
+mjModel* compile_mjcf(const std::string& mjcf) {
+  install_mujoco_error_handler();
   mjVFS vfs;
   mj_defaultVFS(&vfs);
   mj_makeEmptyFileVFS(&vfs, "scene.xml", static_cast<int>(mjcf.size()));
   std::memcpy(vfs.filedata[mj_findFileVFS(&vfs, "scene.xml")], mjcf.data(), mjcf.size());
   char error[1024] = "";
-  impl_->model = mj_loadXML("scene.xml", &vfs, error, sizeof error);
+  mjModel* model = mj_loadXML("scene.xml", &vfs, error, sizeof error);
   mj_deleteVFS(&vfs);
-  if (!impl_->model) throw SimError(std::string("MuJoCo rejected the scene: ") + error);
-  if (impl_->model->vis.global.offwidth < max_width || impl_->model->vis.global.offheight < max_height) {
-    throw SimError("the scene's offscreen buffer is smaller than " + std::to_string(max_width) + "x" +
-                   std::to_string(max_height));
-  }
-  impl_->data = mj_makeData(impl_->model);
-  mj_forward(impl_->model, impl_->data);
-  mjv_defaultScene(&impl_->scene);
-  mjv_defaultOption(&impl_->option);
-  mjr_defaultContext(&impl_->context);
-  mjv_makeScene(impl_->model, &impl_->scene, 2000);
-  mjr_makeContext(impl_->model, &impl_->context, mjFONTSCALE_100);
-  mjr_setBuffer(mjFB_OFFSCREEN, &impl_->context);
-  for (int b = 0; b < impl_->model->nbody; ++b) {
-    const char* n = mj_id2name(impl_->model, mjOBJ_BODY, b);
-    impl_->segment_names.push_back(n ? n : "body_" + std::to_string(b));
-  }
+  if (!model) throw SimError(std::string("MuJoCo rejected the scene: ") + error);
+  return model;
 }
 
-Renderer::~Renderer() = default;
-const std::string& Renderer::backend() const { return impl_->gl->backend; }
-const std::vector<std::string>& Renderer::segment_names() const { return impl_->segment_names; }
+int camera_id(const mjModel* model, const std::string& name) {
+  const int id = mj_name2id(model, mjOBJ_CAMERA, name.c_str());
+  if (id < 0) {
+    std::string known;
+    for (int i = 0; i < model->ncam; ++i)
+      known += (known.empty() ? "" : ", ") + std::string(mj_id2name(model, mjOBJ_CAMERA, i));
+    throw SimError("unknown camera '" + name + "' (the scene has: " + (known.empty() ? "none" : known) + ")");
+  }
+  return id;
+}
 
-CameraModel Renderer::camera_model(const std::string& name, int width, int height) const {
-  const int id = impl_->camera_id(name);
-  CameraModel c = CameraModel::from_fovy(name, width, height, impl_->model->cam_fovy[id]);
+CameraModel camera_model(const mjModel* model, const mjData* data, const std::string& name, int width, int height) {
+  const int id = camera_id(model, name);
+  CameraModel c = CameraModel::from_fovy(name, width, height, model->cam_fovy[id]);
   // MuJoCo's camera frame (x right, y up, looking along -z) to OpenCV's (y down, z forward).
   Eigen::Matrix3d R_mj;
-  for (int i = 0; i < 9; ++i) R_mj(i / 3, i % 3) = impl_->data->cam_xmat[9 * id + i];
+  for (int i = 0; i < 9; ++i) R_mj(i / 3, i % 3) = data->cam_xmat[9 * id + i];
   c.X_BC.linear() = R_mj * Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();
-  c.X_BC.translation() = Eigen::Vector3d(impl_->data->cam_xpos[3 * id], impl_->data->cam_xpos[3 * id + 1],
-                                         impl_->data->cam_xpos[3 * id + 2]);
+  c.X_BC.translation() =
+      Eigen::Vector3d(data->cam_xpos[3 * id], data->cam_xpos[3 * id + 1], data->cam_xpos[3 * id + 2]);
   return c;
 }
 
-RgbdFrame Renderer::render(const std::string& name, int width, int height) {
-  if (width < 1 || height < 1 || width > impl_->max_width || height > impl_->max_height) {
-    throw SimError("render size " + std::to_string(width) + "x" + std::to_string(height) + " is outside 1x1 .. " +
-                   std::to_string(impl_->max_width) + "x" + std::to_string(impl_->max_height));
+RenderCore::RenderCore(const mjModel* model, mjData* data, int max_width, int max_height)
+    : model_(model), data_(data), max_width_(max_width), max_height_(max_height) {
+  if (model->vis.global.offwidth < max_width || model->vis.global.offheight < max_height) {
+    throw SimError("the scene's offscreen buffer is smaller than " + std::to_string(max_width) + "x" +
+                   std::to_string(max_height));
   }
-  Impl& s = *impl_;
+  gl_ = std::make_unique<GlContext>();
+  mjv_defaultScene(&scene_);
+  mjv_defaultOption(&option_);
+  mjr_defaultContext(&context_);
+  mjv_makeScene(model_, &scene_, 2000);
+  mjr_makeContext(model_, &context_, mjFONTSCALE_100);
+  mjr_setBuffer(mjFB_OFFSCREEN, &context_);
+  for (int b = 0; b < model_->nbody; ++b) {
+    const char* n = mj_id2name(model_, mjOBJ_BODY, b);
+    segment_names_.push_back(n ? n : "body_" + std::to_string(b));
+  }
+}
+
+RenderCore::~RenderCore() {
+  gl_->make_current();
+  mjr_freeContext(&context_);
+  mjv_freeScene(&scene_);
+}
+
+const std::string& RenderCore::backend() const { return gl_->backend; }
+
+RgbdFrame RenderCore::render(const std::string& name, int width, int height) {
+  if (width < 1 || height < 1 || width > max_width_ || height > max_height_) {
+    throw SimError("render size " + std::to_string(width) + "x" + std::to_string(height) + " is outside 1x1 .. " +
+                   std::to_string(max_width_) + "x" + std::to_string(max_height_));
+  }
+  // Several contexts may live in one thread (a Renderer and a Simulation): make ours current.
+  gl_->make_current();
   mjvCamera camera;
   mjv_defaultCamera(&camera);
   camera.type = mjCAMERA_FIXED;
-  camera.fixedcamid = s.camera_id(name);
+  camera.fixedcamid = camera_id(model_, name);
   const mjrRect viewport = {0, 0, width, height};
   std::vector<unsigned char> rgb(static_cast<size_t>(width) * height * 3), ids(rgb.size());
   std::vector<float> z(static_cast<size_t>(width) * height);
 
-  mjv_updateScene(s.model, s.data, &s.option, nullptr, &camera, mjCAT_ALL, &s.scene);
-  s.scene.flags[mjRND_SEGMENT] = 0;
-  s.scene.flags[mjRND_IDCOLOR] = 0;
-  mjr_render(viewport, &s.scene, &s.context);
-  mjr_readPixels(rgb.data(), z.data(), viewport, &s.context);
+  mjv_updateScene(model_, data_, &option_, nullptr, &camera, mjCAT_ALL, &scene_);
+  scene_.flags[mjRND_SEGMENT] = 0;
+  scene_.flags[mjRND_IDCOLOR] = 0;
+  mjr_render(viewport, &scene_, &context_);
+  mjr_readPixels(rgb.data(), z.data(), viewport, &context_);
   // Segmentation pass: every geom drawn in a flat colour that encodes its scene index + 1.
-  s.scene.flags[mjRND_SEGMENT] = 1;
-  s.scene.flags[mjRND_IDCOLOR] = 1;
-  mjr_render(viewport, &s.scene, &s.context);
-  mjr_readPixels(ids.data(), nullptr, viewport, &s.context);
-  s.scene.flags[mjRND_SEGMENT] = 0;
-  s.scene.flags[mjRND_IDCOLOR] = 0;
+  scene_.flags[mjRND_SEGMENT] = 1;
+  scene_.flags[mjRND_IDCOLOR] = 1;
+  mjr_render(viewport, &scene_, &context_);
+  mjr_readPixels(ids.data(), nullptr, viewport, &context_);
+  scene_.flags[mjRND_SEGMENT] = 0;
+  scene_.flags[mjRND_IDCOLOR] = 0;
 
   RgbdFrame frame;
-  frame.stamp_s = s.data->time;
+  frame.stamp_s = data_->time;
   frame.camera = name;
   frame.rgb = Image<std::uint8_t>(width, height, 3);
   frame.depth = Image<float>(width, height, 1);
   frame.segmentation = Image<std::int32_t>(width, height, 1);
-  const double extent = s.model->stat.extent;
-  const double near = s.model->vis.map.znear * extent, far = s.model->vis.map.zfar * extent;
+  const double extent = model_->stat.extent;
+  const double near = model_->vis.map.znear * extent, far = model_->vis.map.zfar * extent;
   for (int v = 0; v < height; ++v) {
     const int row = height - 1 - v;  // OpenGL reads bottom-up
     for (int u = 0; u < width; ++u) {
@@ -199,13 +196,43 @@ RgbdFrame Renderer::render(const std::string& name, int width, int height) {
       frame.depth.at(v, u) = zb >= 1.0 ? 0.0f : static_cast<float>(near / (1.0 - zb * (1.0 - near / far)));
       const int segid = ids[i * 3] + ids[i * 3 + 1] * 256 + ids[i * 3 + 2] * 65536 - 1;
       int body = -1;
-      if (segid >= 0 && segid < s.scene.ngeom && s.scene.geoms[segid].objtype == mjOBJ_GEOM) {
-        body = s.model->geom_bodyid[s.scene.geoms[segid].objid];
+      if (segid >= 0 && segid < scene_.ngeom && scene_.geoms[segid].objtype == mjOBJ_GEOM) {
+        body = model_->geom_bodyid[scene_.geoms[segid].objid];
       }
       frame.segmentation->at(v, u) = body;
     }
   }
   return frame;
+}
+
+}  // namespace detail
+
+struct Renderer::Impl {
+  mjModel* model = nullptr;
+  mjData* data = nullptr;
+  std::unique_ptr<detail::RenderCore> core;
+  ~Impl() {
+    core.reset();
+    if (data) mj_deleteData(data);
+    if (model) mj_deleteModel(model);
+  }
+};
+
+Renderer::Renderer(const std::string& mjcf, int max_width, int max_height) : impl_(std::make_unique<Impl>()) {
+  impl_->model = detail::compile_mjcf(mjcf);
+  impl_->data = mj_makeData(impl_->model);
+  mj_forward(impl_->model, impl_->data);
+  impl_->core = std::make_unique<detail::RenderCore>(impl_->model, impl_->data, max_width, max_height);
+}
+
+Renderer::~Renderer() = default;
+const std::string& Renderer::backend() const { return impl_->core->backend(); }
+const std::vector<std::string>& Renderer::segment_names() const { return impl_->core->segment_names(); }
+CameraModel Renderer::camera_model(const std::string& name, int width, int height) const {
+  return detail::camera_model(impl_->model, impl_->data, name, width, height);
+}
+RgbdFrame Renderer::render(const std::string& name, int width, int height) {
+  return impl_->core->render(name, width, height);
 }
 
 }  // namespace cavla

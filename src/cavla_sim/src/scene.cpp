@@ -5,10 +5,14 @@
 #include <random>
 #include <sstream>
 
+#include "arm_mjcf.hpp"
 #include "cavla_sim/errors.hpp"
 
 namespace cavla {
 namespace {
+
+using detail::num;
+using detail::vec;
 
 std::array<double, 4> rgba_of(const ConfigNode& n) {
   const auto v = n.get<std::vector<double>>("rgba");
@@ -29,15 +33,6 @@ Eigen::VectorXd positive_vector(const ConfigNode& n, const std::string& key, siz
   }
   return out;
 }
-
-std::string num(double v) {
-  std::ostringstream s;
-  s.precision(9);
-  s << v;
-  return s.str();
-}
-
-std::string vec(const Eigen::Vector3d& v) { return num(v.x()) + " " + num(v.y()) + " " + num(v.z()); }
 
 std::string rgba(const std::array<double, 4>& c) {
   return num(c[0]) + " " + num(c[1]) + " " + num(c[2]) + " " + num(c[3]);
@@ -103,7 +98,7 @@ std::string Catalog::supported() const {
 }
 
 Scene build_scene(const TaskSpec& task, const Catalog& catalog, const std::vector<CameraModel>& cameras,
-                  std::uint64_t seed, int max_tries) {
+                  std::uint64_t seed, const RobotModel* robot, int max_tries) {
   const std::string where = task.source + ": ";
   for (const auto& f : task.fixtures) {
     if (!is_table_fixture(f.type)) {
@@ -177,6 +172,9 @@ Scene build_scene(const TaskSpec& task, const Catalog& catalog, const std::vecto
     placed.name = s.object->name;
     placed.type = s.object->type;
     placed.X_BO.translation() = Eigen::Vector3d(p.x(), p.y(), 0.0);
+    placed.shape = t ? t->shape : "area";
+    placed.size_m = t ? t->size_m : Eigen::Vector3d(a->size_m.x(), a->size_m.y(), 0.001);
+    placed.grasp = t ? t->grasp : "none";
     scene.objects.push_back(placed);
     half_extents.push_back(half);
   }
@@ -184,7 +182,8 @@ Scene build_scene(const TaskSpec& task, const Catalog& catalog, const std::vecto
   std::ostringstream x;
   x << "<mujoco model=\"" << task.problem_name << "\">\n"
     << "  <compiler autolimits=\"true\" angle=\"radian\"/>\n"
-    << "  <option timestep=\"0.002\"/>\n"
+    // Elliptic friction cones with a high impedance ratio: grasped objects do not creep.
+    << "  <option timestep=\"0.002\" cone=\"elliptic\" impratio=\"10\"/>\n"
     << "  <statistic extent=\"2\" center=\"0.5 0 0.3\"/>\n"
     << "  <visual><global offwidth=\"1024\" offheight=\"1024\"/><map znear=\"0.005\" zfar=\"10\"/>"
     << "<quality shadowsize=\"2048\" offsamples=\"0\"/></visual>\n"
@@ -209,8 +208,18 @@ Scene build_scene(const TaskSpec& task, const Catalog& catalog, const std::vecto
         x << "      <geom type=\"box\" size=\"" << vec(h) << "\" pos=\"0 0 " << num(h.z()) << "\" mass=\""
           << num(t.mass_kg) << "\" rgba=\"" << rgba(t.rgba) << "\"/>\n";
       } else if (t.shape == "cylinder") {
-        x << "      <geom type=\"cylinder\" size=\"" << num(h.x()) << " " << num(h.z()) << "\" pos=\"0 0 " << num(h.z())
-          << "\" mass=\"" << num(t.mass_kg) << "\" rgba=\"" << rgba(t.rgba) << "\"/>\n";
+        // MuJoCo 2.2 finds one contact between a cylinder and a box, so a cylinder standing on
+        // the table rocks forever. It stands on a ring of eight small feet instead (spheres,
+        // one contact each), 1 mm proud of its base; the cylinder itself takes side contacts.
+        x << "      <geom type=\"cylinder\" size=\"" << num(h.x()) << " " << num(h.z() - 0.0005) << "\" pos=\"0 0 "
+          << num(h.z() + 0.0005) << "\" mass=\"" << num(t.mass_kg) << "\" rgba=\"" << rgba(t.rgba) << "\"/>\n";
+        const double foot = 0.003;
+        for (int k = 0; k < 8; ++k) {
+          const double a = 2.0 * 3.14159265358979 * k / 8.0, r = h.x() - foot;
+          x << "      <geom type=\"sphere\" size=\"" << num(foot) << "\" pos=\"" << num(r * std::cos(a)) << " "
+            << num(r * std::sin(a)) << " " << num(foot) << "\" mass=\"0\" group=\"3\" rgba=\"" << rgba(t.rgba)
+            << "\"/>\n";
+        }
       } else {  // basket: a bottom and four walls, 6 mm thick
         const double w = 0.003, m = t.mass_kg / 5.0;
         x << "      <geom type=\"box\" size=\"" << num(h.x()) << " " << num(h.y()) << " " << num(w) << "\" pos=\"0 0 "
@@ -227,20 +236,29 @@ Scene build_scene(const TaskSpec& task, const Catalog& catalog, const std::vecto
     }
     x << "    </body>\n";
   }
+  std::vector<CameraModel> wrist;
   for (const CameraModel& c : cameras) {
-    if (c.X_EC) {
-      throw SimError("camera '" + c.name +
-                     "' is mounted on the end effector; the bench does not load the arm yet, so "
-                     "only static cameras (X_BC) are supported");
-    }
     c.validate();
-    // MuJoCo cameras look along -z with y up; OpenCV's look along +z with y down.
-    const Eigen::Matrix3d R = c.X_BC.linear();
-    x << "    <camera name=\"" << c.name << "\" pos=\"" << vec(c.X_BC.translation()) << "\" xyaxes=\"" << vec(R.col(0))
-      << " " << vec(-R.col(1)) << "\" fovy=\"" << num(c.fovy_deg()) << "\"/>\n";
     scene.cameras.push_back(c);
+    if (c.X_EC) {
+      if (!robot) throw SimError("camera '" + c.name + "' is mounted on the end effector, but the scene has no arm");
+      wrist.push_back(c);
+    } else {
+      x << "    " << detail::camera_element(c, c.X_BC);
+    }
   }
-  x << "  </worldbody>\n</mujoco>\n";
+  detail::ArmMjcf arm;
+  if (robot) {
+    arm = detail::arm_mjcf(robot->urdf_path(), robot->base_link(), robot->tip_link(), wrist);
+    x << arm.bodies;
+  }
+  x << "  </worldbody>\n";
+  if (robot) x << "  <actuator>\n" << arm.actuators << "  </actuator>\n";
+  x << "</mujoco>\n";
+  scene.table_centre_m = catalog.table_centre_m;
+  scene.arm_joints = arm.arm_joints;
+  scene.finger_joints = arm.finger_joints;
+  scene.finger_pads = arm.finger_pads;
   scene.mjcf = x.str();
   return scene;
 }

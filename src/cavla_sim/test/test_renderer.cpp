@@ -23,7 +23,7 @@ Fixture& bench() {
       if (!c.X_EC) cams.push_back(c);
     }
     const auto task = cavla::load_bddl(std::string(CAVLA_TEST_DATA_DIR) +
-                                       "/bddl/libero_object/pick_up_the_ketchup_and_place_it_in_the_basket.bddl");
+                                       "/tasks/libero_object/pick_up_the_ketchup_and_place_it_in_the_basket.bddl");
     x.scene = cavla::build_scene(task, catalog, cams, 5);
     x.renderer = std::make_unique<cavla::Renderer>(x.scene.mjcf, 256, 256);
     return x;

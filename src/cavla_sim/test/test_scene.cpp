@@ -43,7 +43,7 @@ const char* kTask = R"((define (problem p) (:domain robosuite)
 
 TEST(Scene, BuildsEveryLiberoObjectTaskInsideItsRegions) {
   for (const auto& entry :
-       std::filesystem::directory_iterator(std::string(CAVLA_TEST_DATA_DIR) + "/bddl/libero_object")) {
+       std::filesystem::directory_iterator(std::string(CAVLA_TEST_DATA_DIR) + "/tasks/libero_object")) {
     if (entry.path().extension() != ".bddl") continue;
     const auto task = cavla::load_bddl(entry.path().string());
     const auto scene = cavla::build_scene(task, catalog(), static_cameras(), 7);
@@ -96,7 +96,7 @@ TEST(Scene, RefusesEmptyRangesAndImpossiblePlacements) {
   EXPECT_NE(msg.find("after 200 tries"), std::string::npos) << msg;
 }
 
-TEST(Scene, RefusesWristCamerasUntilTheArmIsLoaded) {
+TEST(Scene, RefusesWristCamerasWithoutAnArm) {
   const auto task = cavla::parse_bddl(kTask);
   EXPECT_THROW(cavla::build_scene(task, catalog(), cavla::load_cameras(kConfig + "/cameras/tabletop.yaml"), 1),
                cavla::SimError);

@@ -120,6 +120,7 @@ Eigen::Vector3d rotation_error(const Eigen::Matrix3d& R_target, const Eigen::Mat
 
 struct RobotModel::Impl {
   std::string name;
+  std::string urdf_path, base_link, tip_link;
   KDL::Chain chain;
   std::vector<std::string> joint_names;
   Limits limits;
@@ -160,6 +161,9 @@ RobotModel RobotModel::load(const std::string& yaml_path) {
   const std::string base = robot.get<std::string>("base_link");
   const std::string tip = robot.get<std::string>("tip_link");
   const std::filesystem::path urdf_path = std::filesystem::path(yaml_path).parent_path() / urdf_rel;
+  impl->urdf_path = urdf_path.string();
+  impl->base_link = base;
+  impl->tip_link = tip;
 
   if (!std::filesystem::exists(urdf_path)) robot.fail("urdf", "file '" + urdf_path.string() + "' does not exist");
   const urdf::ModelInterfaceSharedPtr model = urdf::parseURDFFile(urdf_path.string());
@@ -252,6 +256,9 @@ RobotModel RobotModel::load(const std::string& yaml_path) {
 }
 
 const std::string& RobotModel::name() const { return impl_->name; }
+const std::string& RobotModel::urdf_path() const { return impl_->urdf_path; }
+const std::string& RobotModel::base_link() const { return impl_->base_link; }
+const std::string& RobotModel::tip_link() const { return impl_->tip_link; }
 int RobotModel::num_joints() const { return static_cast<int>(impl_->joint_names.size()); }
 const std::vector<std::string>& RobotModel::joint_names() const { return impl_->joint_names; }
 const Limits& RobotModel::limits() const { return impl_->limits; }

@@ -9,13 +9,15 @@
 ///   const auto scene = cavla::build_scene(task, catalog, cameras, seed);  // scene.mjcf
 /// @endcode
 ///
-/// The arm is not part of these scenes yet; wrist cameras (mounted on the end effector) are
-/// refused until it is.
+/// With a RobotModel, the arm of its URDF stands at the base frame's origin: capsule links,
+/// finger pads, torque motors on the arm joints and force-limited servos on the fingers. Wrist
+/// cameras (with an `X_EC`) are mounted on its TCP.
 
 #include <Eigen/Geometry>
 #include <array>
 #include <cavla_common/task.hpp>
 #include <cavla_common/types.hpp>
+#include <cavla_waypoints/robot_model.hpp>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -59,18 +61,27 @@ struct PlacedObject {
   std::string name;  ///< BDDL instance name, also the MJCF body name
   std::string type;
   Eigen::Isometry3d X_BO = Eigen::Isometry3d::Identity();  ///< body frame at the object's base centre
+  std::string shape;                                       ///< catalog shape, or "area" for a flat target area
+  Eigen::Vector3d size_m;                                  ///< full extents (an area's height is 1 mm)
+  std::string grasp;                                       ///< "top" or "none"
 };
 
 struct Scene {
   std::string mjcf;
   std::vector<PlacedObject> objects;
   std::vector<CameraModel> cameras;
+  Eigen::Vector2d table_centre_m = Eigen::Vector2d::Zero();  ///< origin of BDDL table regions, base frame
+  // The arm's MJCF names (empty without a robot).
+  std::vector<std::string> arm_joints;     ///< in chain order
+  std::vector<std::string> finger_joints;  ///< prismatic, 0 = closed
+  std::vector<std::string> finger_pads;    ///< geoms that touch a grasped object
 };
 
 /// Builds the scene of `task`. Throws SimError, listing what is supported, for fixtures other
 /// than floor/table, unknown object types, predicates other than On in :init, regions with no
-/// or empty ranges, wrist cameras, and placements that still overlap after `max_tries` samples.
+/// or empty ranges, wrist cameras without an arm, and placements that still overlap after
+/// `max_tries` samples.
 Scene build_scene(const TaskSpec& task, const Catalog& catalog, const std::vector<CameraModel>& cameras,
-                  std::uint64_t seed, int max_tries = 200);
+                  std::uint64_t seed, const RobotModel* robot = nullptr, int max_tries = 200);
 
 }  // namespace cavla

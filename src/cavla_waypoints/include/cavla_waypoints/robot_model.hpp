@@ -97,6 +97,10 @@ class RobotModel {
   ~RobotModel();
 
   const std::string& name() const;
+  /// The URDF the kinematics came from, and the chain's ends in it.
+  const std::string& urdf_path() const;
+  const std::string& base_link() const;
+  const std::string& tip_link() const;
   int num_joints() const;
   const std::vector<std::string>& joint_names() const;
   const Limits& limits() const;

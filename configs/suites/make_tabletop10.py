@@ -1,0 +1,133 @@
+#!/usr/bin/env python3
+"""Writes the tabletop10 suite: the paper's real-robot protocol on the bench.
+
+10 single tasks "pick up the <object> and place it in the <colour> area" (5 objects x 2 areas),
+20 compound "similar" tasks "place both the <a> and the <b> in the <colour> area", the BDDL file
+of each in test_data/tasks/tabletop10/, and configs/suites/tabletop10.yaml with 5 seeded splits
+of 7 seen and 3 unseen single tasks. A split's similar tasks are the compounds made only of its
+seen single motions. Deterministic: run it again and nothing changes.
+
+    /usr/bin/python3 configs/suites/make_tabletop10.py
+"""
+import itertools
+import pathlib
+import random
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+TASKS = ROOT / "test_data" / "tasks" / "tabletop10"
+SUITE = ROOT / "configs" / "suites" / "tabletop10.yaml"
+SEED = 2025
+
+OBJECTS = ["sugar_box", "soup_container", "mustard_bottle", "can_of_peas", "soda_can"]
+AREAS = ["orange", "green"]
+# Five object slots and the two areas, in the table frame (m); each slot is a 4 cm square.
+# Every object may take any slot: the seeded sampler deals them out, so layouts differ per seed.
+SLOTS = [(0.15, -0.14), (0.15, 0.0), (0.15, 0.14), (0.0, -0.07), (0.0, 0.07)]
+AREA_AT = {"orange": (-0.13, 0.2), "green": (-0.13, -0.2)}
+
+
+def words(name):
+    return name.replace("_", " ")
+
+
+def ranges(centres, half):
+    return "\n".join(f"          ({x - half:.3f} {y - half:.3f} {x + half:.3f} {y + half:.3f})" for x, y in centres)
+
+
+def bddl(problem, language, goal_atoms):
+    regions = [f"""      (object_region
+          (:target main_table)
+          (:ranges (
+{ranges(SLOTS, 0.02)}
+            )
+          )
+      )"""]
+    for area in AREAS:
+        regions.append(f"""      ({area}_area_region
+          (:target main_table)
+          (:ranges (
+{ranges([AREA_AT[area]], 0.01)}
+            )
+          )
+      )""")
+    objects = "\n".join(f"    {o}_1 - {o}" for o in OBJECTS)
+    areas = "\n".join(f"    {a}_area_1 - {a}_area" for a in AREAS)
+    init = "\n".join(f"    (On {o}_1 main_table_object_region)" for o in OBJECTS)
+    init += "\n" + "\n".join(f"    (On {a}_area_1 main_table_{a}_area_region)" for a in AREAS)
+    goal = " ".join(goal_atoms)
+    return f"""(define (problem {problem})
+  (:domain robosuite)
+  (:language {language})
+    (:regions
+{chr(10).join(regions)}
+    )
+
+  (:fixtures
+    main_table - table
+  )
+
+  (:objects
+{objects}
+{areas}
+  )
+
+  (:init
+{init}
+  )
+
+  (:goal
+    (And {goal})
+  )
+
+)
+"""
+
+
+def main():
+    TASKS.mkdir(parents=True, exist_ok=True)
+    single, compound = [], []
+    for area in AREAS:
+        for o in OBJECTS:
+            tid = f"pick_{o}_{area}"
+            text = f"Pick up the {words(o)} and place it in the {area} area"
+            (TASKS / f"{tid}.bddl").write_text(bddl(tid, text, [f"(On {o}_1 {area}_area_1)"]))
+            single.append((tid, o, area))
+    for area in AREAS:
+        for a, b in itertools.combinations(OBJECTS, 2):
+            tid = f"both_{a}_{b}_{area}"
+            text = f"Place both the {words(a)} and the {words(b)} in the {area} area"
+            atoms = [f"(On {a}_1 {area}_area_1)", f"(On {b}_1 {area}_area_1)"]
+            (TASKS / f"{tid}.bddl").write_text(bddl(tid, text, atoms))
+            compound.append((tid, a, b, area))
+
+    rng = random.Random(SEED)
+    lines = [
+        "# The paper's real-robot protocol on the bench. Written by make_tabletop10.py; edit that, not this.",
+        "# 5 objects x 2 areas = 10 single pick-and-place tasks; 5 seeded splits of 7 seen / 3 unseen;",
+        "# a split's similar tasks are the compounds made only of its seen single motions.",
+        "name: tabletop10",
+        "robot: ../robots/panda.yaml          # paths are relative to this file",
+        "cameras: ../cameras/tabletop.yaml",
+        "catalog: ../sim/objects.yaml",
+        "tasks_dir: ../../test_data/tasks/tabletop10",
+        "max_steps: 500                       # per single task, at 20 Hz",
+        "tasks:",
+    ]
+    for tid, _, _ in single:
+        lines.append(f"  - {{id: {tid}, bddl: {tid}.bddl, kind: single}}")
+    for tid, _, _, _ in compound:
+        lines.append(f"  - {{id: {tid}, bddl: {tid}.bddl, kind: compound, max_steps: 900}}")
+    lines.append("splits:")
+    for k in range(5):
+        unseen = sorted(rng.sample([t for t, _, _ in single], 3))
+        seen = [t for t, _, _ in single if t not in unseen]
+        similar = [c for c, a, b, area in compound if f"pick_{a}_{area}" in seen and f"pick_{b}_{area}" in seen]
+        lines.append(f"  - name: split{k}")
+        lines.append(f"    seen: [{', '.join(seen)}]")
+        lines.append(f"    unseen: [{', '.join(unseen)}]")
+        lines.append(f"    similar: [{', '.join(similar)}]")
+    SUITE.write_text("\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    main()

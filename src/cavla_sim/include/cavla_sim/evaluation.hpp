@@ -1,0 +1,108 @@
+#pragma once
+/// @file evaluation.hpp
+/// Closed-loop success evaluation over a suite, and demonstration generation with the expert.
+///
+/// @code
+///   const auto suite = cavla::Suite::load("configs/suites/tabletop10.yaml");
+///   cavla::EvalOptions options;
+///   options.trials = 20;
+///   const cavla::EvalResult r = cavla::evaluate(suite, expert_factory, options);
+///   std::cout << cavla::to_markdown(r);
+/// @endcode
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "cavla_sim/policy.hpp"
+#include "cavla_sim/rollout.hpp"
+#include "cavla_sim/suite.hpp"
+
+namespace cavla {
+
+/// Wilson score interval (95%) of k successes in n trials; [0, 1] when n = 0.
+std::array<double, 2> wilson_interval(int successes, int trials, double z = 1.959963985);
+
+/// The seed of trial `trial` of the task at `task_index`: independent of which other tasks run.
+std::uint64_t episode_seed(std::uint64_t seed, std::size_t task_index, int trial);
+
+/// Everything an episode of a suite needs, loaded once.
+struct BenchSetup {
+  RobotModel robot;
+  Catalog catalog;
+  std::vector<CameraModel> cameras;
+  static BenchSetup load(const Suite& suite);
+};
+
+/// Builds the scene of `task` for `seed` and a simulation of it with the arm at rest.
+std::unique_ptr<Simulation> make_simulation(const BenchSetup& setup, const TaskSpec& task, std::uint64_t seed,
+                                            bool rendering);
+
+/// Makes a fresh policy (one per evaluation; reset per episode).
+using PolicyFactory = std::function<std::unique_ptr<Policy>(const BenchSetup&)>;
+/// Progress: episodes done, episodes in all, the task being run.
+using ProgressCallback = std::function<void(int done, int total, const std::string& task)>;
+/// Called for the frames of episodes that are recorded as videos.
+using VideoCallback =
+    std::function<void(const std::string& task, int trial, int step, const std::map<std::string, RgbdFrame>& frames)>;
+
+struct EvalOptions {
+  std::string split = "all";  ///< seen, similar, unseen or all
+  int split_index = 0;
+  std::vector<std::string> only_tasks;  ///< restrict to these ids
+  int trials = 10;
+  std::uint64_t seed = 0;
+  int video_episodes = 0;  ///< the first K episodes go to on_video
+  VideoCallback on_video;
+  ProgressCallback on_progress;
+};
+
+struct TaskResult {
+  std::string task, split, instruction;
+  int trials = 0, successes = 0;
+  double rate = 0.0;
+  std::array<double, 2> ci95{0.0, 1.0};
+  double mean_steps = 0.0;
+  std::vector<std::string> failures;  ///< "trial N (seed S): why", one per failed trial
+};
+
+struct EvalResult {
+  std::string suite, policy;
+  std::uint64_t seed = 0;
+  std::vector<TaskResult> tasks;
+  double wall_s = 0.0;
+  int episodes() const;
+};
+
+EvalResult evaluate(const Suite& suite, const PolicyFactory& make_policy, const EvalOptions& options);
+
+/// The `sim eval` results.json object (see "Machine-readable outputs" in the design brief).
+nlohmann::json to_json(const EvalResult& r);
+/// A table per split, then the failures.
+std::string to_markdown(const EvalResult& r);
+
+struct GenerateOptions {
+  int episodes = 50;     ///< successful demos to keep
+  int max_attempts = 0;  ///< 0: 2 x episodes + 10
+  std::uint64_t seed = 0;
+  ProgressCallback on_progress;
+};
+
+struct GenerateResult {
+  std::string task, path;
+  int attempts = 0, kept = 0;
+  double success_rate = 0.0;
+  double wall_s = 0.0;
+  std::vector<std::string> failures;
+};
+
+/// Records expert demos of one suite task into `path` (one HDF5 file, demo_0..demo_{N-1}).
+/// Only successful demos are kept.
+GenerateResult generate_demos(const Suite& suite, std::size_t task_index, const BenchSetup& setup,
+                              const std::string& path, const GenerateOptions& options);
+
+}  // namespace cavla

@@ -1,0 +1,189 @@
+#include <gtest/gtest.h>
+
+#include <cavla_common/episode.hpp>
+#include <cavla_sim/errors.hpp>
+#include <cavla_sim/expert.hpp>
+#include <cavla_sim/rollout.hpp>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+
+#include "bench_fixture.hpp"
+
+namespace {
+
+using cavla::test::kConfig;
+using cavla::test::kTestData;
+using cavla::test::setup;
+
+const cavla::Suite& tabletop10() {
+  static const cavla::Suite s = cavla::Suite::load(kConfig + "/suites/tabletop10.yaml");
+  return s;
+}
+
+cavla::RolloutResult expert_episode(const std::string& bddl, std::uint64_t seed, bool record = false,
+                                    int max_steps = 900) {
+  const cavla::TaskSpec task = cavla::load_bddl(bddl);
+  auto sim = cavla::test::simulation(task, seed, record);
+  cavla::ScriptedExpert expert(setup().robot);
+  cavla::RolloutOptions options;
+  options.max_steps = max_steps;
+  options.record = record;
+  return cavla::run_rollout(*sim, task, expert, options);
+}
+
+/// FNV-1a over the bytes of every array of an episode, in a fixed order.
+std::uint64_t hash_arrays(const cavla::Episode& e) {
+  std::uint64_t h = 1469598103934665603ull;
+  auto bytes = [&](const void* p, std::size_t n) {
+    for (std::size_t i = 0; i < n; ++i) h = (h ^ static_cast<const unsigned char*>(p)[i]) * 1099511628211ull;
+  };
+  for (const cavla::RowMatrixXd* m : {&e.actions, &e.robot_states, &e.joint_states, &e.gripper_states, &e.ee_pos,
+                                      &e.ee_ori, &e.ee_quat, &e.waypoints}) {
+    bytes(m->data(), sizeof(double) * static_cast<std::size_t>(m->size()));
+  }
+  for (const auto& [name, a] : e.rgb) bytes(a.data.data(), a.data.size());
+  for (const auto& [name, a] : e.depth) bytes(a.data.data(), a.data.size() * sizeof(float));
+  for (const auto& [name, a] : e.segmentation) bytes(a.data.data(), a.data.size() * sizeof(std::int32_t));
+  return h;
+}
+
+}  // namespace
+
+TEST(ScriptedExpert, PicksUpAnObjectAndPlacesItInTheArea) {
+  const auto r = expert_episode(kTestData + "/tasks/tabletop10/pick_soda_can_green.bddl", 3);
+  EXPECT_TRUE(r.success) << r.failure;
+  EXPECT_EQ(r.refused_commands, 0) << r.first_refusal;
+}
+
+TEST(ScriptedExpert, PlacesBothObjectsOfACompoundTask) {
+  const auto r = expert_episode(kTestData + "/tasks/tabletop10/both_sugar_box_mustard_bottle_orange.bddl", 2);
+  EXPECT_TRUE(r.success) << r.failure;
+  ASSERT_EQ(r.goals.predicates.size(), 2u);
+  EXPECT_TRUE(r.goals.predicates[0].holds && r.goals.predicates[1].holds);
+}
+
+TEST(ScriptedExpert, PutsALiberoObjectInTheBasket) {
+  const auto r =
+      expert_episode(kTestData + "/tasks/libero_object/pick_up_the_ketchup_and_place_it_in_the_basket.bddl", 4);
+  EXPECT_TRUE(r.success) << r.failure;
+}
+
+TEST(ScriptedExpert, RefusesGoalsItCannotAchieve) {
+  auto task = cavla::parse_bddl(cavla::test::can_and_area_task(), "can.bddl");
+  task.goal.children[0].predicate = "Open";
+  auto sim = cavla::test::simulation(task);
+  cavla::ScriptedExpert expert(setup().robot);
+  EXPECT_THROW(expert.reset(task, *sim), cavla::SimError);
+}
+
+TEST(Rollout, RecordsA20HzEpisodeThatRoundTripsThroughHdf5) {
+  const std::string bddl = kTestData + "/tasks/tabletop10/pick_can_of_peas_orange.bddl";
+  const auto r = expert_episode(bddl, 5, true);
+  ASSERT_TRUE(r.success) << r.failure;
+  const cavla::Episode& e = r.episode;
+  const int T = e.length();
+  EXPECT_EQ(T, r.steps);
+  EXPECT_EQ(e.waypoints.rows(), T);
+  EXPECT_EQ(e.joint_states.cols(), 7);
+  ASSERT_EQ(e.rgb.size(), 2u);
+  EXPECT_EQ(e.rgb.at("agentview").shape, (std::vector<std::size_t>{static_cast<std::size_t>(T), 32, 32, 3}));
+  EXPECT_EQ(e.depth.at("eye_in_hand").shape, (std::vector<std::size_t>{static_cast<std::size_t>(T), 32, 32}));
+  EXPECT_EQ(e.segmentation.size(), 2u);
+  // Actions are LIBERO's: normalized deltas in [-1, 1] that match the recorded motion; the
+  // gripper closes (+1) at some point and is open (-1) at the start and at the end.
+  EXPECT_LE(e.actions.cwiseAbs().maxCoeff(), 1.0);
+  EXPECT_EQ(e.actions(0, 6), -1.0);
+  EXPECT_EQ(e.actions(T - 1, 6), -1.0);
+  EXPECT_EQ(e.actions.col(6).maxCoeff(), 1.0);
+  for (int t = 0; t + 1 < T; ++t) {
+    const Eigen::Vector3d dp = (e.ee_pos.row(t + 1) - e.ee_pos.row(t)).transpose();
+    if (dp.cwiseAbs().maxCoeff() < 0.05) {
+      EXPECT_LT((dp / 0.05 - e.actions.row(t).head<3>().transpose()).norm(), 1e-9);
+    }
+  }
+  EXPECT_EQ(e.success, true);
+  EXPECT_DOUBLE_EQ(e.rewards(T - 1), 1.0);
+
+  const std::string path = (std::filesystem::path(::testing::TempDir()) / "expert_episode.hdf5").string();
+  cavla::EpisodeFileInfo info;
+  info.instruction = "pick up the can of peas";
+  info.cameras = setup().cameras;
+  {
+    cavla::EpisodeWriter w(path, info);
+    w.write(e);
+  }
+  const cavla::Episode back = cavla::EpisodeReader(path).read(0);
+  EXPECT_EQ(hash_arrays(back), hash_arrays(e));
+}
+
+TEST(Rollout, SameSeedGivesTheSameEpisodeByteForByte) {
+  const std::string bddl = kTestData + "/tasks/tabletop10/pick_sugar_box_green.bddl";
+  // The first 3 s (approach, descent and grasp: planning, contacts and both cameras) suffice.
+  const auto a = expert_episode(bddl, 11, true, 60), b = expert_episode(bddl, 11, true, 60),
+             c = expert_episode(bddl, 12, true, 60);
+  ASSERT_EQ(a.episode.length(), 60);
+  EXPECT_EQ(hash_arrays(a.episode), hash_arrays(b.episode));
+  EXPECT_NE(hash_arrays(a.episode), hash_arrays(c.episode));
+}
+
+TEST(Suite, Tabletop10HasFiveSplitsOfSevenSeenAndThreeUnseen) {
+  const cavla::Suite& s = tabletop10();
+  EXPECT_EQ(s.tasks.size(), 30u);
+  ASSERT_EQ(s.splits.size(), 5u);
+  for (const auto& split : s.splits) {
+    EXPECT_EQ(split.seen.size(), 7u);
+    EXPECT_EQ(split.unseen.size(), 3u);
+    EXPECT_FALSE(split.similar.empty());
+  }
+  EXPECT_EQ(s.select("unseen", 2).size(), 3u);
+  EXPECT_EQ(s.select("all", 0).size(), 30u);
+}
+
+TEST(Suite, SimilarTasksAreMadeOnlyOfSeenMotions) {
+  for (const auto& split : tabletop10().splits) {
+    for (const auto& id : split.similar) {
+      const cavla::TaskSpec task = cavla::load_bddl(tabletop10().task(id).bddl_path);
+      for (const auto& atom : task.goal.children) {
+        // (On a_1 orange_area_1) is the motion of pick_a_orange.
+        const std::string object = atom.arguments[0].substr(0, atom.arguments[0].size() - 2);
+        const std::string area = atom.arguments[1].substr(0, atom.arguments[1].find("_area"));
+        const std::string single = "pick_" + object + "_" + area;
+        EXPECT_NE(std::find(split.seen.begin(), split.seen.end(), single), split.seen.end())
+            << id << " uses " << single;
+      }
+    }
+  }
+}
+
+TEST(Suite, RejectsUnknownTaskIdsAndSplits) {
+  const std::string path = (std::filesystem::path(::testing::TempDir()) / "bad_suite.yaml").string();
+  std::ofstream(path) << "name: bad\nrobot: " << kConfig << "/robots/panda.yaml\ncameras: " << kConfig
+                      << "/cameras/tabletop.yaml\ncatalog: " << kConfig << "/sim/objects.yaml\ntasks_dir: " << kTestData
+                      << "/tasks/tabletop10\ntasks:\n  - {id: a, bddl: pick_soda_can_green.bddl, kind: single}\n"
+                      << "splits:\n  - {name: s, seen: [a], unseen: [b]}\n";
+  try {
+    cavla::Suite::load(path);
+    FAIL() << "expected a ConfigError";
+  } catch (const cavla::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("unknown task id 'b'"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(tabletop10().select("unseeen"), cavla::SimError);
+  EXPECT_THROW(tabletop10().select("seen", 5), cavla::SimError);
+}
+
+TEST(Evaluation, WilsonIntervalMatchesKnownValues) {
+  const auto all = cavla::wilson_interval(10, 10);
+  EXPECT_NEAR(all[0], 0.7225, 1e-4);
+  EXPECT_DOUBLE_EQ(all[1], 1.0);
+  const auto half = cavla::wilson_interval(5, 10);
+  EXPECT_NEAR(half[0], 0.2366, 1e-4);
+  EXPECT_NEAR(half[1], 0.7634, 1e-4);
+}
+
+TEST(Evaluation, EpisodeSeedsDependOnTaskAndTrialOnly) {
+  EXPECT_EQ(cavla::episode_seed(3, 4, 5), cavla::episode_seed(3, 4, 5));
+  EXPECT_NE(cavla::episode_seed(3, 4, 5), cavla::episode_seed(3, 4, 6));
+  EXPECT_NE(cavla::episode_seed(3, 4, 5), cavla::episode_seed(3, 5, 5));
+  EXPECT_NE(cavla::episode_seed(3, 4, 5), cavla::episode_seed(4, 4, 5));
+}
