@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The README's main-job command. At this stage of the workspace it installs, builds, and runs
-# the `cavla` command on the bundled data: the LIBERO-Object tasks, a recorded episode, and a
-# replay of that episode's waypoints through the trajectory smoother.
+# the `cavla` command on the bundled data: the LIBERO-Object tasks, an episode the bench's
+# scripted expert recorded, a replay of its waypoints through the trajectory smoother, and the
+# expert in closed loop on the MuJoCo bench (success table and a rollout video).
 # Everything printed is computed from the files. Outputs go to runs/demo/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -29,7 +30,7 @@ print("regions:    ", ", ".join(r["name"] for r in t["regions"]))
 print("goal:       ", t["goal_text"])
 PY
 
-episode=test_data/episodes/synthetic_pick_place.hdf5
+episode=test_data/episodes/bench/pick_soda_can_green.hdf5
 step "Bundled episode: $episode -> $out/episode.json"
 "$cavla" episode info "$episode" > "$out/episode.json"
 /usr/bin/python3 - "$out/episode.json" <<'PY'
@@ -65,5 +66,13 @@ print(f'ADE {m["ade_m"]*1e3:.3f} mm, FDE {m["fde_m"]*1e3:.3f} mm, rotation mean/
 print(f'chunk solve time: median {m["chunk_solve_ms_p50"]:.2f} ms, max {m["chunk_solve_ms_max"]:.2f} ms')
 print("plots: positions.png paths.png joints.png gripper.png, summary: report.md")
 PY
+
+step "The scripted expert in closed loop on the bench: a single, a compound and a LIBERO task,
+    3 seeded trials each, one rollout video -> $out/sim_eval/"
+"$cavla" sim eval --policy expert --suite configs/suites/tabletop10.yaml --split all \
+  --tasks pick_mustard_bottle_orange,both_sugar_box_soda_can_green --trials 3 --seed 1 --video 1 \
+  --out "$out/sim_eval/tabletop10"
+"$cavla" sim eval --policy expert --suite configs/suites/libero_object.yaml --split all \
+  --tasks ketchup --trials 3 --seed 1 --out "$out/sim_eval/libero_object"
 
 printf '\ndemo.sh: done; outputs in %s/\n' "$out"

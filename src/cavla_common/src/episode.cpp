@@ -164,7 +164,7 @@ H5::Group ensure_group(H5::Group& parent, const std::string& name) {
 
 template <typename T>
 void write_array(H5::Group& g, const std::string& key, const std::vector<std::size_t>& shape, const T* data,
-                 bool compress) {
+                 bool compress, int decimals = -1) {
   std::vector<hsize_t> dims(shape.begin(), shape.end());
   const H5::DataSpace space(static_cast<int>(dims.size()), dims.data());
   H5::DSetCreatPropList props;
@@ -173,6 +173,12 @@ void write_array(H5::Group& g, const std::string& key, const std::vector<std::si
     std::vector<hsize_t> chunk = dims;
     chunk[0] = 1;  // one frame per chunk: training reads frames, not whole stacks
     props.setChunk(static_cast<int>(chunk.size()), chunk.data());
+    if (decimals >= 0) {
+      // HDF5's scale-offset filter keeps `decimals` decimal digits; readers decode it transparently.
+      H5Pset_scaleoffset(props.getId(), H5Z_SO_FLOAT_DSCALE, decimals);
+    } else {
+      props.setShuffle();  // byte-shuffling first: multi-byte values compress much better
+    }
     props.setDeflate(4);
   }
   const size_t slash = key.rfind('/');
@@ -192,14 +198,14 @@ void write_matrix(H5::Group& g, const std::string& key, const RowMatrixXd& m, Ei
 
 template <typename T>
 void write_images(H5::Group& g, const std::map<std::string, NdArray<T>>& images, const std::string& suffix,
-                  Eigen::Index rows, const Where& where) {
+                  Eigen::Index rows, const Where& where, int decimals = -1) {
   for (const auto& [camera, a] : images) {
     const std::string key = "obs/" + camera + suffix;
     if (a.shape.empty() || static_cast<Eigen::Index>(a.shape[0]) != rows) {
       where.fail(key, "first dimension must be T = " + std::to_string(rows));
     }
     if (a.data.size() != a.size()) where.fail(key, "data size does not match its shape");
-    write_array(g, key, a.shape, a.data.data(), true);
+    write_array(g, key, a.shape, a.data.data(), true, decimals);
   }
 }
 
@@ -253,11 +259,18 @@ struct EpisodeWriter::Impl {
   H5::Group data;
   int count = 0;
   bool open = false;
+  int depth_decimals = -1;
 };
 
 EpisodeWriter::EpisodeWriter(const std::string& path, const EpisodeFileInfo& info) : impl_(std::make_unique<Impl>()) {
   silence_hdf5();
   impl_->path = path;
+  if (info.depth_decimals) {
+    if (*info.depth_decimals < 0 || *info.depth_decimals > 9) {
+      throw EpisodeError(path + ": depth_decimals " + std::to_string(*info.depth_decimals) + " is outside 0..9");
+    }
+    impl_->depth_decimals = *info.depth_decimals;
+  }
   try {
     impl_->file = H5::H5File(path, H5F_ACC_TRUNC);
     impl_->data = impl_->file.createGroup("data");
@@ -325,7 +338,7 @@ void EpisodeWriter::write(const Episode& e) {
     write_matrix(g, "obs/ee_quat", e.ee_quat, T, where);
     if (!e.waypoints_derived) write_matrix(g, "waypoints", e.waypoints, T, where);
     write_images(g, e.rgb, "_rgb", T, where);
-    write_images(g, e.depth, "_depth", T, where);
+    write_images(g, e.depth, "_depth", T, where, impl_->depth_decimals);
     write_images(g, e.segmentation, "_seg", T, where);
   } catch (const H5::Exception& x) {
     throw EpisodeError(impl_->path + ": demo '" + name + "': HDF5 write failed: " + x.getDetailMsg());

@@ -296,3 +296,24 @@ TEST(Episode, TheBundledSyntheticEpisodeHasMetricDepthForEveryCamera) {
   }
   EXPECT_TRUE(e.success.value_or(false));
 }
+
+TEST(Episode, DepthDecimalsRoundDepthToTheirResolutionAndNothingElse) {
+  std::mt19937 rng(7);
+  Episode e = make_episode(rng, "demo_0", 5);
+  const std::string path = (fs::path(::testing::TempDir()) / "depth_decimals.hdf5").string();
+  cavla::EpisodeFileInfo info;
+  info.depth_decimals = 4;
+  {
+    cavla::EpisodeWriter w(path, info);
+    w.write(e);
+  }
+  const cavla::Episode b = cavla::EpisodeReader(path).read(0);
+  const auto& d0 = e.depth.at("agentview").data;
+  const auto& d1 = b.depth.at("agentview").data;
+  ASSERT_EQ(d0.size(), d1.size());
+  for (size_t i = 0; i < d0.size(); ++i) EXPECT_NEAR(d1[i], d0[i], 0.5e-4 + 1e-6) << i;
+  EXPECT_EQ(b.rgb, e.rgb);
+  EXPECT_EQ(b.actions, e.actions);
+  info.depth_decimals = 12;
+  EXPECT_THROW(cavla::EpisodeWriter(path, info), cavla::EpisodeError);
+}

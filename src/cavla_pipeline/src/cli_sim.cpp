@@ -186,7 +186,8 @@ void add_sim_verbs(CLI::App& app) {
       const Eigen::Vector3d p = o.X_BO.translation();
       objects.push_back({{"name", o.name}, {"type", o.type}, {"xyz", {p.x(), p.y(), p.z()}}});
     }
-    const nlohmann::json out = {{"cameras", cameras}, {"objects", objects}, {"seed", a->seed}};
+    const nlohmann::json out = {
+        {"backend", simulation->render_backend()}, {"cameras", cameras}, {"objects", objects}, {"seed", a->seed}};
     std::ofstream(a->out + "/render.json") << out.dump(2) << "\n";
     std::cout << out.dump(2) << "\n";
   });

@@ -5,6 +5,7 @@
 #include <array>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -135,9 +136,9 @@ TEST(CavlaCli, BadInputExitsNonZeroWithAMessage) {
 }
 
 TEST(CavlaCli, EveryVerbHasHelp) {
-  for (const std::string verb :
-       {"", "task", "task show", "task list", "episode", "episode info", "episode frame", "waypoints",
-        "waypoints smooth", "bench", "bench waypoints", "replay", "sim", "sim render"}) {
+  for (const std::string verb : {"", "task", "task show", "task list", "episode", "episode info", "episode frame",
+                                 "waypoints", "waypoints smooth", "bench", "bench waypoints", "bench reach",
+                                 "bench sim", "replay", "sim", "sim render", "sim generate", "sim eval"}) {
     const CliRun r = cavla(verb + " --help");
     EXPECT_EQ(r.exit_code, 0) << verb;
     EXPECT_NE(r.out.find("Usage"), std::string::npos) << verb << ": " << r.out;
@@ -212,6 +213,7 @@ TEST(CavlaCli, SimRenderWritesRgbMetricDepthAndSegmentation) {
             std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --size 64 --out " + dir);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["backend"].get<std::string>().rfind("egl-", 0), 0u);
   EXPECT_EQ(j["objects"].size(), 7u);
   ASSERT_EQ(j["cameras"].size(), 2u);
   EXPECT_GT(j["cameras"][0]["depth_min_m"].get<double>(), 0.5);  // agentview stands across the table
@@ -225,4 +227,80 @@ TEST(CavlaCli, SimRenderWritesRgbMetricDepthAndSegmentation) {
             std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --camera overhead --out " + dir);
   EXPECT_EQ(bad.exit_code, 1);
   EXPECT_NE(bad.err.find("unknown camera 'overhead'"), std::string::npos) << bad.err;
+}
+
+namespace {
+const std::string kTabletop10 = std::string(CAVLA_CONFIG_DIR) + "/suites/tabletop10.yaml";
+}  // namespace
+
+TEST(CavlaCli, SimEvalWritesResultsInTheDesignBriefsShape) {
+  const std::string dir = (fs::path(::testing::TempDir()) / "sim_eval").string();
+  fs::remove_all(dir);
+  const CliRun r = cavla("sim eval --policy expert --suite " + kTabletop10 +
+                         " --split seen --tasks pick_soda_can_green --trials 2 --seed 3 --out " + dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::ifstream in(dir + "/results.json");
+  const auto j = nlohmann::json::parse(in);
+  EXPECT_EQ(j["suite"], "tabletop10");
+  EXPECT_EQ(j["policy"], "expert");
+  EXPECT_EQ(j["seed"], 3);
+  const auto& seen = j["splits"]["seen"];
+  EXPECT_EQ(seen["trials"], 2);
+  EXPECT_EQ(seen["successes"], 2);
+  EXPECT_DOUBLE_EQ(seen["rate"].get<double>(), 1.0);
+  ASSERT_EQ(seen["ci95"].size(), 2u);
+  ASSERT_EQ(j["tasks"].size(), 1u);
+  for (const char* key : {"task", "split", "trials", "successes", "rate", "ci95", "mean_steps"}) {
+    EXPECT_TRUE(j["tasks"][0].contains(key)) << key;
+  }
+  EXPECT_TRUE(fs::exists(dir + "/results.md"));
+  EXPECT_NE(r.out.find("| pick_soda_can_green | 2 | 2 | 100.0 |"), std::string::npos) << r.out;
+}
+
+TEST(CavlaCli, SimEvalRefusesUnknownPoliciesSplitsAndTasks) {
+  const std::string dir = (fs::path(::testing::TempDir()) / "sim_eval_bad").string();
+  CliRun r = cavla("sim eval --policy ckpt/none --suite " + kTabletop10 + " --out " + dir);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("unknown policy 'ckpt/none'"), std::string::npos) << r.err;
+  r = cavla("sim eval --suite " + kTabletop10 + " --split unseen --split-index 7 --out " + dir);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("splits 0..4, not 7"), std::string::npos) << r.err;
+  r = cavla("sim eval --suite " + kTabletop10 + " --tasks pick_banana_green --out " + dir);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("no task 'pick_banana_green'"), std::string::npos) << r.err;
+}
+
+TEST(CavlaCli, SimGenerateWritesLiberoLayoutDemosThatReplayRuns) {
+  const std::string dir = (fs::path(::testing::TempDir()) / "sim_generate").string();
+  fs::remove_all(dir);
+  CliRun r = cavla("sim generate --suite " + kTabletop10 +
+                   " --tasks pick_can_of_peas_green --episodes-per-task 1 --seed 4 --out " + dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto report = nlohmann::json::parse(r.out);
+  EXPECT_EQ(report["tasks"][0]["kept"], 1);
+  const std::string file = dir + "/pick_can_of_peas_green.hdf5";
+  r = cavla("episode info " + file);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  for (const char* key : {"obs/agentview_rgb", "obs/eye_in_hand_depth", "obs/agentview_seg", "waypoints", "actions",
+                          "Pick up the can of peas and place it in the green area"}) {
+    EXPECT_NE(r.out.find(key), std::string::npos) << key << " in " << r.out;
+  }
+  r = cavla("replay --episode " + file + " --robot " + std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --out " +
+            dir + "/replay");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::ifstream in(dir + "/replay/metrics.json");
+  EXPECT_LT(nlohmann::json::parse(in)["ade_m"].get<double>(), 0.01);
+}
+
+TEST(CavlaCli, ReplayRunsOnTheBundledBenchEpisodes) {
+  for (const char* name : {"pick_soda_can_green", "ketchup"}) {
+    const std::string dir = (fs::path(::testing::TempDir()) / (std::string("replay_") + name)).string();
+    const CliRun r = cavla("replay --episode " + kData + "/episodes/bench/" + name + ".hdf5 --robot " +
+                           std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --out " + dir);
+    ASSERT_EQ(r.exit_code, 0) << name << ": " << r.err;
+    const auto j = nlohmann::json::parse(r.out);
+    EXPECT_LT(j["ade_m"].get<double>(), 0.005) << name;
+    EXPECT_EQ(j["executed_valid"], true) << name;
+    EXPECT_DOUBLE_EQ(j["gripper_accuracy"].get<double>(), 1.0) << name;
+  }
 }

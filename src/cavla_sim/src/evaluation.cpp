@@ -207,6 +207,7 @@ GenerateResult generate_demos(const Suite& suite, std::size_t task_index, const 
   info.cameras = setup.cameras;
   info.instruction = task.language;
   info.task_id = st.id;
+  info.depth_decimals = 4;  // 0.1 mm: a third of the file, far below the 2 mm depth accuracy
   EpisodeWriter writer(path, info);
   ScriptedExpert expert(setup.robot);
   GenerateResult result;

@@ -186,9 +186,10 @@ Scene build_scene(const TaskSpec& task, const Catalog& catalog, const std::vecto
     << "  <option timestep=\"0.002\" cone=\"elliptic\" impratio=\"10\"/>\n"
     << "  <statistic extent=\"2\" center=\"0.5 0 0.3\"/>\n"
     << "  <visual><global offwidth=\"1024\" offheight=\"1024\"/><map znear=\"0.005\" zfar=\"10\"/>"
-    << "<quality shadowsize=\"2048\" offsamples=\"0\"/></visual>\n"
+    << "<quality shadowsize=\"1024\" offsamples=\"0\"/></visual>\n"
     << "  <worldbody>\n"
-    << "    <light name=\"sun\" pos=\"0.4 0.2 2.5\" dir=\"0 0 -1\" directional=\"true\" diffuse=\"0.7 0.7 0.7\"/>\n"
+    << "    <light name=\"sun\" pos=\"0.4 0.2 2.5\" dir=\"0 0 -1\" directional=\"true\" castshadow=\"false\" "
+       "diffuse=\"0.7 0.7 0.7\"/>\n"
     << "    <geom name=\"ground\" type=\"plane\" pos=\"0 0 -0.75\" size=\"4 4 0.1\" rgba=\"0.35 0.35 0.38 1\"/>\n"
     << "    <body name=\"table\" pos=\"" << num(catalog.table_centre_m.x()) << " " << num(catalog.table_centre_m.y())
     << " -0.025\">\n"

@@ -431,6 +431,11 @@ CameraModel Simulation::camera_model(const std::string& camera, int width, int h
   return detail::camera_model(impl_->m, impl_->d, camera, width, height);
 }
 
+const std::string& Simulation::render_backend() const {
+  if (!impl_->renderer) throw SimError("rendering is off in this simulation (SimulationOptions::rendering)");
+  return impl_->renderer->backend();
+}
+
 const std::vector<std::string>& Simulation::segment_names() const {
   if (!impl_->renderer) throw SimError("rendering is off in this simulation (SimulationOptions::rendering)");
   return impl_->renderer->segment_names();

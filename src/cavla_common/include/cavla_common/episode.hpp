@@ -57,6 +57,9 @@ struct EpisodeFileInfo {
   std::string instruction;           ///< LIBERO files: problem_info.language_instruction
   std::string cot;                   ///< chain-of-thought narrative, steps joined by " -> "
   std::string task_id;
+  /// Writing only: store depth rounded to 10^-d m with HDF5's scale-offset filter (4 = 0.1 mm,
+  /// a third of the size); lossless when empty. Readers need not know.
+  std::optional<int> depth_decimals;
 };
 
 /// One demonstration or rollout: group `data/demo_<i>`. Low-dimensional arrays are T x N.

@@ -117,6 +117,8 @@ class Simulation {
   // --- Cameras (need options.rendering).
   RgbdFrame render(const std::string& camera, int width, int height);
   CameraModel camera_model(const std::string& camera, int width, int height) const;
+  /// "egl-surfaceless" or "egl-device".
+  const std::string& render_backend() const;
   /// Body names by segmentation id.
   const std::vector<std::string>& segment_names() const;
 
