@@ -26,15 +26,7 @@ target_link_libraries(cavla_common
 target_include_directories(cavla_common SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
 target_compile_definitions(cavla_common PRIVATE ${HDF5_DEFINITIONS})
 
-option(CAVLA_BUILD_EXAMPLES "Build the numbered examples" ON)
-if(CAVLA_BUILD_EXAMPLES)
-  # The examples link the library in the build tree; installed ones find it through RPATH.
-  foreach(example 01_parse_task 02_write_synthetic_episode)
-    add_executable(cavla_common_${example} examples/${example}.cpp)
-    cavla_target_defaults(cavla_common_${example})
-    target_link_libraries(cavla_common_${example} PRIVATE cavla_common)
-  endforeach()
-endif()
+cavla_add_examples(cavla_common 01_parse_task 02_write_synthetic_episode)
 
 include(CTest)
 if(BUILD_TESTING)

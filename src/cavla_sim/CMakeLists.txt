@@ -23,17 +23,7 @@ cavla_add_library(cavla_sim
 target_link_libraries(cavla_sim PUBLIC cavla_common::cavla_common cavla_waypoints::cavla_waypoints
   PRIVATE mujoco::mujoco PkgConfig::EGL urdfdom::urdfdom_model)
 
-option(CAVLA_BUILD_EXAMPLES "Build the numbered examples" ON)
-if(CAVLA_BUILD_EXAMPLES)
-  foreach(example 01_expert_episode)
-    add_executable(cavla_sim_${example} examples/${example}.cpp)
-    cavla_target_defaults(cavla_sim_${example})
-    target_link_libraries(cavla_sim_${example} PRIVATE cavla_sim)
-    target_compile_definitions(cavla_sim_${example} PRIVATE
-      CAVLA_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../test_data"
-      CAVLA_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../configs")
-  endforeach()
-endif()
+cavla_add_examples(cavla_sim 01_expert_episode)
 
 include(CTest)
 if(BUILD_TESTING)

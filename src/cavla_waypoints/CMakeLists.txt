@@ -29,16 +29,7 @@ target_link_libraries(cavla_waypoints
   PUBLIC cavla_common::cavla_common Eigen3::Eigen
   PRIVATE ${orocos_kdl_LIBRARIES} ${KDL_PARSER_LIBRARY} urdfdom::urdfdom_model PkgConfig::IPOPT ${OMPL_LIBRARIES})
 
-option(CAVLA_BUILD_EXAMPLES "Build the numbered examples" ON)
-if(CAVLA_BUILD_EXAMPLES)
-  foreach(example 01_smooth_chunk)
-    add_executable(cavla_waypoints_${example} examples/${example}.cpp)
-    cavla_target_defaults(cavla_waypoints_${example})
-    target_link_libraries(cavla_waypoints_${example} PRIVATE cavla_waypoints)
-    target_compile_definitions(cavla_waypoints_${example} PRIVATE
-      CAVLA_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../configs")
-  endforeach()
-endif()
+cavla_add_examples(cavla_waypoints 01_smooth_chunk)
 
 include(CTest)
 if(BUILD_TESTING)

@@ -56,6 +56,25 @@ function(cavla_install_library target)
     DESTINATION ${config_dir})
 endfunction()
 
+# cavla_add_examples(<package> <example>...)
+# The numbered examples of a package (option CAVLA_BUILD_EXAMPLES, on by default):
+# examples/<example>.cpp -> <package>_<example>, linked to <package>, with CAVLA_CONFIG_DIR and
+# CAVLA_TEST_DATA_DIR pointing into the workspace.
+function(cavla_add_examples package)
+  option(CAVLA_BUILD_EXAMPLES "Build the numbered examples" ON)
+  if(NOT CAVLA_BUILD_EXAMPLES)
+    return()
+  endif()
+  foreach(example ${ARGN})
+    add_executable(${package}_${example} examples/${example}.cpp)
+    cavla_target_defaults(${package}_${example})
+    target_link_libraries(${package}_${example} PRIVATE ${package})
+    target_compile_definitions(${package}_${example} PRIVATE
+      CAVLA_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../configs"
+      CAVLA_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../test_data")
+  endforeach()
+endfunction()
+
 # cavla_add_library(<target> <sources>...)
 # A package's shared library: the <target>::<target> alias, cavla_target_defaults(), and
 # include/ as its public header directory.

@@ -115,23 +115,13 @@ int main(int argc, char** argv) {
     cavla::Episode e;
     e.name = "demo_0";
     e.seed = seed;
-    e.actions.resize(T, 7);
-    e.robot_states.resize(T, 9);
-    e.gripper_states.resize(T, 2);
-    e.ee_pos.resize(T, 3);
-    e.ee_ori.resize(T, 3);
-    e.ee_quat.resize(T, 4);
-    e.ee_states.resize(T, 6);
-    e.waypoints.resize(T, 8);
-    e.rewards = Eigen::VectorXd::Zero(T);
-    e.dones.assign(static_cast<size_t>(T), 0);
+    cavla::resize_steps(e, T, 0);  // a free-flying gripper: no joint states
     for (const auto& c : cameras) {
       e.rgb[c.name] = {{static_cast<size_t>(T), static_cast<size_t>(size), static_cast<size_t>(size), 3}, {}};
       e.depth[c.name] = {{static_cast<size_t>(T), static_cast<size_t>(size), static_cast<size_t>(size)}, {}};
       e.segmentation[c.name] = {{static_cast<size_t>(T), static_cast<size_t>(size), static_cast<size_t>(size)}, {}};
     }
 
-    const Vector3d rotvec = cavla::rotation_vector_from_quaternion(q_down);
     Vector3d object = object_start;
     const Vector3d light = Vector3d(0.3, 0.2, 1.0).normalized();
     for (Eigen::Index t = 0; t < T; ++t) {
@@ -140,17 +130,10 @@ int main(int argc, char** argv) {
       if (carrying[static_cast<size_t>(t)]) object = p - Vector3d(0, 0, 0.02);
       const bool closed =
           t + 1 < T ? widths[static_cast<size_t>(t + 1)] < w - 1e-6 || carrying[static_cast<size_t>(t)] : false;
-      const Vector3d next = positions[static_cast<size_t>(std::min<Eigen::Index>(t + 1, T - 1))];
-      // LIBERO's OSC scales an action of 1 to 5 cm of motion per step.
-      const Vector3d dp = ((next - p) / 0.05).cwiseMax(-1.0).cwiseMin(1.0);
-      e.actions.row(t) << dp.x(), dp.y(), dp.z(), 0.0, 0.0, 0.0, closed ? 1.0 : -1.0;
-      e.gripper_states.row(t) << 0.5 * w, -0.5 * w;
-      e.ee_pos.row(t) = p.transpose();
-      e.ee_ori.row(t) = rotvec.transpose();
-      e.ee_quat.row(t) << q_down.w(), q_down.x(), q_down.y(), q_down.z();
-      e.ee_states.row(t) << p.transpose(), rotvec.transpose();
-      e.robot_states.row(t) << 0.5 * w, -0.5 * w, p.transpose(), q_down.x(), q_down.y(), q_down.z(), q_down.w();
-      e.waypoints.row(t) << p.transpose(), q_down.w(), q_down.x(), q_down.y(), q_down.z(), closed ? 1.0 : 0.0;
+      Eigen::Isometry3d X_BE = Eigen::Isometry3d::Identity();
+      X_BE.linear() = q_down.toRotationMatrix();
+      X_BE.translation() = p;
+      cavla::set_step(e, t, X_BE, Eigen::Vector2d(0.5 * w, -0.5 * w), closed ? 1.0 : 0.0);
 
       const std::vector<Box> boxes = {
           {object, object_half, {0.8, 0.1, 0.1}, 1},
@@ -158,9 +141,6 @@ int main(int argc, char** argv) {
           {p + Vector3d(0, -0.5 * w - 0.008, 0.0), {0.01, 0.008, 0.025}, {0.2, 0.2, 0.25}, 3},
           {p + Vector3d(0, 0, 0.04), {0.02, 0.5 * w + 0.016, 0.015}, {0.3, 0.3, 0.35}, 3},
       };
-      Eigen::Isometry3d X_BE = Eigen::Isometry3d::Identity();
-      X_BE.linear() = q_down.toRotationMatrix();
-      X_BE.translation() = p;
       for (const auto& cam0 : cameras) {
         const cavla::CameraModel cam = [&] {
           cavla::CameraModel c = cam0;
@@ -215,6 +195,7 @@ int main(int argc, char** argv) {
       }
     }
     const bool success = (object.head<2>() - area_center.head<2>()).cwiseAbs().maxCoeff() < 0.06;
+    cavla::set_delta_actions(e);
     e.success = success;
     e.rewards(T - 1) = success ? 1.0 : 0.0;
     e.dones.back() = 1;

@@ -223,6 +223,49 @@ int demo_index(const std::string& name) {
 
 }  // namespace
 
+void resize_steps(Episode& e, Eigen::Index T, int joints) {
+  e.actions = RowMatrixXd::Zero(T, 7);
+  e.robot_states.resize(T, 9);
+  e.rewards = Eigen::VectorXd::Zero(T);
+  e.dones.assign(static_cast<std::size_t>(T), 0);
+  e.joint_states.resize(joints > 0 ? T : 0, joints);
+  e.gripper_states.resize(T, 2);
+  e.ee_pos.resize(T, 3);
+  e.ee_ori.resize(T, 3);
+  e.ee_states.resize(T, 6);
+  e.ee_quat.resize(T, 4);
+  e.waypoints.resize(T, 8);
+}
+
+void set_step(Episode& e, Eigen::Index t, const Eigen::Isometry3d& X_BE, const Eigen::Vector2d& fingers_m,
+              double gripper) {
+  const Eigen::Quaterniond q = canonical(Eigen::Quaterniond(X_BE.linear()));
+  const Eigen::Vector3d p = X_BE.translation(), r = rotation_vector_from_quaternion(q);
+  e.robot_states.row(t) << fingers_m.x(), fingers_m.y(), p.x(), p.y(), p.z(), q.x(), q.y(), q.z(), q.w();
+  e.gripper_states.row(t) = fingers_m.transpose();
+  e.ee_pos.row(t) = p.transpose();
+  e.ee_ori.row(t) = r.transpose();
+  e.ee_states.row(t) << p.transpose(), r.transpose();
+  e.ee_quat.row(t) << q.w(), q.x(), q.y(), q.z();
+  e.waypoints.row(t) << p.transpose(), q.w(), q.x(), q.y(), q.z(), gripper;
+}
+
+void set_delta_actions(Episode& e) {
+  const Eigen::Index T = e.waypoints.rows();
+  e.actions = RowMatrixXd::Zero(T, 7);
+  for (Eigen::Index t = 0; t < T; ++t) {
+    if (t + 1 < T) {
+      const Eigen::Quaterniond q0(e.ee_quat(t, 0), e.ee_quat(t, 1), e.ee_quat(t, 2), e.ee_quat(t, 3));
+      const Eigen::Quaterniond q1(e.ee_quat(t + 1, 0), e.ee_quat(t + 1, 1), e.ee_quat(t + 1, 2), e.ee_quat(t + 1, 3));
+      const Eigen::Vector3d dp = (e.ee_pos.row(t + 1) - e.ee_pos.row(t)).transpose() / 0.05;
+      const Eigen::Vector3d dr = rotation_vector_from_quaternion(q1 * q0.conjugate()) / 0.5;
+      e.actions.row(t).head<3>() = dp.cwiseMax(-1.0).cwiseMin(1.0).transpose();
+      e.actions.row(t).segment<3>(3) = dr.cwiseMax(-1.0).cwiseMin(1.0).transpose();
+    }
+    e.actions(t, 6) = e.waypoints(t, 7) > 0.5 ? 1.0 : -1.0;
+  }
+}
+
 RowMatrixXd derive_waypoints(const RowMatrixXd& ee_pos, const RowMatrixXd& ee_ori, const RowMatrixXd& gripper_states) {
   const Eigen::Index T = ee_pos.rows();
   if (ee_pos.cols() != 3 || ee_ori.cols() != 3 || ee_ori.rows() != T || gripper_states.rows() != T ||

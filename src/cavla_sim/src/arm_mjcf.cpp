@@ -2,6 +2,8 @@
 
 #include <urdf_parser/urdf_parser.h>
 
+#include <cavla_waypoints/urdf_pose.hpp>
+
 #include <cavla_common/rotation.hpp>
 #include <functional>
 #include <sstream>
@@ -10,15 +12,6 @@
 
 namespace cavla::detail {
 namespace {
-
-Eigen::Isometry3d to_eigen(const urdf::Pose& p) {
-  double x, y, z, w;
-  p.rotation.getQuaternion(x, y, z, w);
-  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
-  X.linear() = Eigen::Quaterniond(w, x, y, z).normalized().toRotationMatrix();
-  X.translation() = Eigen::Vector3d(p.position.x, p.position.y, p.position.z);
-  return X;
-}
 
 std::string pose_attributes(const Eigen::Isometry3d& X) {
   const Eigen::Quaterniond q = canonical(Eigen::Quaterniond(X.linear()));

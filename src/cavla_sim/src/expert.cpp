@@ -263,7 +263,9 @@ struct ScriptedExpert::Impl {
     for (const auto& o : sim.scene().objects) {
       if (o.name == skip || o.shape == "area") continue;
       const Eigen::Vector3d p = sim.object_pose(o.name).translation();
-      if ((p.head<2>() - xy).norm() < 0.16) z = std::max(z, p.z() + o.size_m.z() + 0.03);
+      // 5 cm: the finger capsules reach 1.1 cm below the TCP, and the reacher keeps 1 cm padding
+      // from voxels 1 cm wide.
+      if ((p.head<2>() - xy).norm() < 0.16) z = std::max(z, p.z() + o.size_m.z() + 0.05);
     }
     return z;
   }
@@ -369,17 +371,9 @@ void ScriptedExpert::reset(const TaskSpec& task, const Simulation& sim) {
   s.phase = Phase::kApproach;
   s.wait_until_s = -1.0;
   s.failure.clear();
-  std::function<void(const Condition&)> visit = [&](const Condition& c) {
-    if (c.kind != Condition::Kind::kAtom) {
-      for (const auto& child : c.children) visit(child);
-      return;
-    }
-    if ((c.predicate != "On" && c.predicate != "In") || c.arguments.size() != 2) {
-      throw SimError(task.source + ": the expert cannot achieve " + c.to_string() + " (it can: On, In)");
-    }
-    s.picks.push_back({c.arguments[0], c.arguments[1], c.predicate == "In", Eigen::Vector2d::Zero()});
-  };
-  visit(task.goal);
+  for (const GoalAtom& g : goal_atoms(task)) {
+    s.picks.push_back({g.object, g.location, g.predicate == "In", Eigen::Vector2d::Zero()});
+  }
   // Shorter objects first: the hand then passes over what is already placed.
   std::stable_sort(s.picks.begin(), s.picks.end(), [&](const Pick& a, const Pick& b) {
     return s.placed(sim, a.object).size_m.z() < s.placed(sim, b.object).size_m.z();

@@ -38,43 +38,13 @@ struct Recorder {
   Episode episode(bool success) const {
     const Eigen::Index T = static_cast<Eigen::Index>(states.size());
     Episode e;
-    e.actions = RowMatrixXd::Zero(T, 7);
-    e.robot_states.resize(T, 9);
-    e.rewards = Eigen::VectorXd::Zero(T);
-    e.dones.assign(static_cast<std::size_t>(T), 0);
-    e.joint_states.resize(T, states.empty() ? 7 : states.front().q.size());
-    e.gripper_states.resize(T, 2);
-    e.ee_pos.resize(T, 3);
-    e.ee_ori.resize(T, 3);
-    e.ee_states.resize(T, 6);
-    e.ee_quat.resize(T, 4);
-    e.waypoints.resize(T, 8);
+    resize_steps(e, T, states.empty() ? 7 : static_cast<int>(states.front().q.size()));
     for (Eigen::Index t = 0; t < T; ++t) {
-      const RobotState& s = states[static_cast<std::size_t>(t)];
-      const Eigen::Quaterniond q = canonical(Eigen::Quaterniond(s.X_BE.linear()));
-      const Eigen::Vector3d p = s.X_BE.translation(), r = rotation_vector_from_quaternion(q);
-      const Eigen::Vector2d f = fingers[static_cast<std::size_t>(t)];
-      const double g = gripper_closed[static_cast<std::size_t>(t)];
-      e.robot_states.row(t) << f.x(), f.y(), p.x(), p.y(), p.z(), q.x(), q.y(), q.z(), q.w();
-      e.joint_states.row(t) = s.q.transpose();
-      e.gripper_states.row(t) = f.transpose();
-      e.ee_pos.row(t) = p.transpose();
-      e.ee_ori.row(t) = r.transpose();
-      e.ee_states.row(t) << p.transpose(), r.transpose();
-      e.ee_quat.row(t) << q.w(), q.x(), q.y(), q.z();
-      e.waypoints.row(t) << p.transpose(), q.w(), q.x(), q.y(), q.z(), g;
-      // LIBERO's delta action: the next step's motion, normalized by the OSC controller's
-      // per-step maxima (0.05 m, 0.5 rad), and the gripper as -1 open / +1 closed.
-      if (t + 1 < T) {
-        const RobotState& n = states[static_cast<std::size_t>(t + 1)];
-        const Eigen::Vector3d dp = (n.X_BE.translation() - p) / 0.05;
-        const Eigen::Vector3d dr =
-            rotation_vector_from_quaternion(Eigen::Quaterniond(n.X_BE.linear() * s.X_BE.linear().transpose())) / 0.5;
-        e.actions.row(t).head<3>() = dp.cwiseMax(-1.0).cwiseMin(1.0).transpose();
-        e.actions.row(t).segment<3>(3) = dr.cwiseMax(-1.0).cwiseMin(1.0).transpose();
-      }
-      e.actions(t, 6) = g > 0.5 ? 1.0 : -1.0;
+      const auto k = static_cast<std::size_t>(t);
+      e.joint_states.row(t) = states[k].q.transpose();
+      set_step(e, t, states[k].X_BE, fingers[k], gripper_closed[k]);
     }
+    set_delta_actions(e);
     if (T > 0) {
       e.dones.back() = 1;
       if (success) e.rewards(T - 1) = 1.0;

@@ -2,6 +2,7 @@
 
 #include <cavla_common/config.hpp>
 #include <cmath>
+#include <functional>
 #include <random>
 #include <sstream>
 
@@ -97,9 +98,29 @@ std::string Catalog::supported() const {
   return s;
 }
 
+std::vector<GoalAtom> goal_atoms(const TaskSpec& task) {
+  std::vector<GoalAtom> atoms;
+  std::function<void(const Condition&)> visit = [&](const Condition& c) {
+    if (c.kind == Condition::Kind::kAnd) {
+      for (const auto& child : c.children) visit(child);
+      return;
+    }
+    if (c.kind != Condition::Kind::kAtom || (c.predicate != "On" && c.predicate != "In") || c.arguments.size() != 2) {
+      throw SimError(task.source + ": goal " + c.to_string() +
+                     " is not supported (supported: a conjunction of (On OBJECT LOCATION) and (In OBJECT REGION))");
+    }
+    atoms.push_back({c.predicate, c.arguments[0], c.arguments[1], c.to_string()});
+  };
+  visit(task.goal);
+  return atoms;
+}
+
 Scene build_scene(const TaskSpec& task, const Catalog& catalog, const std::vector<CameraModel>& cameras,
                   std::uint64_t seed, const RobotModel* robot, int max_tries) {
   const std::string where = task.source + ": ";
+  for (const GoalAtom& g : goal_atoms(task)) {
+    if (!task.find_object(g.object)) throw SimError(where + "goal " + g.text + ": '" + g.object + "' is not an object");
+  }
   for (const auto& f : task.fixtures) {
     if (!is_table_fixture(f.type)) {
       throw SimError(where + "fixture '" + f.name + "' of type '" + f.type +

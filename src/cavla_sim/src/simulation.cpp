@@ -382,26 +382,18 @@ GoalReport Simulation::evaluate_goals(const TaskSpec& task) const {
     }
     if (out.empty()) throw SimError(task.source + ": goal region '" + where + "' has no ranges and no object");
   };
-  std::function<void(const Condition&)> visit = [&](const Condition& c) {
-    if (c.kind != Condition::Kind::kAtom) {
-      for (const auto& child : c.children) visit(child);
-      return;
-    }
-    if ((c.predicate != "On" && c.predicate != "In") || c.arguments.size() != 2) {
-      throw SimError(task.source + ": goal predicate " + c.to_string() + " is not supported (supported: On, In)");
-    }
+  for (const GoalAtom& g : goal_atoms(task)) {
     std::vector<Place> places;
-    resolve(c.arguments[1], c.predicate == "In", places);
-    const Eigen::Vector3d p = object_pose(c.arguments[0]).translation();
+    resolve(g.location, g.predicate == "In", places);
+    const Eigen::Vector3d p = object_pose(g.object).translation();
     bool holds = false;
     for (const Place& pl : places) {
       holds = holds || (((p.head<2>() - pl.centre).cwiseAbs().array() <= pl.half.array()).all() && p.z() >= pl.z_lo &&
                         p.z() <= pl.z_hi);
     }
-    report.predicates.push_back({c.to_string(), holds});
-    moved.push_back(c.arguments[0]);
-  };
-  visit(task.goal);
+    report.predicates.push_back({g.text, holds});
+    moved.push_back(g.object);
+  }
   report.objects_at_rest = true;
   for (const auto& name : moved) {
     const Vector6d v = object_velocity(name);

@@ -70,11 +70,14 @@ TEST(ScriptedExpert, PutsALiberoObjectInTheBasket) {
 }
 
 TEST(ScriptedExpert, RefusesGoalsItCannotAchieve) {
-  auto task = cavla::parse_bddl(cavla::test::can_and_area_task(), "can.bddl");
-  task.goal.children[0].predicate = "Open";
+  const auto task = cavla::parse_bddl(cavla::test::can_and_area_task(), "can.bddl");
   auto sim = cavla::test::simulation(task);
+  auto open = task;
+  open.goal.children[0].predicate = "Open";
   cavla::ScriptedExpert expert(setup().robot);
-  EXPECT_THROW(expert.reset(task, *sim), cavla::SimError);
+  EXPECT_THROW(expert.reset(open, *sim), cavla::SimError);
+  // The scene builder refuses it too, before any physics runs.
+  EXPECT_THROW(cavla::build_scene(open, setup().catalog, setup().cameras, 1, &setup().robot), cavla::SimError);
 }
 
 TEST(Rollout, RecordsA20HzEpisodeThatRoundTripsThroughHdf5) {

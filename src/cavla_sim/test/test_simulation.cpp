@@ -135,7 +135,9 @@ TEST(Simulation, RefusesGoalPredicatesItCannotEvaluate) {
     sim->evaluate_goals(task);
     FAIL() << "expected a SimError";
   } catch (const cavla::SimError& e) {
-    EXPECT_NE(std::string(e.what()).find("supported: On, In"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("(supported: a conjunction of (On OBJECT LOCATION) and (In OBJECT REGION))"),
+              std::string::npos)
+        << e.what();
   }
 }
 

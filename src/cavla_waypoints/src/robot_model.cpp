@@ -15,6 +15,7 @@
 #include <sstream>
 
 #include "cavla_waypoints/errors.hpp"
+#include "cavla_waypoints/urdf_pose.hpp"
 
 namespace cavla {
 namespace {
@@ -25,15 +26,6 @@ Eigen::Isometry3d to_eigen(const KDL::Frame& f) {
     for (int c = 0; c < 3; ++c) X.linear()(r, c) = f.M(r, c);
     X.translation()(r) = f.p(r);
   }
-  return X;
-}
-
-Eigen::Isometry3d to_eigen(const urdf::Pose& p) {
-  double x, y, z, w;
-  p.rotation.getQuaternion(x, y, z, w);
-  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
-  X.linear() = Eigen::Quaterniond(w, x, y, z).normalized().toRotationMatrix();
-  X.translation() = Eigen::Vector3d(p.position.x, p.position.y, p.position.z);
   return X;
 }
 

@@ -16,6 +16,7 @@
 /// `obs/ee_pos`, `obs/ee_ori` (axis-angle) and `obs/gripper_states` (see derive_waypoints).
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -101,6 +102,22 @@ struct DatasetEntry {
   std::vector<std::size_t> shape;
   std::string dtype;  ///< "uint8", "int32", "float32", "float64", ...
 };
+
+/// Sizes the low-dimensional arrays of a recording of T steps: actions (zeros), robot_states,
+/// rewards (zeros), dones (zeros), gripper_states, ee_*, waypoints, and joint_states with
+/// `joints` columns (none when 0).
+void resize_steps(Episode& e, Eigen::Index T, int joints);
+
+/// Fills step t from the end-effector pose, the two finger positions (m) and the gripper
+/// command (0 open, 1 closed): robot_states, gripper_states, ee_pos, ee_ori, ee_states, ee_quat
+/// and waypoints. Quaternions are stored with w >= 0.
+void set_step(Episode& e, Eigen::Index t, const Eigen::Isometry3d& X_BE, const Eigen::Vector2d& fingers_m,
+              double gripper);
+
+/// LIBERO's delta actions from the recorded poses: the motion to the next step normalized by
+/// the OSC controller's per-step maxima (0.05 m, 0.5 rad) and clipped to [-1, 1], and the
+/// gripper as -1 open / +1 closed (from the waypoints' gripper column). The last step does not move.
+void set_delta_actions(Episode& e);
 
 /// Derives waypoints [xyz, wxyz, gripper] from EE positions, axis-angle orientations and
 /// finger positions. The gripper is "closed" from the step the fingers start closing until

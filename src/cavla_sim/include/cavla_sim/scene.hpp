@@ -77,8 +77,21 @@ struct Scene {
   std::vector<std::string> finger_pads;    ///< geoms that touch a grasped object
 };
 
+/// A goal atom the bench can check and the expert can achieve.
+struct GoalAtom {
+  std::string predicate;  ///< "On" or "In"
+  std::string object;     ///< the object that must be moved
+  std::string location;   ///< an object, area or region
+  std::string text;       ///< "(On soda_can_1 green_area_1)"
+};
+
+/// The atoms of the task's goal, which must be a conjunction of On and In. Throws SimError
+/// naming the atom and listing what is supported otherwise.
+std::vector<GoalAtom> goal_atoms(const TaskSpec& task);
+
 /// Builds the scene of `task`. Throws SimError, listing what is supported, for fixtures other
-/// than floor/table, unknown object types, predicates other than On in :init, regions with no
+/// than floor/table, unknown object types, predicates other than On in :init, goals other
+/// than a conjunction of On and In, regions with no
 /// or empty ranges, wrist cameras without an arm, and placements that still overlap after
 /// `max_tries` samples.
 Scene build_scene(const TaskSpec& task, const Catalog& catalog, const std::vector<CameraModel>& cameras,
