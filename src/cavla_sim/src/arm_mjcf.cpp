@@ -67,8 +67,12 @@ ArmMjcf arm_mjcf(const std::string& urdf_path, const std::string& base_link, con
       const std::string name = link->name + "_c" + std::to_string(k++);
       if (collision->geometry->type == urdf::Geometry::CYLINDER) {
         const auto* cyl = static_cast<const urdf::Cylinder*>(collision->geometry.get());
+        // A finger's capsule is drawn but does not collide: its pad below is the finger's contact
+        // surface. Where both touched a cylinder, the capsule's contact normal (axis to axis)
+        // pushed a carried can sideways along the pads.
         b << indent << "  <geom name=\"" << name << "\" type=\"capsule\" size=\"" << num(cyl->radius) << " "
-          << num(0.5 * cyl->length) << "\" " << pose_attributes(X) << " " << arm_contact
+          << num(0.5 * cyl->length) << "\" " << pose_attributes(X) << " "
+          << (finger ? std::string("contype=\"0\" conaffinity=\"0\"") : arm_contact)
           << " rgba=\"0.92 0.92 0.94 1\"/>\n";
       } else if (collision->geometry->type == urdf::Geometry::SPHERE) {
         b << indent << "  <geom name=\"" << name << "\" type=\"sphere\" size=\""
@@ -79,15 +83,17 @@ ArmMjcf arm_mjcf(const std::string& urdf_path, const std::string& base_link, con
                        "': only cylinder (capsule) and sphere collisions are supported");
       }
       if (finger) {
-        // A flat rubber pad on the inner face of the finger capsule: box-box contact gives a
-        // contact patch, where a capsule's line contact lets a carried object pivot.
+        // A flat rubber pad as wide as the finger, its inner face where the capsule's was: box-box
+        // contact gives a contact patch, where a capsule's line contact lets an object pivot.
         const Eigen::Vector3d axis(link->parent_joint->axis.x, link->parent_joint->axis.y, link->parent_joint->axis.z);
         const double side = axis.y() >= 0.0 ? 1.0 : -1.0;  // +y opens the left finger
         const Eigen::Vector3d c = X.translation();
         const std::string pad = link->name + "_pad";
-        Eigen::Vector3d p(c.x(), side * 0.002, c.z());
-        b << indent << "  <geom name=\"" << pad << "\" type=\"box\" size=\"0.009 0.004 0.017\" pos=\"" << vec(p)
-          << "\" " << arm_contact << " condim=\"4\" friction=\"1.5 0.02 0.001\" rgba=\"0.2 0.2 0.2 1\"/>\n";
+        const Eigen::Vector3d p(c.x(), side * 0.001, c.z());
+        b << indent << "  <geom name=\"" << pad << "\" type=\"box\" size=\"0.011 0.004 0.017\" pos=\"" << vec(p)
+          << "\" " << arm_contact
+          << " condim=\"4\" friction=\"1.5 0.02 0.001\" solref=\"0.005 1\" solimp=\"0.95 0.99 0.001\" rgba=\"0.2 0.2 "
+             "0.2 1\"/>\n";
         out.finger_pads.push_back(pad);
       }
     }
@@ -129,11 +135,20 @@ ArmMjcf arm_mjcf(const std::string& urdf_path, const std::string& base_link, con
   // The arm is torque-driven by the bench's computed-torque controller (Simulation); the
   // fingers are force-limited position servos, as a parallel gripper is.
   for (const auto& j : out.arm_joints) a << "    <motor name=\"" << j << "_motor\" joint=\"" << j << "\"/>\n";
+  // Each finger has a 40 N position servo, and an equality couples them as a parallel
+  // gripper's rack does: with independent force-limited fingers a carried object pushes both
+  // sideways together.
   for (const auto& j : out.finger_joints) {
     a << "    <position name=\"" << j << "_servo\" joint=\"" << j
       << "\" kp=\"2000\" ctrlrange=\"0 0.04\" forcerange=\"-40 40\"/>\n";
   }
   out.actuators = a.str();
+  std::ostringstream e;
+  for (std::size_t i = 1; i < out.finger_joints.size(); ++i) {
+    e << "    <joint joint1=\"" << out.finger_joints[i] << "\" joint2=\"" << out.finger_joints.front()
+      << "\" polycoef=\"0 1 0 0 0\" solref=\"0.004 1\"/>\n";
+  }
+  out.equality = e.str();
   return out;
 }
 

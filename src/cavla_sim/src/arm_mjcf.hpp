@@ -12,6 +12,7 @@ namespace cavla::detail {
 struct ArmMjcf {
   std::string bodies;                      ///< <body> tree to place in <worldbody>
   std::string actuators;                   ///< <actuator> children
+  std::string equality;                    ///< <equality> children (the finger coupling)
   std::vector<std::string> arm_joints;     ///< revolute joints on the chain, in order
   std::vector<std::string> finger_joints;  ///< prismatic finger joints
   std::vector<std::string> finger_pads;    ///< geoms that touch a grasped object

@@ -183,10 +183,8 @@ Simulation::Simulation(const Scene& scene, const RobotModel& robot, const Eigen:
   s.tcp_site = require_id(s.m, mjOBJ_SITE, "tcp", "site");
   for (int i = 0; i < s.n(); ++i) s.d->qpos[s.arm_qpos[i]] = q_initial(i);
   const double open = 0.5 * robot.gripper_max_width_m();
-  for (size_t i = 0; i < s.finger_qpos.size(); ++i) {
-    s.d->qpos[s.finger_qpos[i]] = open;
-    s.d->ctrl[s.finger_actuator[i]] = open;
-  }
+  for (int q : s.finger_qpos) s.d->qpos[q] = open;
+  for (int a : s.finger_actuator) s.d->ctrl[a] = open;
   s.q_hold = q_initial;
   s.gripper_target_m = robot.gripper_max_width_m();
   s.a_full.assign(static_cast<size_t>(s.m->nv), 0.0);

@@ -190,3 +190,61 @@ TEST(Evaluation, EpisodeSeedsDependOnTaskAndTrialOnly) {
   EXPECT_NE(cavla::episode_seed(3, 4, 5), cavla::episode_seed(3, 5, 5));
   EXPECT_NE(cavla::episode_seed(3, 4, 5), cavla::episode_seed(4, 4, 5));
 }
+
+TEST(ScriptedExpert, AGraspedObjectDoesNotSlipWhenSwungAtTheAccelerationLimit) {
+  for (const char* name : {"mustard_bottle", "soda_can"}) {
+    const std::string bddl = kTestData + "/tasks/tabletop10/pick_" + name + "_orange.bddl";
+    const cavla::TaskSpec task = cavla::load_bddl(bddl);
+    auto sim = cavla::test::simulation(task, 2);
+    cavla::ScriptedExpert expert(setup().robot);
+    expert.reset(task, *sim);
+    // Let the expert grasp and lift the object; stop when it would start the transfer.
+    for (int step = 0; step < 400 && expert.status().find("transfer") == std::string::npos; ++step) {
+      cavla::Observation obs;
+      obs.stamp_s = sim->time_s();
+      obs.robot = sim->robot_state();
+      const cavla::PolicyCommand cmd = expert.act(obs, *sim);
+      if (cmd.trajectory) {
+        ASSERT_TRUE(sim->command_trajectory(*cmd.trajectory).ok());
+      }
+      if (cmd.gripper_width_m) {
+        ASSERT_TRUE(sim->command_gripper(*cmd.gripper_width_m).ok());
+      }
+      sim->advance(0.05);
+    }
+    while (sim->trajectory_active()) sim->advance(0.05);  // finish the lift
+    const std::string object = std::string(name) + "_1";
+    ASSERT_TRUE(sim->gripper_touches(object)) << name << ": not grasped";
+    const Eigen::Isometry3d X_EO0 = sim->robot_state().X_BE.inverse() * sim->object_pose(object);
+    // Swing the base joint by 0.5 rad and back, rest to rest, peaking at 90% of its acceleration
+    // limit (minimum jerk: peak acceleration 5.77 A / T^2).
+    const double a_max = 0.9 * setup().robot.limits().acceleration_rad_s2(0), A = 0.5;
+    const double T = std::sqrt(5.7735 * A / a_max);
+    for (double sign : {1.0, -1.0}) {
+      const Eigen::VectorXd q0 = sim->robot_state().q;
+      cavla::Trajectory t;
+      t.joint_names = setup().robot.joint_names();
+      const int n = static_cast<int>(std::lround(T / 0.001));
+      for (int k = 0; k <= n; ++k) {
+        const double s = static_cast<double>(k) / n;
+        cavla::TrajectorySample p;
+        p.t_s = k * 0.001;
+        p.q = p.dq = p.ddq = Eigen::VectorXd::Zero(7);
+        p.q = q0;
+        p.q(0) += sign * A * s * s * s * (10 - 15 * s + 6 * s * s);
+        p.dq(0) = sign * A * 30 * s * s * (1 - s) * (1 - s) / T;
+        p.ddq(0) = sign * A * 60 * s * (1 - s) * (1 - 2 * s) / (T * T);
+        p.gripper = 1.0;
+        t.samples.push_back(p);
+      }
+      ASSERT_TRUE(sim->command_trajectory(t).ok());
+      sim->advance(T + 0.3);
+    }
+    const Eigen::Isometry3d X_EO1 = sim->robot_state().X_BE.inverse() * sim->object_pose(object);
+    const double slip_mm = 1e3 * (X_EO1.translation() - X_EO0.translation()).norm();
+    const double turn_deg = Eigen::AngleAxisd(X_EO1.linear() * X_EO0.linear().transpose()).angle() * 180.0 / M_PI;
+    EXPECT_LT(slip_mm, 3.0) << name << " moved by " << (X_EO1.translation() - X_EO0.translation()).transpose() * 1e3
+                            << " mm in the TCP frame, turned " << turn_deg << " deg";
+    EXPECT_LT(turn_deg, 3.0) << name;
+  }
+}
