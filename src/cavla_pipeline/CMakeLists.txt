@@ -4,6 +4,7 @@ project(cavla_pipeline VERSION 0.1.0 LANGUAGES CXX)
 find_package(cavla_common REQUIRED)
 find_package(cavla_waypoints REQUIRED)
 find_package(cavla_sim REQUIRED)
+find_package(cavla_depth REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio)
 include(GNUInstallDirs)
@@ -13,6 +14,7 @@ set(CMAKE_INSTALL_RPATH_USE_LINK_PATH ON)
 
 add_executable(cavla
   src/main.cpp
+  src/cli_depth.cpp
   src/cli_episode.cpp
   src/cli_replay.cpp
   src/cli_sim.cpp
@@ -22,7 +24,7 @@ add_executable(cavla
   src/progress.cpp)
 cavla_target_defaults(cavla)
 target_compile_definitions(cavla PRIVATE CAVLA_BUILD_TYPE="${CMAKE_BUILD_TYPE}")
-target_link_libraries(cavla PRIVATE cavla_common::cavla_common cavla_waypoints::cavla_waypoints cavla_sim::cavla_sim CLI11::CLI11 opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio)
+target_link_libraries(cavla PRIVATE cavla_common::cavla_common cavla_waypoints::cavla_waypoints cavla_sim::cavla_sim cavla_depth::cavla_depth CLI11::CLI11 opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio)
 target_include_directories(cavla SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 
 include(CTest)

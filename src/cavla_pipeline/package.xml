@@ -10,6 +10,7 @@
   <depend>cavla_common</depend>
   <depend>cavla_waypoints</depend>
   <depend>cavla_sim</depend>
+  <depend>cavla_depth</depend>
   <depend>cli11</depend>
   <depend>opencv</depend>
   <test_depend>gtest</test_depend>

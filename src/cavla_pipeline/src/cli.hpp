@@ -16,6 +16,7 @@ void add_bench_verbs(CLI::App& app);       // cli_waypoints.cpp (bench waypoints
 void add_replay_verbs(CLI::App& app);      // cli_replay.cpp
 void add_sim_verbs(CLI::App& app);         // cli_sim.cpp
 void add_sim_bench_verb(CLI::App& bench);  // cli_sim.cpp (bench sim)
+void add_depth_verbs(CLI::App& app);       // cli_depth.cpp
 
 // Shared by the bench verbs (cli_waypoints.cpp).
 /// Percentile statistics of `v` in the design brief's metric shape (p50, p99, min, max, mean, n).

@@ -304,3 +304,25 @@ TEST(CavlaCli, ReplayRunsOnTheBundledBenchEpisodes) {
     EXPECT_DOUBLE_EQ(j["gripper_accuracy"].get<double>(), 1.0) << name;
   }
 }
+
+TEST(CavlaCli, DepthCloudWritesTheSampledCloudAndAPicture) {
+  const std::string dir = (fs::path(::testing::TempDir()) / "depth_cloud").string();
+  fs::remove_all(dir);
+  const std::string episode = kData + "/episodes/bench/pick_soda_can_green.hdf5";
+  const std::string config = std::string(CAVLA_CONFIG_DIR) + "/depth/default.yaml";
+  CliRun r = cavla("depth cloud --episode " + episode + " --step 40 --camera eye_in_hand --config " + config +
+                   " --out " + dir + "/wrist.ply");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["pixels"], 128 * 128);
+  EXPECT_EQ(j["points_written"], 1024);
+  EXPECT_TRUE(fs::exists(dir + "/wrist.ply"));
+  EXPECT_TRUE(fs::exists(dir + "/wrist.png"));
+  r = cavla("depth cloud --episode " + episode + " --raw --config " + config + " --out " + dir + "/raw.pcd");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["points_written"], j["valid"]);
+  r = cavla("depth cloud --episode " + episode + " --camera overhead --config " + config + " --out " + dir + "/x.pcd");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("cameras: agentview, eye_in_hand"), std::string::npos) << r.err;
+}
