@@ -37,9 +37,10 @@ int main(int argc, char** argv) {
     if (!verbose || expert.status() == last) return;
     last = expert.status();
     const cavla::RobotState s = sim.robot_state();
-    std::printf("  step %3d  %-40s tcp %.3f %.3f %.3f  lag %.4f rad  width %.3f\n", step, last.c_str(),
-                s.X_BE.translation().x(), s.X_BE.translation().y(), s.X_BE.translation().z(),
-                (sim.reference_q() - s.q).cwiseAbs().maxCoeff(), s.gripper_width_m);
+    const Eigen::Vector3d fingers = s.X_BE.linear().col(1);  // the axis the fingers close along
+    std::printf("  step %3d  %-40s tcp %.3f %.3f %.3f  fingers along %+.2f %+.2f  lag %.4f rad  width %.3f\n", step,
+                last.c_str(), s.X_BE.translation().x(), s.X_BE.translation().y(), s.X_BE.translation().z(), fingers.x(),
+                fingers.y(), (sim.reference_q() - s.q).cwiseAbs().maxCoeff(), s.gripper_width_m);
   });
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 

@@ -92,7 +92,8 @@ ArmMjcf arm_mjcf(const std::string& urdf_path, const std::string& base_link, con
         const Eigen::Vector3d p(c.x(), side * 0.001, c.z());
         b << indent << "  <geom name=\"" << pad << "\" type=\"box\" size=\"0.011 0.004 0.017\" pos=\"" << vec(p)
           << "\" " << arm_contact
-          << " condim=\"4\" friction=\"1.5 0.02 0.001\" solref=\"0.005 1\" solimp=\"0.95 0.99 0.001\" rgba=\"0.2 0.2 "
+          << " condim=\"4\" friction=\"1.5 0.02 0.001\" solref=\"0.005 1\" solimp=\"0.95 0.99 0.001\" solmix=\"100\" "
+             "rgba=\"0.2 0.2 "
              "0.2 1\"/>\n";
         out.finger_pads.push_back(pad);
       }

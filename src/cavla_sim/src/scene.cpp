@@ -230,21 +230,11 @@ Scene build_scene(const TaskSpec& task, const Catalog& catalog, const std::vecto
         x << "      <geom type=\"box\" size=\"" << vec(h) << "\" pos=\"0 0 " << num(h.z()) << "\" mass=\""
           << num(t.mass_kg) << "\" rgba=\"" << rgba(t.rgba) << "\"/>\n";
       } else if (t.shape == "cylinder") {
-        // MuJoCo 2.2 collides cylinders with boxes through a general convex test that finds one
-        // contact, with a normal that drifts as the shapes press into each other: a cylinder on
-        // the table rocked forever, and one squeezed between finger pads crept along them. So
-        // the cylinder is drawn, and collides as a regular octagonal prism (four slabs whose
-        // end faces are the octagon's sides, box-box contacts with patches) standing on a ring
-        // of eight small feet 1 mm proud of its base.
-        x << "      <geom type=\"cylinder\" size=\"" << num(h.x()) << " " << num(h.z()) << "\" pos=\"0 0 " << num(h.z())
-          << "\" contype=\"0\" conaffinity=\"0\" mass=\"" << num(t.mass_kg) << "\" rgba=\"" << rgba(t.rgba) << "\"/>\n";
-        const double side_half = h.x() * std::tan(3.14159265358979 / 8.0);
-        for (int k = 0; k < 4; ++k) {
-          const double a = 3.14159265358979 * k / 4.0;
-          x << "      <geom type=\"box\" size=\"" << num(h.x()) << " " << num(side_half) << " " << num(h.z() - 0.0005)
-            << "\" pos=\"0 0 " << num(h.z() + 0.0005) << "\" euler=\"0 0 " << num(a)
-            << "\" mass=\"0\" group=\"3\" solref=\"0.005 1\"/>\n";
-        }
+        // MuJoCo 2.2 finds one contact between a cylinder and a box, so a cylinder standing on
+        // the table rocks forever. It stands on a ring of eight small feet instead (spheres,
+        // one contact each), 1 mm proud of its base; the cylinder itself takes side contacts.
+        x << "      <geom type=\"cylinder\" size=\"" << num(h.x()) << " " << num(h.z() - 0.0005) << "\" pos=\"0 0 "
+          << num(h.z() + 0.0005) << "\" mass=\"" << num(t.mass_kg) << "\" rgba=\"" << rgba(t.rgba) << "\"/>\n";
         const double foot = 0.003;
         for (int k = 0; k < 8; ++k) {
           const double a = 2.0 * 3.14159265358979 * k / 8.0, r = h.x() - foot;
