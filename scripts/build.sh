@@ -26,7 +26,7 @@ done
 
 if [ "$sanitize" -eq 1 ]; then
   build=build-asan; install=install-asan; logs=log-asan
-  cmake_args=(-DCMAKE_BUILD_TYPE=Debug -DCAVLA_SANITIZE=ON)
+  cmake_args=(-DCMAKE_BUILD_TYPE=Debug -DCAVLA_SANITIZE=ON -DCAVLA_DEPTH_ENCODER=OFF)
 else
   build=build; install=install; logs=log
   cmake_args=(-DCMAKE_BUILD_TYPE=RelWithDebInfo)
@@ -36,7 +36,9 @@ if [ "$print_dirs" -eq 1 ]; then echo "$build $install $logs"; exit 0; fi
 select=()
 if [ "$sanitize" -eq 1 ]; then
   # libtorch is not built with sanitizers: skip the packages that use it and all above them.
-  torch_pkgs=$( (grep -l 'find_package(Torch' src/*/CMakeLists.txt 2>/dev/null || true) | xargs -r -n1 dirname | xargs -r -n1 basename)
+  # Packages that need libtorch outright (a top-level find_package); cavla_depth's encoder is an
+  # option, switched off by -DCAVLA_DEPTH_ENCODER=OFF above.
+  torch_pkgs=$( (grep -l '^find_package(Torch' src/*/CMakeLists.txt 2>/dev/null || true) | xargs -r -n1 dirname | xargs -r -n1 basename)
   if [ -n "$torch_pkgs" ]; then
     # shellcheck disable=SC2086
     skip=$(colcon list --names-only --packages-above $torch_pkgs | tr '\n' ' ')
