@@ -30,21 +30,9 @@ cavla_add_examples(cavla_common 01_parse_task 02_write_synthetic_episode)
 
 include(CTest)
 if(BUILD_TESTING)
-  find_package(GTest REQUIRED)
-  add_executable(cavla_common_tests
-    test/test_config.cpp
-    test/test_episode.cpp
-    test/test_task.cpp
-    test/test_types.cpp)
-  cavla_target_defaults(cavla_common_tests)
-  target_link_libraries(cavla_common_tests PRIVATE cavla_common GTest::gtest_main
-    ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES})
+  cavla_add_tests(cavla_common_tests LINK cavla_common ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES}
+    SOURCES test/test_config.cpp test/test_episode.cpp test/test_task.cpp test/test_types.cpp)
   target_include_directories(cavla_common_tests SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
-  target_compile_definitions(cavla_common_tests PRIVATE
-    CAVLA_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../test_data"
-    CAVLA_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../configs")
-  include(GoogleTest)
-  gtest_discover_tests(cavla_common_tests)
 endif()
 
 if(CAVLA_BUILD_EXAMPLES)

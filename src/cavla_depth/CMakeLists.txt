@@ -31,22 +31,11 @@ endif()
 
 include(CTest)
 if(BUILD_TESTING)
-  find_package(GTest REQUIRED)
-  add_executable(cavla_depth_tests test/test_backproject.cpp test/test_processing.cpp)
-  cavla_target_defaults(cavla_depth_tests)
-  target_link_libraries(cavla_depth_tests PRIVATE cavla_depth GTest::gtest_main)
-  target_compile_definitions(cavla_depth_tests PRIVATE
-    CAVLA_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../test_data"
-    CAVLA_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../configs")
-  include(GoogleTest)
-  gtest_discover_tests(cavla_depth_tests)
+  cavla_add_tests(cavla_depth_tests LINK cavla_depth SOURCES test/test_backproject.cpp test/test_processing.cpp)
   if(CAVLA_DEPTH_ENCODER)
-    add_executable(cavla_depth_encoder_tests test/test_pointnet.cpp)
-    cavla_target_defaults(cavla_depth_encoder_tests)
-    target_link_libraries(cavla_depth_encoder_tests PRIVATE cavla_depth_encoder GTest::gtest_main)
+    cavla_add_tests(cavla_depth_encoder_tests LINK cavla_depth_encoder SOURCES test/test_pointnet.cpp)
     # Its own header: REUSE_FROM fails between a -fPIC library and a -fPIE executable.
     target_precompile_headers(cavla_depth_encoder_tests PRIVATE <torch/torch.h>)
-    gtest_discover_tests(cavla_depth_encoder_tests DISCOVERY_TIMEOUT 60)
   endif()
 endif()
 

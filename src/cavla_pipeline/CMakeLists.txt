@@ -29,17 +29,9 @@ target_include_directories(cavla SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 
 include(CTest)
 if(BUILD_TESTING)
-  find_package(GTest REQUIRED)
-  add_executable(cavla_pipeline_cli_tests test/test_cli.cpp)
-  cavla_target_defaults(cavla_pipeline_cli_tests)
-  target_link_libraries(cavla_pipeline_cli_tests PRIVATE cavla_common::cavla_common GTest::gtest_main)
-  target_compile_definitions(cavla_pipeline_cli_tests PRIVATE
-    CAVLA_EXE="$<TARGET_FILE:cavla>"
-    CAVLA_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../test_data"
-    CAVLA_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../configs")
+  cavla_add_tests(cavla_pipeline_cli_tests LINK cavla_common::cavla_common SOURCES test/test_cli.cpp)
+  target_compile_definitions(cavla_pipeline_cli_tests PRIVATE CAVLA_EXE="$<TARGET_FILE:cavla>")
   add_dependencies(cavla_pipeline_cli_tests cavla)
-  include(GoogleTest)
-  gtest_discover_tests(cavla_pipeline_cli_tests)
 endif()
 
 install(TARGETS cavla RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

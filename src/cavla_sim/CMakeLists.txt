@@ -27,15 +27,8 @@ cavla_add_examples(cavla_sim 01_expert_episode)
 
 include(CTest)
 if(BUILD_TESTING)
-  find_package(GTest REQUIRED)
-  add_executable(cavla_sim_tests test/test_scene.cpp test/test_renderer.cpp test/test_simulation.cpp test/test_expert.cpp)
-  cavla_target_defaults(cavla_sim_tests)
-  target_link_libraries(cavla_sim_tests PRIVATE cavla_sim GTest::gtest_main)
-  target_compile_definitions(cavla_sim_tests PRIVATE
-    CAVLA_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../test_data"
-    CAVLA_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../configs")
-  include(GoogleTest)
-  gtest_discover_tests(cavla_sim_tests)
+  cavla_add_tests(cavla_sim_tests LINK cavla_sim
+    SOURCES test/test_scene.cpp test/test_renderer.cpp test/test_simulation.cpp test/test_expert.cpp)
 endif()
 
 cavla_install_library(cavla_sim DEPENDENCIES cavla_common cavla_waypoints)

@@ -33,20 +33,9 @@ cavla_add_examples(cavla_waypoints 01_smooth_chunk)
 
 include(CTest)
 if(BUILD_TESTING)
-  find_package(GTest REQUIRED)
-  add_executable(cavla_waypoints_tests
-    test/test_bspline.cpp
-    test/test_reach.cpp
-    test/test_replay.cpp
-    test/test_robot_model.cpp
-    test/test_smoother.cpp
-    test/test_validator.cpp)
-  cavla_target_defaults(cavla_waypoints_tests)
-  target_link_libraries(cavla_waypoints_tests PRIVATE cavla_waypoints GTest::gtest_main)
-  target_compile_definitions(cavla_waypoints_tests PRIVATE
-    CAVLA_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../configs")
-  include(GoogleTest)
-  gtest_discover_tests(cavla_waypoints_tests DISCOVERY_TIMEOUT 30)
+  cavla_add_tests(cavla_waypoints_tests LINK cavla_waypoints
+    SOURCES test/test_bspline.cpp test/test_reach.cpp test/test_replay.cpp test/test_robot_model.cpp
+            test/test_smoother.cpp test/test_validator.cpp)
 endif()
 
 cavla_install_library(cavla_waypoints DEPENDENCIES cavla_common Eigen3)

@@ -56,6 +56,22 @@ function(cavla_install_library target)
     DESTINATION ${config_dir})
 endfunction()
 
+# cavla_add_tests(<target> LINK <libraries>... SOURCES <files>...)
+# A package's GoogleTest executable: cavla_target_defaults(), gtest_main, CAVLA_CONFIG_DIR and
+# CAVLA_TEST_DATA_DIR pointing into the workspace, and one CTest test per TEST().
+function(cavla_add_tests target)
+  cmake_parse_arguments(ARG "" "" "LINK;SOURCES" ${ARGN})
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  add_executable(${target} ${ARG_SOURCES})
+  cavla_target_defaults(${target})
+  target_link_libraries(${target} PRIVATE ${ARG_LINK} GTest::gtest_main)
+  target_compile_definitions(${target} PRIVATE
+    CAVLA_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../configs"
+    CAVLA_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../test_data")
+  gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60)
+endfunction()
+
 # cavla_add_examples(<package> <example>...)
 # The numbered examples of a package (option CAVLA_BUILD_EXAMPLES, on by default):
 # examples/<example>.cpp -> <package>_<example>, linked to <package>, with CAVLA_CONFIG_DIR and
