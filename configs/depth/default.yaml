@@ -5,9 +5,9 @@ crop:                      # the workspace in front of the robot, table top at z
   enabled: true
   min_m: [0.1, -0.6, -0.02]
   max_m: [1.0, 0.6, 0.6]
-voxel:                     # one point per cube, its centroid
-  enabled: true
-  size_m: 0.01
+voxel:                     # one point per cube, its centroid. 2 cm is finer than the ~3 cm spacing
+  enabled: true            # of 1024 samples over the workspace, and leaves ~1,800 points per
+  size_m: 0.02             # camera for farthest-point sampling (1 cm left ~6,000: 3x the time)
 outliers:                  # statistical outlier removal
   enabled: false
   neighbours: 16

@@ -11,6 +11,8 @@
 
 #include <algorithm>
 #include <cavla_common/config.hpp>
+#include <chrono>
+#include <cstring>
 #include <limits>
 #include <numeric>
 #include <random>
@@ -106,12 +108,35 @@ SampledCloud sample_points(const PointCloud& cloud, int n, SamplingMethod method
     pick.assign(all.begin(), all.begin() + n);
   } else {
     // Farthest-point sampling: each new point is the one farthest from those already taken.
-    Eigen::ArrayXf nearest = Eigen::ArrayXf::Constant(m, std::numeric_limits<float>::infinity());
-    Eigen::Index current = std::uniform_int_distribution<Eigen::Index>(0, m - 1)(rng);
+    // Coordinates as separate arrays and the update and the maximum as separate loops, so that
+    // the compiler vectorizes both (this is the depth branch's most expensive step).
+    const std::size_t M = static_cast<std::size_t>(m);
+    std::vector<float> x(M), y(M), z(M), nearest(M, std::numeric_limits<float>::infinity());
+    for (std::size_t i = 0; i < M; ++i) {
+      const auto c = static_cast<Eigen::Index>(i);
+      x[i] = cloud.xyz(0, c);
+      y[i] = cloud.xyz(1, c);
+      z[i] = cloud.xyz(2, c);
+    }
+    auto current = static_cast<std::size_t>(std::uniform_int_distribution<Eigen::Index>(0, m - 1)(rng));
     for (int k = 0; k < n; ++k) {
-      pick.push_back(current);
-      nearest = nearest.min((cloud.xyz.colwise() - cloud.xyz.col(current)).colwise().squaredNorm().transpose().array());
-      nearest.maxCoeff(&current);
+      pick.push_back(static_cast<Eigen::Index>(current));
+      const float cx = x[current], cy = y[current], cz = z[current];
+      for (std::size_t i = 0; i < M; ++i) {
+        const float dx = x[i] - cx, dy = y[i] - cy, dz = z[i] - cz;
+        nearest[i] = std::min(nearest[i], dx * dx + dy * dy + dz * dz);
+      }
+      // Squared distances are >= 0, so their bit patterns order as the floats do; an integer
+      // maximum vectorizes where a float one would need -ffast-math.
+      std::uint32_t farthest = 0;
+      for (std::size_t i = 0; i < M; ++i) {
+        std::uint32_t b;
+        std::memcpy(&b, &nearest[i], sizeof b);
+        farthest = std::max(farthest, b);
+      }
+      float f;
+      std::memcpy(&f, &farthest, sizeof f);
+      current = static_cast<std::size_t>(std::find(nearest.begin(), nearest.end(), f) - nearest.begin());
     }
   }
   for (int k = 0; k < n; ++k) {
@@ -178,10 +203,19 @@ DepthConfig DepthConfig::load(const std::string& path) {
 DepthBranch::DepthBranch(DepthConfig config) : config_(std::move(config)) {}
 
 SampledCloud DepthBranch::process(const RgbdFrame& frame, const CameraModel& camera, BackprojectStats* bp,
-                                  FilterStats* filtered) {
+                                  FilterStats* filtered, BranchTimes* times) {
+  using clock = std::chrono::steady_clock;
+  const auto ms = [](clock::time_point a, clock::time_point b) {
+    return std::chrono::duration<double, std::milli>(b - a).count();
+  };
+  const auto t0 = clock::now();
   const PointCloud cloud = projector_.backproject(frame, camera, CloudFrame::kBase, bp, config_.colour);
-  return sample_points(filter_cloud(cloud, config_.filter, filtered), config_.num_points, config_.sampling,
-                       config_.seed);
+  const auto t1 = clock::now();
+  const PointCloud kept = filter_cloud(cloud, config_.filter, filtered);
+  const auto t2 = clock::now();
+  SampledCloud out = sample_points(kept, config_.num_points, config_.sampling, config_.seed);
+  if (times) *times = {ms(t0, t1), ms(t1, t2), ms(t2, clock::now())};
+  return out;
 }
 
 }  // namespace cavla

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <cavla_depth/depth_encoder.hpp>
 #include <cavla_depth/pointnet.hpp>
 #include <cstdio>
 #include <filesystem>
@@ -93,4 +94,77 @@ TEST(PointNetEncoder, SavesAndLoadsWithItsCheckpoint) {
 TEST(PointNetEncoder, RefusesPointsOfTheWrongShape) {
   cavla::PointNetEncoder encoder(cavla::PointNetOptions{});
   EXPECT_THROW(encoder->forward(torch::zeros({2, 3, 64})), c10::Error);
+}
+
+namespace {
+
+cavla::SampledCloud sampled(int n, unsigned seed, bool has_depth = true) {
+  std::srand(seed);
+  cavla::SampledCloud s;
+  s.xyz = Eigen::Matrix3Xf::Random(3, n) * 0.2f;
+  s.distinct_points = n;
+  s.has_depth = has_depth;
+  return s;
+}
+
+}  // namespace
+
+TEST(DepthEncoder, GivesOneTokenPerCameraFromItsOwnEncoder) {
+  cavla::DepthEncoder encoder({"agentview", "eye_in_hand"});
+  const cavla::SampledCloud s = sampled(256, 1);
+  const Eigen::MatrixXf tokens = encoder.encode({s, s});
+  ASSERT_EQ(tokens.rows(), 256);
+  ASSERT_EQ(tokens.cols(), 2);
+  EXPECT_TRUE(tokens.allFinite());
+  // The same points give different tokens: the cameras do not share weights.
+  EXPECT_GT((tokens.col(0) - tokens.col(1)).cwiseAbs().maxCoeff(), 1e-4f);
+}
+
+TEST(DepthEncoder, UsesTheNoDepthTokenForACameraWithoutDepth) {
+  cavla::DepthEncoder encoder({"agentview", "eye_in_hand"});
+  const Eigen::MatrixXf tokens = encoder.encode({sampled(64, 2), sampled(64, 3, false)});
+  EXPECT_TRUE(tokens.col(1).isZero(0.0f));  // the learned token starts at zero
+  EXPECT_FALSE(tokens.col(0).isZero(0.0f));
+}
+
+TEST(DepthEncoder, EncodesAnyNumberOfPointsAsTheSampledPathDoes) {
+  cavla::DepthEncoder encoder({"agentview"});
+  const cavla::SampledCloud s = sampled(300, 4);
+  const Eigen::MatrixXf a = encoder.encode({s});
+  const Eigen::VectorXf b = encoder.encode_points(0, s.xyz);
+  EXPECT_LE((a.col(0) - b).cwiseAbs().maxCoeff(), 1e-6f);
+  EXPECT_THROW(encoder.encode_points(1, s.xyz), cavla::DepthError);
+}
+
+TEST(DepthEncoder, SavesAndLoadsEveryCamerasWeights) {
+  const std::string path = (std::filesystem::path(::testing::TempDir()) / "depth_encoder.pt").string();
+  cavla::DepthEncoder a({"agentview", "eye_in_hand"}, {}, 1), b({"agentview", "eye_in_hand"}, {}, 2);
+  const std::vector<cavla::SampledCloud> clouds = {sampled(128, 5), sampled(128, 6)};
+  ASSERT_FALSE(a.encode(clouds).isApprox(b.encode(clouds)));
+  a.save(path);
+  b.load(path);
+  EXPECT_TRUE(a.encode(clouds).isApprox(b.encode(clouds), 1e-7f));
+
+  cavla::DepthEncoder other({"agentview", "front"});
+  try {
+    other.load(path);
+    FAIL() << "loaded encoders of another camera";
+  } catch (const cavla::DepthError& e) {
+    EXPECT_NE(std::string(e.what()).find("'front'"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(other.load(path + ".missing"), cavla::DepthError);
+}
+
+TEST(DepthEncoder, RefusesMismatchedCloudsCamerasAndColour) {
+  EXPECT_THROW(cavla::DepthEncoder({}), cavla::DepthError);
+  EXPECT_THROW(cavla::DepthEncoder({"a", "a"}), cavla::DepthError);
+  cavla::DepthEncoder encoder({"agentview", "eye_in_hand"});
+  EXPECT_THROW(encoder.encode({sampled(16, 7)}), cavla::DepthError);
+  cavla::PointNetOptions colour;
+  colour.in_channels = 6;
+  cavla::DepthEncoder rgb({"agentview"}, colour);
+  EXPECT_THROW(rgb.encode({sampled(16, 8)}), cavla::DepthError);  // no colour carried
+  cavla::SampledCloud s = sampled(16, 9);
+  s.rgb = Eigen::Matrix<std::uint8_t, 3, Eigen::Dynamic>::Constant(3, 16, 128);
+  EXPECT_TRUE(rgb.encode({s}).allFinite());
 }

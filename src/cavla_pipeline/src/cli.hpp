@@ -17,6 +17,8 @@ void add_replay_verbs(CLI::App& app);      // cli_replay.cpp
 void add_sim_verbs(CLI::App& app);         // cli_sim.cpp
 void add_sim_bench_verb(CLI::App& bench);  // cli_sim.cpp (bench sim)
 void add_depth_verbs(CLI::App& app);       // cli_depth.cpp
+/// bench depth: cli_bench_depth.cpp when the PointNet encoder was built, else an error (cli_depth.cpp).
+void add_depth_bench_verb(CLI::App& bench);
 
 // Shared by the bench verbs (cli_waypoints.cpp).
 /// Percentile statistics of `v` in the design brief's metric shape (p50, p99, min, max, mean, n).

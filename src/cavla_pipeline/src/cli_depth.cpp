@@ -160,4 +160,14 @@ void add_depth_verbs(CLI::App& app) {
   });
 }
 
+#ifndef CAVLA_HAVE_DEPTH_ENCODER
+void add_depth_bench_verb(CLI::App& bench) {
+  bench.add_subcommand("depth", "Unavailable: this cavla was built without the PointNet encoder")->callback([] {
+    throw Error(
+        "bench depth needs the PointNet encoder, and this cavla was built without it "
+        "(CAVLA_DEPTH_ENCODER=OFF, as in sanitizer builds)");
+  });
+}
+#endif
+
 }  // namespace cavla::cli

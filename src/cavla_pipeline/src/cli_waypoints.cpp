@@ -377,6 +377,7 @@ void add_bench_verbs(CLI::App& app) {
     std::cout << out.dump(2) << "\n";
   });
   add_sim_bench_verb(*bench);
+  add_depth_bench_verb(*bench);
 }
 
 }  // namespace cavla::cli

@@ -19,14 +19,9 @@
 
 #include <optional>
 
-namespace cavla {
+#include "cavla_depth/depth_encoder.hpp"  // PointNetOptions
 
-struct PointNetOptions {
-  int64_t width = 256;             ///< output token size (the policy's model width)
-  int64_t in_channels = 3;         ///< 3 (xyz) or 6 (xyz + rgb in [0, 1])
-  bool feature_transform = false;  ///< the optional 64 x 64 transform after the first layer
-  int64_t groups = 8;              ///< GroupNorm groups
-};
+namespace cavla {
 
 struct PointNetOutput {
   torch::Tensor embedding;                      ///< B x width

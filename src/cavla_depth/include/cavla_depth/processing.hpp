@@ -75,12 +75,20 @@ struct DepthConfig {
   static DepthConfig load(const std::string& path);
 };
 
+/// Wall time of each step of DepthBranch::process, in milliseconds.
+struct BranchTimes {
+  double backproject_ms = 0.0;
+  double filter_ms = 0.0;
+  double sample_ms = 0.0;
+};
+
 /// Back-projection, filtering and sampling of one camera frame, in the base frame.
 class DepthBranch {
  public:
   explicit DepthBranch(DepthConfig config);
+  /// The optional outputs report what each step dropped and how long it took.
   SampledCloud process(const RgbdFrame& frame, const CameraModel& camera, BackprojectStats* bp = nullptr,
-                       FilterStats* filtered = nullptr);
+                       FilterStats* filtered = nullptr, BranchTimes* times = nullptr);
   const DepthConfig& config() const { return config_; }
 
  private:
