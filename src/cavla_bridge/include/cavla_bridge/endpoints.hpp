@@ -1,0 +1,169 @@
+#pragma once
+/// @file endpoints.hpp
+/// Typed publishers and subscribers of the DDS contract, in the workspace's own types. QoS comes
+/// from the XML profile: commands and joint states reliable, keep-last 10; camera streams
+/// best-effort, keep-last 5.
+///
+/// @code
+///   cavla::Participant participant;
+///   cavla::PolicyLink link(participant);                // joint_states in, trajectories out
+///   if (link.send(trajectory) != cavla::SendStatus::kSent) { /* held: see link.last_reason() */ }
+/// @endcode
+
+#include <Eigen/Core>
+#include <cavla_common/types.hpp>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "cavla_bridge/participant.hpp"
+
+namespace cavla {
+
+/// How depth images travel: 32FC1 in metres or 16UC1 in millimetres (both are read).
+enum class DepthEncoding { k32FC1, k16UC1 };
+
+/// Publishes trajectory_msgs/JointTrajectory (and MultiDOFJointTrajectory for Cartesian mode).
+class TrajectoryPublisher {
+ public:
+  explicit TrajectoryPublisher(Participant& participant, const Topics& topics = {});
+  ~TrajectoryPublisher();
+  /// Every `stride`-th sample (and the last) with positions, velocities and accelerations, so that
+  /// ros2_control's joint_trajectory_controller interpolates quintically. The header stamp is
+  /// `stamp_s` (0: start on receipt, as ROS does). Throws BridgeError on an invalid trajectory.
+  void publish(const Trajectory& trajectory, int stride = 10, double stamp_s = 0.0);
+  /// The TCP poses and twists of every `stride`-th sample, as one multi-DOF joint `frame`.
+  void publish_cartesian(const Trajectory& trajectory, int stride = 10, const std::string& frame = "tcp");
+  /// A trajectory with no points: joint_trajectory_controller and ControllerEndpoint stop and hold.
+  void publish_hold(const std::vector<std::string>& joint_names);
+  int matched() const;  ///< matched joint-trajectory subscribers
+  /// Waits until at least `n` subscribers matched; false on timeout.
+  bool wait_for_subscribers(int n, double timeout_s) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// Publishes control_msgs/GripperCommand.
+class GripperPublisher {
+ public:
+  explicit GripperPublisher(Participant& participant, const Topics& topics = {});
+  ~GripperPublisher();
+  /// Throws BridgeError on a negative or non-finite width or effort.
+  void publish(double width_m, double max_effort_n = 40.0);
+  int matched() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// The controller side's sensor_msgs/JointState publisher.
+class StatePublisher {
+ public:
+  StatePublisher(Participant& participant, std::vector<std::string> joint_names, const Topics& topics = {});
+  ~StatePublisher();
+  /// q and dq of `state`, stamped with state.stamp_s. Throws BridgeError on a size mismatch.
+  void publish(const RobotState& state);
+  int matched() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// The latest sensor_msgs/JointState, as a RobotState (q, dq, stamp; the pose is the caller's
+/// forward kinematics).
+class StateSubscriber {
+ public:
+  explicit StateSubscriber(Participant& participant, const Topics& topics = {});
+  ~StateSubscriber();
+  std::optional<RobotState> latest() const;
+  std::vector<std::string> joint_names() const;  ///< of the latest message
+  /// Seconds since the latest message arrived (steady clock); infinity before the first.
+  double age_s() const;
+  std::size_t received() const;
+  int matched() const;  ///< matched joint-state publishers
+  /// Waits for a message newer than the one seen so far; false on timeout.
+  bool wait_for_message(double timeout_s) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// One camera's sensor_msgs/Image streams (colour and depth) and CameraInfo.
+class CameraPublisher {
+ public:
+  CameraPublisher(Participant& participant, std::string camera, DepthEncoding depth = DepthEncoding::k32FC1);
+  ~CameraPublisher();
+  /// Colour (rgb8), depth and the camera's info, all with frame.stamp_s.
+  void publish(const RgbdFrame& frame, const CameraModel& camera);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+class CameraSubscriber {
+ public:
+  CameraSubscriber(Participant& participant, std::string camera);
+  ~CameraSubscriber();
+  /// The newest colour and depth images with the same stamp, as one frame (depth in metres).
+  std::optional<RgbdFrame> latest() const;
+  std::optional<CameraModel> camera_model() const;  ///< from the latest CameraInfo
+  std::size_t received_color() const;
+  std::size_t received_depth() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// What the policy side did with a command.
+enum class SendStatus {
+  kSent,
+  kHeldStaleState,  ///< robot state older than the deadline: a hold went out instead
+  kHeldNoState,     ///< no robot state yet: a hold went out instead
+  kNoController,    ///< no trajectory subscriber matched: nothing was sent
+};
+const char* to_string(SendStatus s);
+
+/// The policy side of the link with its watchdog: a trajectory goes out only while the robot
+/// state is fresher than the deadline; otherwise a hold is published and the cause logged.
+class PolicyLink {
+ public:
+  PolicyLink(Participant& participant, double deadline_s = 0.1, const Topics& topics = {});
+  ~PolicyLink();
+  SendStatus send(const Trajectory& trajectory, int stride = 10);
+  SendStatus send_gripper(double width_m, double max_effort_n = 40.0);
+  const StateSubscriber& state() const;
+  const std::string& last_reason() const;  ///< why the last command was held, or empty
+  double deadline_s() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// Prints what arrives on any topic of the contract as JSON lines (`cavla bridge echo`). The type
+/// is taken from discovery, so the topic's writer must exist.
+class TopicEcho {
+ public:
+  using LineCallback = std::function<void(const std::string& json_line)>;
+  /// Waits up to `discovery_timeout_s` for a writer of `ros_topic`; throws BridgeError when none
+  /// appears or its type is not one of the contract's.
+  TopicEcho(Participant& participant, const std::string& ros_topic, LineCallback on_line,
+            double discovery_timeout_s = 5.0);
+  ~TopicEcho();
+  const std::string& type_name() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace cavla

@@ -1,0 +1,249 @@
+#include <cavla_common/logging.hpp>
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <limits>
+#include <thread>
+
+#include <sensor_msgs/msg/CameraInfoPubSubTypes.h>
+#include <sensor_msgs/msg/ImagePubSubTypes.h>
+#include <sensor_msgs/msg/JointStatePubSubTypes.h>
+
+#include "cavla_bridge/endpoints.hpp"
+#include "convert.hpp"
+#include "dds.hpp"
+
+namespace cavla {
+
+using steady = std::chrono::steady_clock;
+
+struct StateSubscriber::Impl {
+  Participant::Impl* p;
+  mutable std::mutex mutex;
+  mutable std::condition_variable arrived;
+  std::optional<RobotState> latest;
+  std::vector<std::string> names;
+  steady::time_point received_at;
+  std::size_t received = 0;
+  TakeAll<sensor_msgs::msg::JointState> listener{[this](const sensor_msgs::msg::JointState& m, const dds::SampleInfo&) {
+    try {
+      RobotState s = convert::from_msg(m);
+      const std::lock_guard<std::mutex> lock(mutex);
+      latest = std::move(s);
+      names = m.name();
+      received_at = steady::now();
+      ++received;
+    } catch (const BridgeError& e) {
+      logger()->warn("joint state dropped: {}", e.what());
+    }
+    arrived.notify_all();
+  }};
+  dds::DataReader* reader = nullptr;
+  Impl(Participant::Impl& impl, const Topics& t) : p(&impl) {
+    reader = impl.reader(impl.topic<sensor_msgs::msg::JointStatePubSubType>(t.joint_states), kStateReader, &listener);
+  }
+  ~Impl() { p->remove(reader); }
+};
+
+StateSubscriber::StateSubscriber(Participant& participant, const Topics& topics)
+    : impl_(std::make_unique<Impl>(participant.impl(), topics)) {}
+StateSubscriber::~StateSubscriber() = default;
+
+std::optional<RobotState> StateSubscriber::latest() const {
+  const std::lock_guard<std::mutex> lock(impl_->mutex);
+  return impl_->latest;
+}
+std::vector<std::string> StateSubscriber::joint_names() const {
+  const std::lock_guard<std::mutex> lock(impl_->mutex);
+  return impl_->names;
+}
+double StateSubscriber::age_s() const {
+  const std::lock_guard<std::mutex> lock(impl_->mutex);
+  if (impl_->received == 0) return std::numeric_limits<double>::infinity();
+  return std::chrono::duration<double>(steady::now() - impl_->received_at).count();
+}
+std::size_t StateSubscriber::received() const {
+  const std::lock_guard<std::mutex> lock(impl_->mutex);
+  return impl_->received;
+}
+int StateSubscriber::matched() const { return matched_publications(impl_->reader); }
+bool StateSubscriber::wait_for_message(double timeout_s) const {
+  std::unique_lock<std::mutex> lock(impl_->mutex);
+  const std::size_t seen = impl_->received;
+  return impl_->arrived.wait_for(lock, std::chrono::duration<double>(timeout_s),
+                                 [&] { return impl_->received > seen; });
+}
+
+struct CameraSubscriber::Impl {
+  Participant::Impl* p;
+  std::string camera;
+  mutable std::mutex mutex;
+  // The newest few of each stream, matched by stamp.
+  std::map<double, Image<std::uint8_t>> colors;
+  std::map<double, Image<float>> depths;
+  std::optional<CameraModel> model;
+  std::size_t n_color = 0, n_depth = 0;
+  static constexpr std::size_t kKeep = 5;
+
+  template <class T>
+  static void keep_newest(std::map<double, T>& m) {
+    while (m.size() > kKeep) m.erase(m.begin());
+  }
+  TakeAll<sensor_msgs::msg::Image> color_listener{[this](const sensor_msgs::msg::Image& m, const dds::SampleInfo&) {
+    try {
+      auto im = convert::rgb_from_msg(m);
+      const std::lock_guard<std::mutex> lock(mutex);
+      colors[convert::from_time(m.header().stamp())] = std::move(im);
+      keep_newest(colors);
+      ++n_color;
+    } catch (const BridgeError& e) {
+      logger()->warn("camera '{}': colour image dropped: {}", camera, e.what());
+    }
+  }};
+  TakeAll<sensor_msgs::msg::Image> depth_listener{[this](const sensor_msgs::msg::Image& m, const dds::SampleInfo&) {
+    try {
+      auto im = convert::depth_from_msg(m);
+      const std::lock_guard<std::mutex> lock(mutex);
+      depths[convert::from_time(m.header().stamp())] = std::move(im);
+      keep_newest(depths);
+      ++n_depth;
+    } catch (const BridgeError& e) {
+      logger()->warn("camera '{}': depth image dropped: {}", camera, e.what());
+    }
+  }};
+  TakeAll<sensor_msgs::msg::CameraInfo> info_listener{
+      [this](const sensor_msgs::msg::CameraInfo& m, const dds::SampleInfo&) {
+        try {
+          auto c = convert::from_msg(m, camera);
+          const std::lock_guard<std::mutex> lock(mutex);
+          model = std::move(c);
+        } catch (const BridgeError& e) {
+          logger()->warn("camera '{}': camera info dropped: {}", camera, e.what());
+        }
+      }};
+  dds::DataReader *color = nullptr, *depth = nullptr, *info = nullptr;
+  Impl(Participant::Impl& impl, std::string name) : p(&impl), camera(std::move(name)) {
+    color = impl.reader(impl.topic<sensor_msgs::msg::ImagePubSubType>(Topics::color_image(camera)), kSensorReader,
+                        &color_listener);
+    depth = impl.reader(impl.topic<sensor_msgs::msg::ImagePubSubType>(Topics::depth_image(camera)), kSensorReader,
+                        &depth_listener);
+    info = impl.reader(impl.topic<sensor_msgs::msg::CameraInfoPubSubType>(Topics::camera_info(camera)), kSensorReader,
+                       &info_listener);
+  }
+  ~Impl() {
+    p->remove(color);
+    p->remove(depth);
+    p->remove(info);
+  }
+};
+
+CameraSubscriber::CameraSubscriber(Participant& participant, std::string camera)
+    : impl_(std::make_unique<Impl>(participant.impl(), std::move(camera))) {}
+CameraSubscriber::~CameraSubscriber() = default;
+
+std::optional<RgbdFrame> CameraSubscriber::latest() const {
+  const std::lock_guard<std::mutex> lock(impl_->mutex);
+  for (auto it = impl_->depths.rbegin(); it != impl_->depths.rend(); ++it) {
+    auto c = impl_->colors.find(it->first);
+    if (c == impl_->colors.end()) continue;
+    RgbdFrame f;
+    f.stamp_s = it->first;
+    f.camera = impl_->camera;
+    f.rgb = c->second;
+    f.depth = it->second;
+    return f;
+  }
+  return std::nullopt;
+}
+std::optional<CameraModel> CameraSubscriber::camera_model() const {
+  const std::lock_guard<std::mutex> lock(impl_->mutex);
+  return impl_->model;
+}
+std::size_t CameraSubscriber::received_color() const {
+  const std::lock_guard<std::mutex> lock(impl_->mutex);
+  return impl_->n_color;
+}
+std::size_t CameraSubscriber::received_depth() const {
+  const std::lock_guard<std::mutex> lock(impl_->mutex);
+  return impl_->n_depth;
+}
+
+const char* to_string(SendStatus s) {
+  switch (s) {
+    case SendStatus::kSent:
+      return "sent";
+    case SendStatus::kHeldStaleState:
+      return "held_stale_state";
+    case SendStatus::kHeldNoState:
+      return "held_no_state";
+    case SendStatus::kNoController:
+      return "no_controller";
+  }
+  return "?";
+}
+
+struct PolicyLink::Impl {
+  double deadline_s;
+  StateSubscriber state;
+  TrajectoryPublisher trajectories;
+  GripperPublisher gripper;
+  std::string reason;
+  SendStatus last = SendStatus::kSent;
+  Impl(Participant& p, double deadline, const Topics& t)
+      : deadline_s(deadline), state(p, t), trajectories(p, t), gripper(p, t) {}
+
+  /// The watchdog: kSent when commands may go out, else publishes a hold and says why.
+  SendStatus gate() {
+    SendStatus s = SendStatus::kSent;
+    if (trajectories.matched() == 0) {
+      s = SendStatus::kNoController;
+      reason = "no controller subscribes to the joint trajectory topic";
+    } else if (state.received() == 0) {
+      s = SendStatus::kHeldNoState;
+      reason = "no robot state received yet";
+    } else if (const double age = state.age_s(); age > deadline_s) {
+      s = SendStatus::kHeldStaleState;
+      reason = "robot state is " + std::to_string(static_cast<int>(age * 1e3)) + " ms old (deadline " +
+               std::to_string(static_cast<int>(deadline_s * 1e3)) + " ms)";
+    } else {
+      reason.clear();
+    }
+    if (s != last) {  // log transitions, not every step
+      if (s == SendStatus::kSent)
+        logger()->info("policy link: sending again (robot state is fresh)");
+      else
+        logger()->warn("policy link: holding: {}", reason);
+    }
+    last = s;
+    if (s == SendStatus::kHeldNoState || s == SendStatus::kHeldStaleState) {
+      trajectories.publish_hold(state.joint_names());
+    }
+    return s;
+  }
+};
+
+PolicyLink::PolicyLink(Participant& participant, double deadline_s, const Topics& topics) {
+  if (!(deadline_s > 0.0) || !std::isfinite(deadline_s)) {
+    throw BridgeError("policy link deadline must be > 0 s, got " + std::to_string(deadline_s));
+  }
+  impl_ = std::make_unique<Impl>(participant, deadline_s, topics);
+}
+PolicyLink::~PolicyLink() = default;
+
+SendStatus PolicyLink::send(const Trajectory& trajectory, int stride) {
+  const SendStatus s = impl_->gate();
+  if (s == SendStatus::kSent) impl_->trajectories.publish(trajectory, stride);
+  return s;
+}
+
+SendStatus PolicyLink::send_gripper(double width_m, double max_effort_n) {
+  const SendStatus s = impl_->gate();
+  if (s == SendStatus::kSent) impl_->gripper.publish(width_m, max_effort_n);
+  return s;
+}
+
+const StateSubscriber& PolicyLink::state() const { return impl_->state; }
+const std::string& PolicyLink::last_reason() const { return impl_->reason; }
+double PolicyLink::deadline_s() const { return impl_->deadline_s; }
+
+}  // namespace cavla

@@ -1,0 +1,117 @@
+// The other process of the bridge's two-process tests. Each mode stops by itself.
+//
+//   cavla_bridge_peer controller --domain D --seconds S [--deadline S] [--drop P]
+//       a kinematic ControllerEndpoint at 1 kHz, joint states at 100 Hz; prints "ready"
+//   cavla_bridge_peer listen --domain D --seconds S --expect N [--drop P]
+//       prints the header stamp (s) of every JointTrajectory, one per line, until N arrived
+//   cavla_bridge_peer stream --domain D --seconds S
+//       publishes a short trajectory from home every 50 ms (a policy replanning at 20 Hz)
+#include <cavla_bridge/controller.hpp>
+#include <cavla_bridge/endpoints.hpp>
+#include <chrono>
+#include <cstdlib>
+#include <iostream>
+#include <string>
+#include <thread>
+
+#include <trajectory_msgs/msg/JointTrajectoryPubSubTypes.h>
+
+#include "bridge_test_util.hpp"
+#include "dds.hpp"
+
+int main(int argc, char** argv) {
+  if (argc < 2) return 2;
+  const std::string mode = argv[1];
+  cavla::BridgeOptions bridge;
+  bridge.profiles_path = CAVLA_CONFIG_DIR "/dds/profiles.xml";
+  bridge.participant_name = "peer_" + mode;
+  double seconds = 10.0, deadline = 0.1;
+  int expect = 0;
+  for (int i = 2; i + 1 < argc; i += 2) {
+    const std::string flag = argv[i];
+    const char* v = argv[i + 1];
+    if (flag == "--domain")
+      bridge.domain_id = std::atoi(v);
+    else if (flag == "--seconds")
+      seconds = std::atof(v);
+    else if (flag == "--deadline")
+      deadline = std::atof(v);
+    else if (flag == "--drop")
+      bridge.drop_percent = std::atoi(v);
+    else if (flag == "--expect")
+      expect = std::atoi(v);
+    else
+      return 2;
+  }
+  using clock = std::chrono::steady_clock;
+  const auto start = clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(clock::now() - start).count(); };
+  cavla::Participant participant(bridge);
+
+  if (mode == "controller") {
+    cavla::ControllerOptions o = cavla::test::panda_options();
+    o.deadline_s = deadline;
+    cavla::ControllerEndpoint controller(participant, o, cavla::test::home());
+    std::cout << "ready" << std::endl;
+    auto next = clock::now();
+    for (long tick = 0; elapsed() < seconds; ++tick) {
+      const cavla::Setpoint s = controller.update(elapsed());
+      if (tick % 10 == 0) {
+        cavla::RobotState state;
+        state.stamp_s = elapsed();
+        state.q = s.q;
+        state.dq = s.dq;
+        controller.publish_state(state);
+      }
+      next += std::chrono::milliseconds(1);
+      std::this_thread::sleep_until(next);
+    }
+    for (const auto& e : controller.events()) std::cout << e.what << ": " << e.cause << "\n";
+    return 0;
+  }
+  if (mode == "listen") {
+    auto& impl = participant.impl();
+    std::mutex m;
+    int received = 0;
+    cavla::TakeAll<trajectory_msgs::msg::JointTrajectory> listener(
+        [&](const trajectory_msgs::msg::JointTrajectory& msg, const cavla::dds::SampleInfo&) {
+          const std::lock_guard<std::mutex> lock(m);
+          std::cout << msg.header().stamp().sec() << std::endl;
+          ++received;
+        });
+    auto* reader = impl.reader(impl.topic<trajectory_msgs::msg::JointTrajectoryPubSubType>("cavla/joint_trajectory"),
+                               cavla::kCommandReader, &listener);
+    std::cout << "ready" << std::endl;
+    while (elapsed() < seconds) {
+      {
+        const std::lock_guard<std::mutex> lock(m);
+        if (expect > 0 && received >= expect) break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    impl.remove(reader);
+    return 0;
+  }
+  if (mode == "stream") {
+    cavla::TrajectoryPublisher publisher(participant);
+    std::cout << "ready" << std::endl;
+    const cavla::ControllerOptions o = cavla::test::panda_options();
+    while (elapsed() < seconds) {
+      cavla::Trajectory t;
+      t.joint_names = o.joint_names;
+      for (int k = 0; k <= 500; ++k) {  // 0.5 s creeping at 0.02 rad/s, replaced every 50 ms
+        cavla::TrajectorySample x;
+        x.t_s = 0.001 * k;
+        x.q = cavla::test::home() + Eigen::VectorXd::Constant(7, 0.02 * x.t_s);
+        x.dq = Eigen::VectorXd::Constant(7, 0.02);
+        x.ddq = Eigen::VectorXd::Zero(7);
+        t.samples.push_back(x);
+      }
+      t.samples.front().dq.setZero();
+      publisher.publish(t, 50);
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    return 0;
+  }
+  return 2;
+}

@@ -1,0 +1,157 @@
+// The controller side: validation of every message, interpolation, stopping and holding.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cavla_bridge/controller.hpp>
+#include <cavla_bridge/endpoints.hpp>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <thread>
+
+#include "bridge_test_util.hpp"
+
+namespace {
+
+using cavla::JointTrajectoryPoint;
+
+std::vector<JointTrajectoryPoint> line(const cavla::ControllerOptions& o, int points, double dt, double speed) {
+  std::vector<JointTrajectoryPoint> out;
+  for (int k = 0; k < points; ++k) {
+    JointTrajectoryPoint p;
+    p.time_from_start_s = k * dt;
+    for (std::size_t j = 0; j < o.joint_names.size(); ++j) {
+      p.positions.push_back(cavla::test::home()(static_cast<Eigen::Index>(j)) + speed * k * dt);
+      p.velocities.push_back(speed);
+      p.accelerations.push_back(0.0);
+    }
+    out.push_back(p);
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST(CheckJointTrajectory, RefusesNaNNamesTimeOrderLimitsAndOversizedInputWithAReason) {
+  const cavla::ControllerOptions o = cavla::test::panda_options();
+  const auto good = line(o, 5, 0.1, 0.2);
+  EXPECT_FALSE(cavla::check_joint_trajectory(o.joint_names, good, o).has_value());
+
+  auto nan = good;
+  nan[2].positions[1] = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_NE(cavla::check_joint_trajectory(o.joint_names, nan, o)->find("point 2: position of panda_joint2"),
+            std::string::npos);
+
+  auto names = o.joint_names;
+  names[6] = "fr3_joint7";
+  EXPECT_NE(cavla::check_joint_trajectory(names, good, o)->find("do not match"), std::string::npos);
+
+  auto order = good;
+  order[3].time_from_start_s = order[2].time_from_start_s;
+  EXPECT_NE(cavla::check_joint_trajectory(o.joint_names, order, o)->find("does not increase"), std::string::npos);
+
+  auto fast = good;
+  fast[1].velocities[0] = 3.0;  // limit 2.175
+  EXPECT_NE(cavla::check_joint_trajectory(o.joint_names, fast, o)->find("velocity of panda_joint1"), std::string::npos);
+
+  const auto jump = line(o, 5, 0.1, 5.0);  // positions 5 rad/s apart, velocities claim 5 too
+  EXPECT_TRUE(cavla::check_joint_trajectory(o.joint_names, jump, o).has_value());
+
+  cavla::ControllerOptions small = o;
+  small.max_points = 4;
+  EXPECT_NE(cavla::check_joint_trajectory(o.joint_names, good, small)->find("exceed the bound"), std::string::npos);
+
+  // The controller's own order does not matter: names are matched.
+  auto reversed_names = o.joint_names;
+  auto reversed = good;
+  std::reverse(reversed_names.begin(), reversed_names.end());
+  for (auto& p : reversed) {
+    std::reverse(p.positions.begin(), p.positions.end());
+    std::reverse(p.velocities.begin(), p.velocities.end());
+  }
+  EXPECT_FALSE(cavla::check_joint_trajectory(reversed_names, reversed, o).has_value());
+}
+
+TEST(ControllerEndpoint, FollowsATrajectoryThenStopsWithinLimitsWhenUpdatesGoStale) {
+  cavla::Participant policy_side(cavla::test::bridge_options("policy"));
+  cavla::Participant robot_side(cavla::test::bridge_options("robot"));
+  cavla::ControllerOptions o = cavla::test::panda_options();
+  o.deadline_s = 0.1;
+  cavla::ControllerEndpoint controller(robot_side, o, cavla::test::home());
+  cavla::TrajectoryPublisher publisher(policy_side);
+  ASSERT_TRUE(publisher.wait_for_subscribers(1, 10.0));
+
+  // A 1 s move at 0.5 rad/s on every joint, starting at rest where the arm is.
+  cavla::Trajectory t;
+  t.joint_names = o.joint_names;
+  for (int k = 0; k <= 1000; ++k) {
+    const double s = 0.001 * k;
+    cavla::TrajectorySample x;
+    x.t_s = s;
+    const double ramp = std::min(1.0, s / 0.2);  // accelerate over 0.2 s, then cruise
+    x.dq = Eigen::VectorXd::Constant(7, 0.5 * ramp);
+    x.ddq = Eigen::VectorXd::Constant(7, s < 0.2 ? 2.5 : 0.0);
+    x.q = cavla::test::home() + Eigen::VectorXd::Constant(7, s < 0.2 ? 1.25 * s * s : 0.05 + 0.5 * (s - 0.2));
+    t.samples.push_back(x);
+  }
+  publisher.publish(t, 10);
+
+  // Controller time runs 1 ms per update; wait (in wall time) for the message to arrive.
+  double now = 0.0;
+  cavla::Setpoint s = controller.update(now);
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (s.mode != cavla::ControllerMode::kTracking && std::chrono::steady_clock::now() < give_up) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    s = controller.update(now += 0.001);
+  }
+  ASSERT_EQ(s.mode, cavla::ControllerMode::kTracking);
+  Eigen::VectorXd q_prev = s.q;
+  double max_step = 0.0, max_acc = 0.0;
+  bool stopped = false;
+  for (int k = 0; k < 2000 && s.mode != cavla::ControllerMode::kHolding; ++k) {
+    s = controller.update(now += 0.001);
+    max_step = std::max(max_step, (s.q - q_prev).cwiseAbs().maxCoeff());
+    max_acc = std::max(max_acc, (s.ddq.cwiseAbs().array() / o.ddq_max_rad_s2.array()).maxCoeff());
+    stopped = stopped || s.mode == cavla::ControllerMode::kStopping;
+    q_prev = s.q;
+  }
+  EXPECT_TRUE(stopped) << "no deceleration before the hold";
+  EXPECT_EQ(s.mode, cavla::ControllerMode::kHolding);
+  EXPECT_LT(s.dq.norm(), 1e-9);
+  EXPECT_LE(max_step, 0.5 * 0.001 * 1.01) << "the setpoint jumped";
+  EXPECT_LE(max_acc, 1.0001) << "braking exceeded an acceleration limit";
+  bool stale = false;
+  for (const auto& e : controller.events()) stale = stale || e.what == "stale";
+  EXPECT_TRUE(stale) << "the stale input was not logged";
+}
+
+TEST(ControllerEndpoint, RefusesABadTrajectoryAndKeepsHolding) {
+  cavla::Participant policy_side(cavla::test::bridge_options("policy"));
+  cavla::Participant robot_side(cavla::test::bridge_options("robot"));
+  const cavla::ControllerOptions o = cavla::test::panda_options();
+  cavla::ControllerEndpoint controller(robot_side, o, cavla::test::home());
+  cavla::TrajectoryPublisher publisher(policy_side);
+  ASSERT_TRUE(publisher.wait_for_subscribers(1, 10.0));
+  cavla::Trajectory t;
+  t.joint_names = o.joint_names;
+  t.joint_names[0] = "elbow";  // a name the controller does not have
+  for (int k = 0; k < 3; ++k) {
+    cavla::TrajectorySample x;
+    x.t_s = 0.1 * k;
+    x.q = cavla::test::home();
+    x.dq = x.ddq = Eigen::VectorXd::Zero(7);
+    t.samples.push_back(x);
+  }
+  publisher.publish(t, 1);
+  double now = 0.0;
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (controller.refused() == 0 && std::chrono::steady_clock::now() < give_up) {
+    controller.update(now += 0.001);
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  ASSERT_EQ(controller.refused(), 1u);
+  const cavla::Setpoint s = controller.update(now += 0.001);
+  EXPECT_NE(s.mode, cavla::ControllerMode::kTracking);
+  EXPECT_TRUE(s.q.isApprox(cavla::test::home()));
+  EXPECT_NE(controller.events().back().cause.find("do not match"), std::string::npos);
+}

@@ -1,0 +1,181 @@
+// Two processes over loopback: discovery names, reliable delivery under packet loss, and the
+// watchdogs when a peer dies. Every peer stops by itself; the tests bound every wait.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cavla_bridge/controller.hpp>
+#include <cavla_bridge/endpoints.hpp>
+#include <chrono>
+#include <cstdio>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <trajectory_msgs/msg/JointTrajectoryPubSubTypes.h>
+
+#include "bridge_test_util.hpp"
+#include "convert.hpp"
+#include "dds.hpp"
+
+namespace {
+
+using clock_type = std::chrono::steady_clock;
+
+/// A child process running cavla_bridge_peer, whose stdout is read line by line.
+class Peer {
+ public:
+  explicit Peer(std::vector<std::string> args) {
+    int fds[2];
+    if (::pipe(fds) != 0) throw std::runtime_error("pipe");
+    pid_ = ::fork();
+    if (pid_ == 0) {
+      ::dup2(fds[1], STDOUT_FILENO);
+      ::close(fds[0]);
+      std::vector<char*> argv;
+      static std::string exe = CAVLA_BRIDGE_PEER;
+      argv.push_back(exe.data());
+      for (auto& a : args) argv.push_back(a.data());
+      argv.push_back(nullptr);
+      ::execv(exe.c_str(), argv.data());
+      ::_exit(127);
+    }
+    ::close(fds[1]);
+    out_ = ::fdopen(fds[0], "r");
+  }
+  ~Peer() {
+    kill();
+    if (out_) std::fclose(out_);
+  }
+  /// The next line, or empty at the end of the output.
+  std::string line() {
+    char buf[4096];
+    if (!std::fgets(buf, sizeof buf, out_)) return "";
+    std::string s(buf);
+    if (!s.empty() && s.back() == '\n') s.pop_back();
+    return s;
+  }
+  void kill() {
+    if (pid_ > 0) {
+      ::kill(pid_, SIGKILL);
+      ::waitpid(pid_, nullptr, 0);
+      pid_ = -1;
+    }
+  }
+  int wait() {
+    int status = 0;
+    if (pid_ > 0) ::waitpid(pid_, &status, 0);
+    pid_ = -1;
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  }
+
+ private:
+  pid_t pid_ = -1;
+  FILE* out_ = nullptr;
+};
+
+std::string domain() { return std::to_string(cavla::test::test_domain()); }
+
+bool eventually(const std::function<bool()>& f, double timeout_s) {
+  const auto end = clock_type::now() + std::chrono::duration<double>(timeout_s);
+  while (!f()) {
+    if (clock_type::now() > end) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return true;
+}
+
+}  // namespace
+
+TEST(TwoProcesses, DiscoverySeesExactlyTheRos2TopicAndTypeNames) {
+  Peer controller({"controller", "--domain", domain(), "--seconds", "20"});
+  ASSERT_EQ(controller.line(), "ready");
+  cavla::Participant participant(cavla::test::bridge_options("observer"));
+  auto seen = [&](const std::string& topic, const std::string& type, bool writer) {
+    for (const auto& e : participant.discovered()) {
+      if (e.topic == topic && e.type == type && e.writer == writer) return true;
+    }
+    return false;
+  };
+  EXPECT_TRUE(eventually([&] { return seen("rt/joint_states", "sensor_msgs::msg::dds_::JointState_", true); }, 10));
+  EXPECT_TRUE(eventually(
+      [&] { return seen("rt/cavla/joint_trajectory", "trajectory_msgs::msg::dds_::JointTrajectory_", false); }, 10));
+  EXPECT_TRUE(eventually(
+      [&] { return seen("rt/cavla/gripper_command", "control_msgs::msg::dds_::GripperCommand_", false); }, 10));
+}
+
+TEST(TwoProcesses, EveryReliableCommandArrivesInOrderAtTenAndThirtyPercentLoss) {
+  for (int drop : {10, 30}) {
+    SCOPED_TRACE("drop " + std::to_string(drop) + "%");
+    const int n = 40;
+    Peer listener({"listen", "--domain", domain(), "--seconds", "60", "--expect", std::to_string(n), "--drop",
+                   std::to_string(drop)});
+    ASSERT_EQ(listener.line(), "ready");
+    cavla::BridgeOptions options = cavla::test::bridge_options("lossy_sender");
+    options.drop_percent = drop;
+    cavla::Participant participant(options);
+    cavla::TrajectoryPublisher publisher(participant);
+    ASSERT_TRUE(publisher.wait_for_subscribers(1, 30.0));
+    cavla::Trajectory t;
+    t.joint_names = cavla::test::panda_options().joint_names;
+    cavla::TrajectorySample x;
+    x.q = cavla::test::home();
+    x.dq = x.ddq = Eigen::VectorXd::Zero(7);
+    t.samples = {x};
+    for (int i = 0; i < n; ++i) {  // the policy's 20 Hz; the stamp carries the sequence
+      publisher.publish(t, 1, static_cast<double>(i));
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    std::vector<int> got;
+    for (std::string l = listener.line(); !l.empty(); l = listener.line()) got.push_back(std::stoi(l));
+    EXPECT_EQ(listener.wait(), 0);
+    std::vector<int> expected(n);
+    for (int i = 0; i < n; ++i) expected[static_cast<std::size_t>(i)] = i;
+    EXPECT_EQ(got, expected);
+  }
+}
+
+TEST(TwoProcesses, KillingThePublisherMidStreamMakesTheControllerStopAndHold) {
+  cavla::Participant participant(cavla::test::bridge_options("controller"));
+  cavla::ControllerOptions o = cavla::test::panda_options();
+  o.deadline_s = 0.1;
+  cavla::ControllerEndpoint controller(participant, o, cavla::test::home());
+  Peer policy({"stream", "--domain", domain(), "--seconds", "30"});
+  ASSERT_EQ(policy.line(), "ready");
+  const auto t0 = clock_type::now();
+  auto now = [&] { return std::chrono::duration<double>(clock_type::now() - t0).count(); };
+  ASSERT_TRUE(eventually([&] { return controller.update(now()).mode == cavla::ControllerMode::kTracking; }, 20));
+  // Track for half a second, then kill the policy.
+  while (now() < 1.0) {
+    EXPECT_EQ(controller.update(now()).mode, cavla::ControllerMode::kTracking);
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  policy.kill();
+  const double killed = now();
+  ASSERT_TRUE(eventually([&] { return controller.update(now()).mode != cavla::ControllerMode::kTracking; }, 5));
+  const double detected = now() - killed;
+  EXPECT_LE(detected, 2 * o.deadline_s) << "detected after " << detected << " s";
+  EXPECT_TRUE(eventually([&] { return controller.update(now()).mode == cavla::ControllerMode::kHolding; }, 5));
+}
+
+TEST(TwoProcesses, KillingTheControllerMakesThePolicySideHoldAndSayWhy) {
+  Peer controller({"controller", "--domain", domain(), "--seconds", "30"});
+  ASSERT_EQ(controller.line(), "ready");
+  cavla::Participant participant(cavla::test::bridge_options("policy"));
+  cavla::PolicyLink link(participant, 0.1);
+  ASSERT_TRUE(eventually([&] { return link.state().age_s() < 0.05; }, 20));
+  cavla::Trajectory t;
+  t.joint_names = cavla::test::panda_options().joint_names;
+  cavla::TrajectorySample x;
+  x.q = cavla::test::home();
+  x.dq = x.ddq = Eigen::VectorXd::Zero(7);
+  t.samples = {x};
+  ASSERT_TRUE(eventually([&] { return link.send(t, 1) == cavla::SendStatus::kSent; }, 10)) << link.last_reason();
+  controller.kill();
+  const auto killed = clock_type::now();
+  ASSERT_TRUE(eventually([&] { return link.send(t, 1) != cavla::SendStatus::kSent; }, 5));
+  const double detected = std::chrono::duration<double>(clock_type::now() - killed).count();
+  EXPECT_LE(detected, 2 * link.deadline_s()) << "detected after " << detected << " s";
+  EXPECT_NE(link.last_reason().find("robot state is"), std::string::npos) << link.last_reason();
+}
