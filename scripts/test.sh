@@ -66,7 +66,9 @@ if [ "$status" -eq 0 ] || [ -d "$build" ]; then
   for d in "$build"/*/; do
     [ -f "$d/CTestTestfile.cmake" ] && built+=("$(basename "$d")")
   done
+  # One package at a time: the bridge's two-process tests check watchdog reaction times.
   colcon --log-base "$logs" test --build-base "$build" --install-base "$install" --packages-select "${built[@]}" \
+    --executor sequential \
     --return-code-on-test-failure --ctest-args "${ctest_args[@]}" \
     --event-handlers console_cohesion- console_direct- console_start_end+ || status=1
   colcon test-result --test-result-base "$build" --verbose || status=1

@@ -45,7 +45,9 @@ cavla_add_library(cavla_bridge
   src/publishers.cpp
   src/subscribers.cpp
   src/controller.cpp
-  src/echo.cpp)
+  src/echo.cpp
+  src/bench.cpp
+  src/subprocess.cpp)
 target_link_libraries(cavla_bridge PUBLIC cavla_common::cavla_common Eigen3::Eigen
   PRIVATE $<BUILD_INTERFACE:cavla_bridge_messages> fastrtps fastcdr)
 

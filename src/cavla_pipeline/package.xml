@@ -11,6 +11,7 @@
   <depend>cavla_waypoints</depend>
   <depend>cavla_sim</depend>
   <depend>cavla_depth</depend>
+  <depend>cavla_bridge</depend>
   <depend>cli11</depend>
   <depend>opencv</depend>
   <test_depend>gtest</test_depend>

@@ -191,9 +191,9 @@ struct ControllerEndpoint::Impl {
   std::size_t accepted = 0, refused = 0;
 
   TakeAll<trajectory_msgs::msg::JointTrajectory> trajectory_listener{
-      [this](const trajectory_msgs::msg::JointTrajectory& m, const dds::SampleInfo&) {
+      [this](trajectory_msgs::msg::JointTrajectory& m, const dds::SampleInfo&) {
         const std::lock_guard<std::mutex> lock(inbox_mutex);
-        inbox.push_back(m);
+        inbox.push_back(std::move(m));
         while (inbox.size() > 10) inbox.pop_front();  // keep-last 10, as the QoS
       }};
   TakeAll<control_msgs::msg::GripperCommand> gripper_listener{
@@ -256,7 +256,7 @@ struct ControllerEndpoint::Impl {
     event("stopping", why.str());
   }
 
-  void take(const trajectory_msgs::msg::JointTrajectory& msg) {
+  void take(trajectory_msgs::msg::JointTrajectory& msg) {
     last_receipt_s = now_s;
     if (msg.points().empty()) {  // ROS's "stop and hold"
       if (mode == ControllerMode::kTracking)
@@ -265,8 +265,9 @@ struct ControllerEndpoint::Impl {
         hold_here("hold requested");
       return;
     }
-    const std::vector<JointTrajectoryPoint> points = convert::points_from_msg(msg);
-    if (const auto why = check_joint_trajectory(msg.joint_names(), points, o)) {
+    const std::vector<std::string> names = msg.joint_names();
+    const std::vector<JointTrajectoryPoint> points = convert::points_from_msg(std::move(msg));
+    if (const auto why = check_joint_trajectory(names, points, o)) {
       ++refused;
       event("refused", *why);
       if (mode == ControllerMode::kTracking) stop("refused trajectory: " + *why);
@@ -275,8 +276,8 @@ struct ControllerEndpoint::Impl {
     // Into the controller's joint order.
     std::vector<std::size_t> to_ours(n);
     for (std::size_t i = 0; i < n; ++i) {
-      to_ours[i] = static_cast<std::size_t>(
-          std::find(o.joint_names.begin(), o.joint_names.end(), msg.joint_names()[i]) - o.joint_names.begin());
+      to_ours[i] = static_cast<std::size_t>(std::find(o.joint_names.begin(), o.joint_names.end(), names[i]) -
+                                            o.joint_names.begin());
     }
     auto vec = [&](const std::vector<double>& v) {
       Eigen::VectorXd out = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(n));
@@ -391,7 +392,7 @@ Setpoint ControllerEndpoint::update(double now_s) {
   i.started = true;
   i.now_s = now_s;
   i.advance();  // the setpoint at now_s of what was active, before new input replaces it
-  for (const auto& msg : inbox) i.take(msg);
+  for (auto& msg : inbox) i.take(msg);
   if (gripper) {
     if (std::isfinite(*gripper) && *gripper >= 0.0) {
       i.gripper = *gripper;

@@ -65,31 +65,51 @@ builtin_interfaces::msg::Duration to_duration(double t_s) {
 double from_duration(const builtin_interfaces::msg::Duration& d) { return d.sec() + 1e-9 * d.nanosec(); }
 
 trajectory_msgs::msg::JointTrajectory to_msg(const Trajectory& trajectory, int stride, double stamp_s) {
-  if (stride < 1) throw BridgeError("trajectory stride must be >= 1, got " + std::to_string(stride));
-  try {
-    trajectory.validate();
-  } catch (const InvalidArgument& e) {
-    throw BridgeError(std::string("cannot publish the trajectory: ") + e.what());
-  }
   trajectory_msgs::msg::JointTrajectory msg;
-  msg.header(header(stamp_s, ""));
-  msg.joint_names(trajectory.joint_names);
-  for (const JointTrajectoryPoint& p : trajectory.to_joint_trajectory_points(stride)) {
-    trajectory_msgs::msg::JointTrajectoryPoint q;
-    q.positions(p.positions);
-    q.velocities(p.velocities);
-    q.accelerations(p.accelerations);
-    q.time_from_start(to_duration(p.time_from_start_s));
-    msg.points().push_back(std::move(q));
-  }
+  fill_msg(trajectory, stride, stamp_s, msg);
   return msg;
 }
 
-std::vector<JointTrajectoryPoint> points_from_msg(const trajectory_msgs::msg::JointTrajectory& msg) {
+void fill_msg(const Trajectory& trajectory, int stride, double stamp_s, trajectory_msgs::msg::JointTrajectory& msg) {
+  if (stride < 1) throw BridgeError("trajectory stride must be >= 1, got " + std::to_string(stride));
+  // Checks what the message carries (times, sizes, finite joint values), not the Cartesian poses
+  // that Trajectory::validate also checks: this runs on every publish.
+  const std::vector<std::size_t> indices = trajectory.point_indices(stride);
+  const auto n = static_cast<Eigen::Index>(trajectory.joint_names.size());
+  double previous = -1.0;
+  for (const std::size_t i : indices) {
+    const TrajectorySample& s = trajectory.samples[i];
+    const bool sizes = s.q.size() == n && s.dq.size() == n && s.ddq.size() == n;
+    if (!sizes || !std::isfinite(s.t_s) || s.t_s <= previous || !s.q.allFinite() || !s.dq.allFinite() ||
+        !s.ddq.allFinite()) {
+      throw BridgeError(
+          "cannot publish the trajectory: sample " + std::to_string(i) +
+          (sizes ? " has a non-finite value or a time that does not increase"
+                 : " has " + std::to_string(s.q.size()) + " positions for " + std::to_string(n) + " joint names"));
+    }
+    previous = s.t_s;
+  }
+  msg.header().stamp(to_time(stamp_s));
+  msg.header().frame_id().clear();
+  if (msg.joint_names() != trajectory.joint_names) msg.joint_names(trajectory.joint_names);
+  msg.points().resize(indices.size());
+  for (std::size_t k = 0; k < indices.size(); ++k) {  // straight into the message: one copy
+    const TrajectorySample& s = trajectory.samples[indices[k]];
+    auto& p = msg.points()[k];
+    p.positions().assign(s.q.data(), s.q.data() + s.q.size());
+    p.velocities().assign(s.dq.data(), s.dq.data() + s.dq.size());
+    p.accelerations().assign(s.ddq.data(), s.ddq.data() + s.ddq.size());
+    p.effort().clear();
+    p.time_from_start(to_duration(s.t_s));
+  }
+}
+
+std::vector<JointTrajectoryPoint> points_from_msg(trajectory_msgs::msg::JointTrajectory&& msg) {
   std::vector<JointTrajectoryPoint> out;
   out.reserve(msg.points().size());
-  for (const auto& p : msg.points()) {
-    out.push_back({p.positions(), p.velocities(), p.accelerations(), from_duration(p.time_from_start())});
+  for (auto& p : msg.points()) {  // the message is spent: its vectors move
+    out.push_back({std::move(p.positions()), std::move(p.velocities()), std::move(p.accelerations()),
+                   from_duration(p.time_from_start())});
   }
   return out;
 }

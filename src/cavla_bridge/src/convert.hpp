@@ -27,7 +27,11 @@ double from_duration(const builtin_interfaces::msg::Duration& d);
 
 /// Every `stride`-th sample and the last, with positions, velocities and accelerations.
 trajectory_msgs::msg::JointTrajectory to_msg(const Trajectory& trajectory, int stride, double stamp_s);
-std::vector<JointTrajectoryPoint> points_from_msg(const trajectory_msgs::msg::JointTrajectory& msg);
+/// The same into an existing message, reusing its memory (a publisher's steady state allocates
+/// nothing).
+void fill_msg(const Trajectory& trajectory, int stride, double stamp_s, trajectory_msgs::msg::JointTrajectory& msg);
+/// Moves the points out of `msg` (pass a copy to keep it).
+std::vector<JointTrajectoryPoint> points_from_msg(trajectory_msgs::msg::JointTrajectory&& msg);
 trajectory_msgs::msg::MultiDOFJointTrajectory to_cartesian_msg(const Trajectory& trajectory, int stride,
                                                                const std::string& frame);
 /// The TCP poses and twists of a one-frame MultiDOFJointTrajectory, as trajectory samples.

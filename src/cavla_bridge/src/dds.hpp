@@ -58,12 +58,12 @@ struct Participant::Impl : public dds::DomainParticipantListener {
   void on_subscriber_discovery(dds::DomainParticipant*, eprosima::fastrtps::rtps::ReaderDiscoveryInfo&& info) override;
 };
 
-/// A reader listener that takes every sample of type Msg and hands it to a callback.
+/// A reader listener that takes every sample of type Msg and hands it to a callback, which may
+/// move from it.
 template <class Msg>
 class TakeAll : public dds::DataReaderListener {
  public:
-  explicit TakeAll(std::function<void(const Msg&, const dds::SampleInfo&)> on_sample)
-      : on_sample_(std::move(on_sample)) {}
+  explicit TakeAll(std::function<void(Msg&, const dds::SampleInfo&)> on_sample) : on_sample_(std::move(on_sample)) {}
   void on_data_available(dds::DataReader* reader) override {
     Msg msg;
     dds::SampleInfo info;
@@ -73,7 +73,7 @@ class TakeAll : public dds::DataReaderListener {
   }
 
  private:
-  std::function<void(const Msg&, const dds::SampleInfo&)> on_sample_;
+  std::function<void(Msg&, const dds::SampleInfo&)> on_sample_;
 };
 
 int matched_subscriptions(dds::DataWriter* w);

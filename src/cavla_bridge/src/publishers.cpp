@@ -35,6 +35,7 @@ struct Writer {
 
 struct TrajectoryPublisher::Impl {
   Writer joint, cartesian;
+  trajectory_msgs::msg::JointTrajectory message;  // reused: no allocation once warm
   Impl(Participant::Impl& p, const Topics& t)
       : joint(p, p.topic<trajectory_msgs::msg::JointTrajectoryPubSubType>(t.joint_trajectory), kCommandWriter),
         cartesian(p, p.topic<trajectory_msgs::msg::MultiDOFJointTrajectoryPubSubType>(t.cartesian_trajectory),
@@ -47,8 +48,8 @@ TrajectoryPublisher::~TrajectoryPublisher() = default;
 
 void TrajectoryPublisher::publish(const Trajectory& trajectory, int stride, double stamp_s) {
   if (trajectory.joint_names.empty()) throw BridgeError("cannot publish a joint trajectory without joint names");
-  auto msg = convert::to_msg(trajectory, stride, stamp_s);
-  impl_->joint.write(msg, "a joint trajectory");
+  convert::fill_msg(trajectory, stride, stamp_s, impl_->message);
+  impl_->joint.write(impl_->message, "a joint trajectory");
 }
 
 void TrajectoryPublisher::publish_cartesian(const Trajectory& trajectory, int stride, const std::string& frame) {

@@ -3,7 +3,8 @@
 //   cavla_bridge_peer controller --domain D --seconds S [--deadline S] [--drop P]
 //       a kinematic ControllerEndpoint at 1 kHz, joint states at 100 Hz; prints "ready"
 //   cavla_bridge_peer listen --domain D --seconds S --expect N [--drop P]
-//       prints the header stamp (s) of every JointTrajectory, one per line, until N arrived
+//       prints "ready", "matched" once a writer matched, then the header stamp (s) of every
+//       JointTrajectory, one per line, until N arrived
 //   cavla_bridge_peer stream --domain D --seconds S
 //       publishes a short trajectory from home every 50 ms (a policy replanning at 20 Hz)
 #include <cavla_bridge/controller.hpp>
@@ -82,6 +83,12 @@ int main(int argc, char** argv) {
     auto* reader = impl.reader(impl.topic<trajectory_msgs::msg::JointTrajectoryPubSubType>("cavla/joint_trajectory"),
                                cavla::kCommandReader, &listener);
     std::cout << "ready" << std::endl;
+    // The writer may match this reader before this reader matches the writer (discovery under
+    // loss is one-sided for a while): say when this side has matched too.
+    while (cavla::matched_publications(reader) < 1 && elapsed() < seconds) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    std::cout << "matched" << std::endl;
     while (elapsed() < seconds) {
       {
         const std::lock_guard<std::mutex> lock(m);

@@ -116,7 +116,7 @@ TEST(Convert, TrajectoriesKeepEveryStrideSampleAndTheLast) {
   const auto msg = cavla::convert::to_msg(ramp(25, 7), 10, 0.0);
   ASSERT_EQ(msg.points().size(), 4u);  // samples 0, 10, 20 and the last, 24
   EXPECT_NEAR(cavla::convert::from_duration(msg.points().back().time_from_start()), 0.024, 1e-9);
-  const auto points = cavla::convert::points_from_msg(msg);
+  const auto points = cavla::convert::points_from_msg(trajectory_msgs::msg::JointTrajectory(msg));
   EXPECT_EQ(points[1].positions.size(), 7u);
   EXPECT_EQ(points[1].accelerations[0], -0.5);
   EXPECT_THROW(cavla::convert::to_msg(ramp(5, 7), 0, 0.0), cavla::BridgeError);

@@ -1,14 +1,11 @@
 // Two processes over loopback: discovery names, reliable delivery under packet loss, and the
 // watchdogs when a peer dies. Every peer stops by itself; the tests bound every wait.
 #include <gtest/gtest.h>
-#include <signal.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <cavla_bridge/controller.hpp>
 #include <cavla_bridge/endpoints.hpp>
 #include <chrono>
-#include <cstdio>
 #include <string>
 #include <thread>
 #include <vector>
@@ -18,61 +15,22 @@
 #include "bridge_test_util.hpp"
 #include "convert.hpp"
 #include "dds.hpp"
+#include "subprocess.hpp"
 
 namespace {
 
 using clock_type = std::chrono::steady_clock;
 
-/// A child process running cavla_bridge_peer, whose stdout is read line by line.
-class Peer {
+/// A child process running cavla_bridge_peer.
+class Peer : public cavla::Subprocess {
  public:
-  explicit Peer(std::vector<std::string> args) {
-    int fds[2];
-    if (::pipe(fds) != 0) throw std::runtime_error("pipe");
-    pid_ = ::fork();
-    if (pid_ == 0) {
-      ::dup2(fds[1], STDOUT_FILENO);
-      ::close(fds[0]);
-      std::vector<char*> argv;
-      static std::string exe = CAVLA_BRIDGE_PEER;
-      argv.push_back(exe.data());
-      for (auto& a : args) argv.push_back(a.data());
-      argv.push_back(nullptr);
-      ::execv(exe.c_str(), argv.data());
-      ::_exit(127);
-    }
-    ::close(fds[1]);
-    out_ = ::fdopen(fds[0], "r");
-  }
-  ~Peer() {
-    kill();
-    if (out_) std::fclose(out_);
-  }
-  /// The next line, or empty at the end of the output.
-  std::string line() {
-    char buf[4096];
-    if (!std::fgets(buf, sizeof buf, out_)) return "";
-    std::string s(buf);
-    if (!s.empty() && s.back() == '\n') s.pop_back();
-    return s;
-  }
-  void kill() {
-    if (pid_ > 0) {
-      ::kill(pid_, SIGKILL);
-      ::waitpid(pid_, nullptr, 0);
-      pid_ = -1;
-    }
-  }
-  int wait() {
-    int status = 0;
-    if (pid_ > 0) ::waitpid(pid_, &status, 0);
-    pid_ = -1;
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  }
+  explicit Peer(std::vector<std::string> args) : Subprocess(with_exe(std::move(args))) {}
 
  private:
-  pid_t pid_ = -1;
-  FILE* out_ = nullptr;
+  static std::vector<std::string> with_exe(std::vector<std::string> args) {
+    args.insert(args.begin(), CAVLA_BRIDGE_PEER);
+    return args;
+  }
 };
 
 std::string domain() { return std::to_string(cavla::test::test_domain()); }
@@ -117,6 +75,7 @@ TEST(TwoProcesses, EveryReliableCommandArrivesInOrderAtTenAndThirtyPercentLoss) 
     cavla::Participant participant(options);
     cavla::TrajectoryPublisher publisher(participant);
     ASSERT_TRUE(publisher.wait_for_subscribers(1, 30.0));
+    ASSERT_EQ(listener.line(), "matched");  // both sides: a volatile writer keeps nothing for late readers
     cavla::Trajectory t;
     t.joint_names = cavla::test::panda_options().joint_names;
     cavla::TrajectorySample x;

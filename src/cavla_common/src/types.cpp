@@ -17,13 +17,18 @@ constexpr double kPi = 3.14159265358979323846;
   throw InvalidArgument(s.str());
 }
 
+bool is_rigid(const Eigen::Isometry3d& X) {
+  if (!X.matrix().allFinite()) return false;
+  const Eigen::Matrix3d R = X.linear();
+  return (R.transpose() * R - Eigen::Matrix3d::Identity()).norm() <= 1e-6 && R.determinant() >= 0.0;
+}
+
 void check_rigid(const Eigen::Isometry3d& X, const std::string& what) {
+  if (is_rigid(X)) return;
   if (!X.matrix().allFinite()) throw InvalidArgument(what + ": pose has a non-finite entry");
   const Eigen::Matrix3d R = X.linear();
-  const double orthogonality = (R.transpose() * R - Eigen::Matrix3d::Identity()).norm();
-  if (orthogonality > 1e-6 || R.determinant() < 0.0) {
-    invalid(what + " rotation orthogonality error", orthogonality, "a proper rotation");
-  }
+  invalid(what + " rotation orthogonality error", (R.transpose() * R - Eigen::Matrix3d::Identity()).norm(),
+          "a proper rotation");
 }
 
 }  // namespace
@@ -139,39 +144,46 @@ void ActionChunk::validate() const {
   }
 }
 
-std::vector<JointTrajectoryPoint> Trajectory::to_joint_trajectory_points(int stride) const {
+std::vector<std::size_t> Trajectory::point_indices(int stride) const {
   if (stride < 1) invalid("trajectory stride", stride, ">= 1");
+  std::vector<std::size_t> out;
+  for (size_t i = 0; i < samples.size(); i += static_cast<size_t>(stride)) out.push_back(i);
+  if (!samples.empty() && (samples.size() - 1) % static_cast<size_t>(stride) != 0) out.push_back(samples.size() - 1);
+  return out;
+}
+
+std::vector<JointTrajectoryPoint> Trajectory::to_joint_trajectory_points(int stride) const {
   std::vector<JointTrajectoryPoint> points;
-  auto add = [&](const TrajectorySample& s) {
+  for (const std::size_t i : point_indices(stride)) {
+    const TrajectorySample& s = samples[i];
     JointTrajectoryPoint p;
     p.positions.assign(s.q.data(), s.q.data() + s.q.size());
     p.velocities.assign(s.dq.data(), s.dq.data() + s.dq.size());
     p.accelerations.assign(s.ddq.data(), s.ddq.data() + s.ddq.size());
     p.time_from_start_s = s.t_s;
     points.push_back(std::move(p));
-  };
-  for (size_t i = 0; i < samples.size(); i += static_cast<size_t>(stride)) add(samples[i]);
-  if (!samples.empty() && (samples.size() - 1) % static_cast<size_t>(stride) != 0) add(samples.back());
+  }
   return points;
 }
 
 void Trajectory::validate() const {
+  // Messages are built only on failure: this runs on every published trajectory.
   const auto n = static_cast<Eigen::Index>(joint_names.size());
   double previous = -1.0;
   for (size_t i = 0; i < samples.size(); ++i) {
     const TrajectorySample& s = samples[i];
-    const std::string who = "trajectory sample " + std::to_string(i);
-    if (!std::isfinite(s.t_s) || !(s.t_s > previous)) invalid(who + " t_s", s.t_s, "finite and increasing");
+    const auto who = [i] { return "trajectory sample " + std::to_string(i); };
+    if (!std::isfinite(s.t_s) || !(s.t_s > previous)) invalid(who() + " t_s", s.t_s, "finite and increasing");
     previous = s.t_s;
     if (s.q.size() != n || s.dq.size() != n || s.ddq.size() != n) {
-      invalid(who + " q size", static_cast<double>(s.q.size()),
+      invalid(who() + " q size", static_cast<double>(s.q.size()),
               std::to_string(n) + " (one per joint name), same for dq and ddq");
     }
     if (!s.q.allFinite() || !s.dq.allFinite() || !s.ddq.allFinite()) {
-      throw InvalidArgument(who + ": q, dq or ddq has a non-finite value");
+      throw InvalidArgument(who() + ": q, dq or ddq has a non-finite value");
     }
-    check_rigid(s.X_BE, who + " X_BE");
-    if (!s.V_BE.allFinite()) throw InvalidArgument(who + ": V_BE has a non-finite value");
+    if (!is_rigid(s.X_BE)) check_rigid(s.X_BE, who() + " X_BE");
+    if (!s.V_BE.allFinite()) throw InvalidArgument(who() + ": V_BE has a non-finite value");
   }
 }
 

@@ -4,6 +4,7 @@
 // turns that into "cavla: error: ..." and exit code 1.
 
 #include <CLI/CLI.hpp>
+#include <cavla_common/types.hpp>
 #include <nlohmann/json.hpp>
 #include <vector>
 
@@ -17,6 +18,8 @@ void add_replay_verbs(CLI::App& app);      // cli_replay.cpp
 void add_sim_verbs(CLI::App& app);         // cli_sim.cpp
 void add_sim_bench_verb(CLI::App& bench);  // cli_sim.cpp (bench sim)
 void add_depth_verbs(CLI::App& app);       // cli_depth.cpp
+void add_bridge_verbs(CLI::App& app);      // cli_bridge.cpp (and bench bridge)
+void add_bridge_bench_verb(CLI::App& bench);
 /// bench depth: cli_bench_depth.cpp when the PointNet encoder was built, else an error (cli_depth.cpp).
 void add_depth_bench_verb(CLI::App& bench);
 
@@ -25,5 +28,11 @@ void add_depth_bench_verb(CLI::App& bench);
 nlohmann::json stats(std::vector<double> v);
 /// The "machine" block of every bench JSON.
 nlohmann::json machine_json();
+
+// The trajectory CSV of `cavla waypoints smooth` (cli_waypoints.cpp): t, q1..qN, dq1..dqN,
+// ddq1..ddqN, x, y, z, qw, qx, qy, qz, gripper.
+void write_trajectory_csv(const std::string& path, const Trajectory& t, int joints);
+/// Reads it back for `joint_names`; throws ParseError naming the line, or InvalidArgument.
+Trajectory read_trajectory_csv(const std::string& path, const std::vector<std::string>& joint_names);
 
 }  // namespace cavla::cli

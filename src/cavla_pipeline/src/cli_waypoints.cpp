@@ -60,6 +60,15 @@ ActionChunk read_waypoints_csv(const std::string& path) {
   return chunk;
 }
 
+/// A seeded random feasible chunk: minimum-jerk motion of up to `reach_m` from the pose at q.
+ActionChunk random_chunk(const RobotModel& robot, const Eigen::VectorXd& q, std::mt19937& rng, double reach_m) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const Eigen::Vector3d dp = reach_m * Eigen::Vector3d(u(rng), u(rng), u(rng));
+  return min_jerk_chunk(robot.forward_kinematics(q), dp, 8, 0.2 * u(rng));
+}
+
+}  // namespace
+
 void write_trajectory_csv(const std::string& path, const Trajectory& t, int joints) {
   std::ofstream out(path);
   if (!out) throw Error("cannot write '" + path + "'");
@@ -80,14 +89,56 @@ void write_trajectory_csv(const std::string& path, const Trajectory& t, int join
   }
 }
 
-/// A seeded random feasible chunk: minimum-jerk motion of up to `reach_m` from the pose at q.
-ActionChunk random_chunk(const RobotModel& robot, const Eigen::VectorXd& q, std::mt19937& rng, double reach_m) {
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  const Eigen::Vector3d dp = reach_m * Eigen::Vector3d(u(rng), u(rng), u(rng));
-  return min_jerk_chunk(robot.forward_kinematics(q), dp, 8, 0.2 * u(rng));
+Trajectory read_trajectory_csv(const std::string& path, const std::vector<std::string>& joint_names) {
+  std::ifstream in(path);
+  if (!in) throw Error("cannot read '" + path + "'");
+  const std::size_t n = joint_names.size();
+  const std::size_t columns = 1 + 3 * n + 8;
+  Trajectory t;
+  t.joint_names = joint_names;
+  std::string line;
+  int line_no = 0;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (line.empty() || line[0] == '#' || (line_no == 1 && std::isalpha(static_cast<unsigned char>(line[0])))) continue;
+    std::stringstream ss(line);
+    std::string cell;
+    std::vector<double> v;
+    while (std::getline(ss, cell, ',')) {
+      try {
+        v.push_back(std::stod(cell));
+      } catch (const std::exception&) {
+        throw ParseError(path, line_no, 1, "expected a number, found '" + cell + "'");
+      }
+    }
+    if (v.size() != columns) {
+      throw ParseError(path, line_no, 1,
+                       "expected " + std::to_string(columns) + " columns (t, q, dq, ddq of " + std::to_string(n) +
+                           " joints, x, y, z, qw, qx, qy, qz, gripper), found " + std::to_string(v.size()));
+    }
+    TrajectorySample s;
+    s.t_s = v[0];
+    const auto col = [&](std::size_t first) {
+      return Eigen::VectorXd(Eigen::Map<const Eigen::VectorXd>(v.data() + first, static_cast<Eigen::Index>(n)));
+    };
+    s.q = col(1);
+    s.dq = col(1 + n);
+    s.ddq = col(1 + 2 * n);
+    const std::size_t p = 1 + 3 * n;
+    s.X_BE.translation() = Eigen::Vector3d(v[p], v[p + 1], v[p + 2]);
+    s.X_BE.linear() = Eigen::Quaterniond(v[p + 3], v[p + 4], v[p + 5], v[p + 6]).normalized().toRotationMatrix();
+    s.gripper = v[p + 7];
+    t.samples.push_back(std::move(s));
+  }
+  if (t.samples.empty()) throw Error(path + ": no trajectory samples");
+  if (t.samples.size() > 1) t.sample_period_s = t.samples[1].t_s - t.samples[0].t_s;
+  try {
+    t.validate();
+  } catch (const InvalidArgument& e) {
+    throw InvalidArgument(path + ": " + e.what());
+  }
+  return t;
 }
-
-}  // namespace
 
 /// Percentile statistics in the design brief's metric shape.
 nlohmann::json stats(std::vector<double> v) {
@@ -378,6 +429,7 @@ void add_bench_verbs(CLI::App& app) {
   });
   add_sim_bench_verb(*bench);
   add_depth_bench_verb(*bench);
+  add_bridge_bench_verb(*bench);
 }
 
 }  // namespace cavla::cli

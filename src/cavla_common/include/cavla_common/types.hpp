@@ -144,6 +144,8 @@ struct Trajectory {
   std::vector<TrajectorySample> samples;
 
   double duration_s() const { return samples.empty() ? 0.0 : samples.back().t_s; }
+  /// The indices of every `stride`-th sample and always the last one (stride >= 1).
+  std::vector<std::size_t> point_indices(int stride) const;
   /// Every `stride`-th sample (and always the last one) as JointTrajectory points.
   std::vector<JointTrajectoryPoint> to_joint_trajectory_points(int stride = 1) const;
   /// Throws InvalidArgument naming the sample index when times are not increasing or a value
