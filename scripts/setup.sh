@@ -17,7 +17,7 @@ PACKAGES=(
   libeigen3-dev libhdf5-dev libyaml-cpp-dev libspdlog-dev libfmt-dev nlohmann-json3-dev
   libcli11-dev libgtest-dev libbenchmark-dev
   # cavla_bridge
-  libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools
+  libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools openssl
   # cavla_waypoints
   libompl-dev coinor-libipopt-dev liburdfdom-dev libkdl-parser-dev liborocos-kdl-dev
   libfcl-dev liboctomap-dev

@@ -54,10 +54,11 @@ target_link_libraries(cavla_bridge PUBLIC cavla_common::cavla_common Eigen3::Eig
 include(CTest)
 if(BUILD_TESTING)
   cavla_add_tests(cavla_bridge_tests LINK cavla_bridge cavla_bridge_messages SOURCES
-    test/test_convert.cpp test/test_controller.cpp test/test_transport.cpp)
+    test/test_convert.cpp test/test_controller.cpp test/test_transport.cpp test/test_security.cpp)
   target_link_libraries(cavla_bridge_tests PRIVATE fastrtps fastcdr)
   target_include_directories(cavla_bridge_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-  target_compile_definitions(cavla_bridge_tests PRIVATE CAVLA_BRIDGE_PEER="$<TARGET_FILE:cavla_bridge_peer>")
+  target_compile_definitions(cavla_bridge_tests PRIVATE CAVLA_BRIDGE_PEER="$<TARGET_FILE:cavla_bridge_peer>"
+    CAVLA_SCRIPTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../scripts")
   # The other process of the two-process tests.
   add_executable(cavla_bridge_peer test/peer.cpp)
   cavla_target_defaults(cavla_bridge_peer)

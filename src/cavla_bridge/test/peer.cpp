@@ -1,10 +1,13 @@
 // The other process of the bridge's two-process tests. Each mode stops by itself.
 //
+// Every mode takes [--secure DIR --identity NAME] (DDS Security with make_dds_certs.sh's files).
 //   cavla_bridge_peer controller --domain D --seconds S [--deadline S] [--drop P]
 //       a kinematic ControllerEndpoint at 1 kHz, joint states at 100 Hz; prints "ready"
 //   cavla_bridge_peer listen --domain D --seconds S --expect N [--drop P]
 //       prints "ready", "matched" once a writer matched, then the header stamp (s) of every
 //       JointTrajectory, one per line, until N arrived
+//   cavla_bridge_peer cameras --domain D --seconds S [--transport T]
+//       publishes 640x480 RGB and 128x128 depth of camera "agentview" at 30 Hz; prints "sent N"
 //   cavla_bridge_peer stream --domain D --seconds S
 //       publishes a short trajectory from home every 50 ms (a policy replanning at 20 Hz)
 #include <cavla_bridge/controller.hpp>
@@ -28,6 +31,7 @@ int main(int argc, char** argv) {
   bridge.participant_name = "peer_" + mode;
   double seconds = 10.0, deadline = 0.1;
   int expect = 0;
+  std::string secure_dir, identity = mode;
   for (int i = 2; i + 1 < argc; i += 2) {
     const std::string flag = argv[i];
     const char* v = argv[i + 1];
@@ -41,12 +45,19 @@ int main(int argc, char** argv) {
       bridge.drop_percent = std::atoi(v);
     else if (flag == "--expect")
       expect = std::atoi(v);
+    else if (flag == "--secure")
+      secure_dir = v;
+    else if (flag == "--identity")
+      identity = v;
+    else if (flag == "--transport")
+      bridge.transport = cavla::transport_from_string(v);
     else
       return 2;
   }
   using clock = std::chrono::steady_clock;
   const auto start = clock::now();
   auto elapsed = [&] { return std::chrono::duration<double>(clock::now() - start).count(); };
+  if (!secure_dir.empty()) bridge.security = cavla::SecurityFiles::from_directory(secure_dir, identity);
   cavla::Participant participant(bridge);
 
   if (mode == "controller") {
@@ -67,6 +78,7 @@ int main(int argc, char** argv) {
       next += std::chrono::milliseconds(1);
       std::this_thread::sleep_until(next);
     }
+    std::cout << "accepted " << controller.accepted() << "\n";
     for (const auto& e : controller.events()) std::cout << e.what << ": " << e.cause << "\n";
     return 0;
   }
@@ -118,6 +130,28 @@ int main(int argc, char** argv) {
       publisher.publish(t, 50);
       std::this_thread::sleep_for(std::chrono::milliseconds(50));
     }
+    return 0;
+  }
+  if (mode == "cameras") {  // 640x480 RGB (900 KB) and 128x128 float depth (64 KB) at 30 Hz
+    cavla::CameraPublisher camera(participant, "agentview");
+    cavla::RgbdFrame f;
+    f.camera = "agentview";
+    f.rgb = cavla::Image<std::uint8_t>(640, 480, 3, 90);
+    f.depth = cavla::Image<float>(128, 128, 1, 0.8f);
+    const cavla::CameraModel model = cavla::CameraModel::from_fovy("agentview", 640, 480, 45.0);
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));  // discovery
+    std::cout << "ready" << std::endl;
+    auto next = clock::now();
+    int sent = 0;
+    while (elapsed() < seconds) {
+      f.stamp_s = elapsed();
+      f.rgb.data[0] = static_cast<std::uint8_t>(sent);
+      camera.publish(f, model);
+      ++sent;
+      next += std::chrono::microseconds(33333);
+      std::this_thread::sleep_until(next);
+    }
+    std::cout << "sent " << sent << std::endl;
     return 0;
   }
   return 2;

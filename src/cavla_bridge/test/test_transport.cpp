@@ -138,3 +138,32 @@ TEST(TwoProcesses, KillingTheControllerMakesThePolicySideHoldAndSayWhy) {
   EXPECT_LE(detected, 2 * link.deadline_s()) << "detected after " << detected << " s";
   EXPECT_NE(link.last_reason().find("robot state is"), std::string::npos) << link.last_reason();
 }
+
+TEST(TwoProcesses, LargeImagesStreamAt30HzOverSharedMemoryAndUdp) {
+  for (const std::string transport : {"shm", "udp"}) {
+    SCOPED_TRACE(transport);
+    cavla::BridgeOptions o = cavla::test::bridge_options("camera_reader");
+    o.transport = cavla::transport_from_string(transport);
+    cavla::Participant participant(o);
+    cavla::CameraSubscriber camera(participant, "agentview");
+    Peer publisher({"cameras", "--domain", domain(), "--seconds", "10", "--transport", transport});
+    ASSERT_EQ(publisher.line(), "ready");
+    const std::string sent_line = publisher.line();
+    ASSERT_EQ(sent_line.rfind("sent ", 0), 0u) << sent_line;
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    const double sent = std::stod(sent_line.substr(5));
+    const double color_loss = 1.0 - static_cast<double>(camera.received_color()) / sent;
+    const double depth_loss = 1.0 - static_cast<double>(camera.received_depth()) / sent;
+    std::printf("%s: %.0f frames sent; loss: colour 640x480 %.1f %%, depth 128x128 %.1f %% (best effort)\n",
+                transport.c_str(), sent, 100.0 * color_loss, 100.0 * depth_loss);
+    // Best effort may drop under load; most frames must arrive, whole.
+    EXPECT_LE(color_loss, 0.2);
+    EXPECT_LE(depth_loss, 0.2);
+    const auto frame = camera.latest();
+    ASSERT_TRUE(frame.has_value());
+    EXPECT_EQ(frame->rgb.width, 640);
+    EXPECT_EQ(frame->depth.at(64, 64), 0.8f);
+    ASSERT_TRUE(camera.camera_model().has_value());
+    EXPECT_EQ(camera.camera_model()->height, 480);
+  }
+}
