@@ -16,6 +16,7 @@ cavla_add_library(cavla_common
   src/episode.cpp
   src/json.cpp
   src/logging.cpp
+  src/interpolation.cpp
   src/rotation.cpp
   src/task.cpp
   src/types.cpp)

@@ -21,6 +21,7 @@ add_executable(cavla
   src/cli_depth.cpp
   src/cli_episode.cpp
   src/cli_replay.cpp
+  src/cli_serve.cpp
   src/cli_sim.cpp
   src/cli_task.cpp
   src/cli_waypoints.cpp

@@ -1,5 +1,6 @@
 #include "cavla_bridge/controller.hpp"
 
+#include <cavla_common/interpolation.hpp>
 #include <cavla_common/logging.hpp>
 #include <cmath>
 #include <deque>
@@ -68,26 +69,26 @@ std::string joint_list(const std::vector<std::string>& names) {
 
 /// A quintic from (p0, v0, a0) to (p1, v1, a1) over T, per joint.
 struct Quintic {
-  Eigen::MatrixXd c;  // n x 6
+  Eigen::VectorXd p0, v0, a0, p1, v1, a1;
   double T = 0.0;
   Quintic() = default;
-  Quintic(const Eigen::VectorXd& p0, const Eigen::VectorXd& v0, const Eigen::VectorXd& a0, const Eigen::VectorXd& p1,
-          const Eigen::VectorXd& v1, const Eigen::VectorXd& a1, double duration)
-      : c(p0.size(), 6), T(duration) {
-    const double T2 = T * T, T3 = T2 * T, T4 = T3 * T, T5 = T4 * T;
-    c.col(0) = p0;
-    c.col(1) = v0;
-    c.col(2) = 0.5 * a0;
-    c.col(3) = (20.0 * (p1 - p0) - (8.0 * v1 + 12.0 * v0) * T - (3.0 * a0 - a1) * T2) / (2.0 * T3);
-    c.col(4) = (30.0 * (p0 - p1) + (14.0 * v1 + 16.0 * v0) * T + (3.0 * a0 - 2.0 * a1) * T2) / (2.0 * T4);
-    c.col(5) = (12.0 * (p1 - p0) - 6.0 * (v1 + v0) * T - (a0 - a1) * T2) / (2.0 * T5);
-  }
+  Quintic(Eigen::VectorXd p0_, Eigen::VectorXd v0_, Eigen::VectorXd a0_, Eigen::VectorXd p1_, Eigen::VectorXd v1_,
+          Eigen::VectorXd a1_, double duration)
+      : p0(std::move(p0_)),
+        v0(std::move(v0_)),
+        a0(std::move(a0_)),
+        p1(std::move(p1_)),
+        v1(std::move(v1_)),
+        a1(std::move(a1_)),
+        T(duration) {}
   void eval(double t, Eigen::VectorXd& q, Eigen::VectorXd& dq, Eigen::VectorXd& ddq) const {
     t = std::clamp(t, 0.0, T);
-    const double t2 = t * t, t3 = t2 * t, t4 = t3 * t, t5 = t4 * t;
-    q = c.col(0) + c.col(1) * t + c.col(2) * t2 + c.col(3) * t3 + c.col(4) * t4 + c.col(5) * t5;
-    dq = c.col(1) + 2.0 * c.col(2) * t + 3.0 * c.col(3) * t2 + 4.0 * c.col(4) * t3 + 5.0 * c.col(5) * t4;
-    ddq = 2.0 * c.col(2) + 6.0 * c.col(3) * t + 12.0 * c.col(4) * t2 + 20.0 * c.col(5) * t3;
+    q.resize(p0.size());
+    dq.resize(p0.size());
+    ddq.resize(p0.size());
+    for (Eigen::Index i = 0; i < p0.size(); ++i) {
+      quintic_hermite(p0(i), v0(i), a0(i), p1(i), v1(i), a1(i), T, t, q(i), dq(i), ddq(i));
+    }
   }
 };
 

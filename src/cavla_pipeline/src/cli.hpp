@@ -17,6 +17,7 @@ void add_bench_verbs(CLI::App& app);       // cli_waypoints.cpp (bench waypoints
 void add_replay_verbs(CLI::App& app);      // cli_replay.cpp
 void add_sim_verbs(CLI::App& app);         // cli_sim.cpp
 void add_sim_bench_verb(CLI::App& bench);  // cli_sim.cpp (bench sim)
+void add_sim_serve_verb(CLI::App& sim);    // cli_serve.cpp (sim serve, over cavla_bridge)
 void add_depth_verbs(CLI::App& app);       // cli_depth.cpp
 void add_bridge_verbs(CLI::App& app);      // cli_bridge.cpp (and bench bridge)
 void add_bridge_bench_verb(CLI::App& bench);

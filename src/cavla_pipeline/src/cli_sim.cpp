@@ -126,6 +126,7 @@ void add_sim_verbs(CLI::App& app) {
   CLI::App* sim =
       app.add_subcommand("sim", "The MuJoCo bench: scenes, cameras, the scripted expert, demos and evaluation");
   sim->require_subcommand(1);
+  add_sim_serve_verb(*sim);
 
   // --- sim render
   struct RenderArgs {

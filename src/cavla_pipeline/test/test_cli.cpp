@@ -1,6 +1,7 @@
 // Runs the `cavla` executable as a user would and checks its output and exit codes.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <array>
 #include <cstdio>
@@ -325,4 +326,74 @@ TEST(CavlaCli, DepthCloudWritesTheSampledCloudAndAPicture) {
   r = cavla("depth cloud --episode " + episode + " --camera overhead --config " + config + " --out " + dir + "/x.pcd");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("cameras: agentview, eye_in_hand"), std::string::npos) << r.err;
+}
+
+TEST(CavlaCli, SimServeFollowsATrajectoryFromSendTrajectoryAndEchoShowsTheJointStates) {
+  const std::string config_dir = CAVLA_CONFIG_DIR;
+  const int domain = 30 + static_cast<int>(::getpid() % 150);
+  const fs::path dir = fs::path(::testing::TempDir()) / ("cavla_serve_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string config = (dir / "serve.yaml").string();
+  std::ofstream(config) << "suite: " << config_dir << "/suites/tabletop10.yaml\n"
+                        << "task: pick_soda_can_green\nseed: 0\n"
+                        << "dds: {domain: " << domain << ", transport: profile, profiles: " << config_dir
+                        << "/dds/profiles.xml}\n"
+                        << "controller: {deadline_s: 0.0, start_tolerance_rad: 0.1}\n"
+                        << "rates: {joint_states_hz: 100, cameras_hz: 0}\n";
+  const std::string dds = " --domain " + std::to_string(domain) + " --profiles " + config_dir + "/dds/profiles.xml";
+  FILE* serve =
+      popen((std::string(CAVLA_EXE) + " sim serve --config " + config + " --seconds 10 2>/dev/null").c_str(), "r");
+  ASSERT_NE(serve, nullptr);
+
+  const CliRun echo = cavla("bridge echo --topic /joint_states --count 1 --discovery-timeout 20" + dds);
+  ASSERT_EQ(echo.exit_code, 0) << echo.err;
+  const auto state = nlohmann::json::parse(echo.out);
+  EXPECT_EQ(state["type"], "sensor_msgs::msg::dds_::JointState_");
+  const std::vector<double> q = state["message"]["position"];
+  ASSERT_EQ(q.size(), 7u);
+
+  // A 1 s minimum-jerk move of joint 1 by 0.2 rad from where the arm is, in the CSV of
+  // `cavla waypoints smooth`.
+  const std::string csv = (dir / "move.csv").string();
+  {
+    std::ofstream out(csv);
+    out << "t,q1,q2,q3,q4,q5,q6,q7,dq1,dq2,dq3,dq4,dq5,dq6,dq7,ddq1,ddq2,ddq3,ddq4,ddq5,ddq6,ddq7,x,y,z,qw,qx,qy,qz,"
+           "gripper\n";
+    out.precision(12);
+    for (int k = 0; k <= 1000; ++k) {
+      const double s = 0.001 * k, b = s * s * s * (10 - 15 * s + 6 * s * s), db = 30 * s * s * (1 - 2 * s + s * s),
+                   ddb = 60 * s * (1 - 3 * s + 2 * s * s);
+      out << s;
+      for (int j = 0; j < 7; ++j) out << "," << q[static_cast<std::size_t>(j)] + (j == 0 ? 0.2 * b : 0.0);
+      for (int j = 0; j < 7; ++j) out << "," << (j == 0 ? 0.2 * db : 0.0);
+      for (int j = 0; j < 7; ++j) out << "," << (j == 0 ? 0.2 * ddb : 0.0);
+      out << ",0.5,0,0.3,1,0,0,0,0\n";
+    }
+  }
+  const CliRun send =
+      cavla("bridge send-trajectory --in " + csv + " --robot " + config_dir + "/robots/panda.yaml" + dds);
+  ASSERT_EQ(send.exit_code, 0) << send.err;
+  EXPECT_EQ(nlohmann::json::parse(send.out)["points"], 101);
+
+  std::string out;
+  std::array<char, 4096> buf{};
+  size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), serve)) > 0) out.append(buf.data(), n);
+  ASSERT_EQ(pclose(serve), 0);
+  const auto summary = nlohmann::json::parse(out);
+  EXPECT_EQ(summary["accepted"], 1);
+  EXPECT_EQ(summary["refused"], 0);
+  EXPECT_NEAR(summary["final_q"][0].get<double>(), q[0] + 0.2, 0.005);  // tracked, then held
+  EXPECT_NEAR(summary["final_q"][1].get<double>(), q[1], 0.005);
+}
+
+TEST(CavlaCli, BridgeVerbsSayWhatIsMissing) {
+  const CliRun echo =
+      cavla("bridge echo --topic /nobody_publishes_this --domain 231 --discovery-timeout 0.5 --profiles " +
+            std::string(CAVLA_CONFIG_DIR) + "/dds/profiles.xml");
+  EXPECT_EQ(echo.exit_code, 1);
+  EXPECT_NE(echo.err.find("no writer of 'rt/nobody_publishes_this'"), std::string::npos) << echo.err;
+  const CliRun send = cavla("bridge send-trajectory --in " + kEpisode + " --profiles " + std::string(CAVLA_CONFIG_DIR) +
+                            "/dds/profiles.xml --robot " + std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml");
+  EXPECT_EQ(send.exit_code, 1);  // an HDF5 file is not a trajectory CSV
 }

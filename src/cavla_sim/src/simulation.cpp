@@ -1,6 +1,7 @@
 #include "cavla_sim/simulation.hpp"
 
 #include <algorithm>
+#include <cavla_common/interpolation.hpp>
 #include <cavla_common/rotation.hpp>
 #include <cmath>
 #include <set>
@@ -11,20 +12,6 @@
 
 namespace cavla {
 namespace {
-
-/// Quintic Hermite interpolation of one coordinate between two samples (exact in position,
-/// velocity and acceleration at both ends).
-void quintic(double p0, double v0, double a0, double p1, double v1, double a1, double T, double s, double& p, double& v,
-             double& a) {
-  const double T2 = T * T;
-  const double h = p1 - p0;
-  const double c3 = (20 * h - (8 * v1 + 12 * v0) * T - (3 * a0 - a1) * T2) / (2 * T2 * T);
-  const double c4 = (-30 * h + (14 * v1 + 16 * v0) * T + (3 * a0 - 2 * a1) * T2) / (2 * T2 * T2);
-  const double c5 = (12 * h - 6 * (v1 + v0) * T + (a1 - a0) * T2) / (2 * T2 * T2 * T);
-  p = p0 + s * (v0 + s * (0.5 * a0 + s * (c3 + s * (c4 + s * c5))));
-  v = v0 + s * (a0 + s * (3 * c3 + s * (4 * c4 + s * 5 * c5)));
-  a = a0 + s * (6 * c3 + s * (12 * c4 + s * 20 * c5));
-}
 
 int require_id(const mjModel* m, mjtObj type, const std::string& name, const char* what) {
   const int id = mj_name2id(m, type, name.c_str());
@@ -60,9 +47,9 @@ struct Simulation::Impl {
   // Controller state.
   std::optional<Trajectory> trajectory;
   double trajectory_start_s = 0.0;
-  std::size_t cursor = 0;  // sample index of the last lookup (time only moves forward)
-  Eigen::VectorXd q_hold;
-  double gripper_target_m = 0.08;  // total width
+  std::size_t cursor = 0;                     // sample index of the last lookup (time only moves forward)
+  Eigen::VectorXd q_hold, dq_hold, ddq_hold;  // without a trajectory: hold (or an external setpoint)
+  double gripper_target_m = 0.08;             // total width
   bool gripper_override = false;
   Eigen::VectorXd q_ref, dq_ref, ddq_ref;
   std::vector<double> a_full, f_full;
@@ -89,14 +76,18 @@ struct Simulation::Impl {
 
   /// The reference at the current time; ends the trajectory after its last sample.
   void update_reference() {
-    ddq_ref.setZero(n());
-    dq_ref.setZero(n());
     q_ref = q_hold;
+    dq_ref = dq_hold;
+    ddq_ref = ddq_hold;
     if (!trajectory) return;
+    dq_ref.setZero(n());
+    ddq_ref.setZero(n());
     const auto& samples = trajectory->samples;
     const double tau = d->time - trajectory_start_s;
     if (tau >= samples.back().t_s) {
       q_hold = samples.back().q;
+      dq_hold.setZero(n());
+      ddq_hold.setZero(n());
       q_ref = q_hold;
       if (!gripper_override) gripper_target_m = samples.back().gripper > 0.5 ? 0.0 : robot.gripper_max_width_m();
       trajectory.reset();
@@ -111,7 +102,8 @@ struct Simulation::Impl {
     const TrajectorySample& b = samples[cursor + 1];
     const double T = b.t_s - a.t_s;
     for (int i = 0; i < n(); ++i) {
-      quintic(a.q(i), a.dq(i), a.ddq(i), b.q(i), b.dq(i), b.ddq(i), T, tau - a.t_s, q_ref(i), dq_ref(i), ddq_ref(i));
+      quintic_hermite(a.q(i), a.dq(i), a.ddq(i), b.q(i), b.dq(i), b.ddq(i), T, tau - a.t_s, q_ref(i), dq_ref(i),
+                      ddq_ref(i));
     }
     if (!gripper_override) gripper_target_m = a.gripper > 0.5 ? 0.0 : robot.gripper_max_width_m();
   }
@@ -186,6 +178,7 @@ Simulation::Simulation(const Scene& scene, const RobotModel& robot, const Eigen:
   for (int q : s.finger_qpos) s.d->qpos[q] = open;
   for (int a : s.finger_actuator) s.d->ctrl[a] = open;
   s.q_hold = q_initial;
+  s.dq_hold = s.ddq_hold = Eigen::VectorXd::Zero(q_initial.size());
   s.gripper_target_m = robot.gripper_max_width_m();
   s.a_full.assign(static_cast<size_t>(s.m->nv), 0.0);
   s.f_full.assign(static_cast<size_t>(s.m->nv), 0.0);
@@ -271,6 +264,21 @@ CommandResult Simulation::command_gripper(double width_m) {
 void Simulation::hold() {
   impl_->trajectory.reset();
   impl_->q_hold = impl_->q();
+  impl_->dq_hold.setZero(impl_->n());
+  impl_->ddq_hold.setZero(impl_->n());
+}
+
+void Simulation::command_setpoint(const Eigen::VectorXd& q, const Eigen::VectorXd& dq, const Eigen::VectorXd& ddq) {
+  Impl& s = *impl_;
+  if (q.size() != s.n() || dq.size() != s.n() || ddq.size() != s.n()) {
+    throw SimError("setpoint: expected " + std::to_string(s.n()) + " joints, got " + std::to_string(q.size()) + ", " +
+                   std::to_string(dq.size()) + ", " + std::to_string(ddq.size()));
+  }
+  if (!q.allFinite() || !dq.allFinite() || !ddq.allFinite()) throw SimError("setpoint: a value is not finite");
+  s.trajectory.reset();
+  s.q_hold = q;
+  s.dq_hold = dq;
+  s.ddq_hold = ddq;
 }
 
 bool Simulation::trajectory_active() const { return impl_->trajectory.has_value(); }

@@ -89,6 +89,10 @@ class Simulation {
   CommandResult command_gripper(double width_m);
   /// Stops the running trajectory and holds the current posture.
   void hold();
+  /// An external controller's setpoint (rad, rad/s, rad/s^2), tracked until the next one: the
+  /// path for a controller that interpolates itself (cavla_bridge's ControllerEndpoint). Replaces
+  /// a running trajectory. Throws SimError on a size mismatch or a non-finite value.
+  void command_setpoint(const Eigen::VectorXd& q, const Eigen::VectorXd& dq, const Eigen::VectorXd& ddq);
   /// Whether a trajectory is running (not yet at its last sample).
   bool trajectory_active() const;
   /// The gripper's target width now (m).
