@@ -61,6 +61,8 @@ if [ "$status" -eq 0 ] || [ -d "$build" ]; then
   ctest_args=(--output-on-failure)
   [ "$slow" -eq 1 ] || ctest_args+=(-LE slow)
   rm -rf "$build"/*/test_results
+  # Shared-memory ports and segments left by killed DDS processes (the bridge's tests kill peers).
+  if command -v fastdds >/dev/null 2>&1; then fastdds shm clean >/dev/null 2>&1 || true; fi
   # Test what was built (under --sanitize, the libtorch packages were not).
   built=()
   for d in "$build"/*/; do

@@ -24,6 +24,118 @@
       </rtps>
     </participant>
 
+    <!-- DDS Security (PKI-DH, signed governance and permissions, AES-GCM) with the files of
+         `./scripts/make_dds_certs.sh runs/dds_certs policy controller`, relative to the working
+         directory: `--profile cavla_secure_policy` or `cavla_secure_controller` on any verb. -->
+    <participant profile_name="cavla_secure_policy">
+      <rtps>
+        <builtin>
+          <discovery_config>
+            <leaseDuration>
+              <sec>3</sec>
+            </leaseDuration>
+            <leaseAnnouncement>
+              <sec>1</sec>
+            </leaseAnnouncement>
+          </discovery_config>
+        </builtin>
+        <propertiesPolicy>
+          <properties>
+            <property>
+              <name>dds.sec.auth.plugin</name>
+              <value>builtin.PKI-DH</value>
+            </property>
+            <property>
+              <name>dds.sec.auth.builtin.PKI-DH.identity_ca</name>
+              <value>file://runs/dds_certs/ca_cert.pem</value>
+            </property>
+            <property>
+              <name>dds.sec.auth.builtin.PKI-DH.identity_certificate</name>
+              <value>file://runs/dds_certs/policy_cert.pem</value>
+            </property>
+            <property>
+              <name>dds.sec.auth.builtin.PKI-DH.private_key</name>
+              <value>file://runs/dds_certs/policy_key.pem</value>
+            </property>
+            <property>
+              <name>dds.sec.access.plugin</name>
+              <value>builtin.Access-Permissions</value>
+            </property>
+            <property>
+              <name>dds.sec.access.builtin.Access-Permissions.permissions_ca</name>
+              <value>file://runs/dds_certs/ca_cert.pem</value>
+            </property>
+            <property>
+              <name>dds.sec.access.builtin.Access-Permissions.governance</name>
+              <value>file://runs/dds_certs/governance.smime</value>
+            </property>
+            <property>
+              <name>dds.sec.access.builtin.Access-Permissions.permissions</name>
+              <value>file://runs/dds_certs/policy_permissions.smime</value>
+            </property>
+            <property>
+              <name>dds.sec.crypto.plugin</name>
+              <value>builtin.AES-GCM-GMAC</value>
+            </property>
+          </properties>
+        </propertiesPolicy>
+      </rtps>
+    </participant>
+    <participant profile_name="cavla_secure_controller">
+      <rtps>
+        <builtin>
+          <discovery_config>
+            <leaseDuration>
+              <sec>3</sec>
+            </leaseDuration>
+            <leaseAnnouncement>
+              <sec>1</sec>
+            </leaseAnnouncement>
+          </discovery_config>
+        </builtin>
+        <propertiesPolicy>
+          <properties>
+            <property>
+              <name>dds.sec.auth.plugin</name>
+              <value>builtin.PKI-DH</value>
+            </property>
+            <property>
+              <name>dds.sec.auth.builtin.PKI-DH.identity_ca</name>
+              <value>file://runs/dds_certs/ca_cert.pem</value>
+            </property>
+            <property>
+              <name>dds.sec.auth.builtin.PKI-DH.identity_certificate</name>
+              <value>file://runs/dds_certs/controller_cert.pem</value>
+            </property>
+            <property>
+              <name>dds.sec.auth.builtin.PKI-DH.private_key</name>
+              <value>file://runs/dds_certs/controller_key.pem</value>
+            </property>
+            <property>
+              <name>dds.sec.access.plugin</name>
+              <value>builtin.Access-Permissions</value>
+            </property>
+            <property>
+              <name>dds.sec.access.builtin.Access-Permissions.permissions_ca</name>
+              <value>file://runs/dds_certs/ca_cert.pem</value>
+            </property>
+            <property>
+              <name>dds.sec.access.builtin.Access-Permissions.governance</name>
+              <value>file://runs/dds_certs/governance.smime</value>
+            </property>
+            <property>
+              <name>dds.sec.access.builtin.Access-Permissions.permissions</name>
+              <value>file://runs/dds_certs/controller_permissions.smime</value>
+            </property>
+            <property>
+              <name>dds.sec.crypto.plugin</name>
+              <value>builtin.AES-GCM-GMAC</value>
+            </property>
+          </properties>
+        </propertiesPolicy>
+      </rtps>
+    </participant>
+
     <!-- Trajectories and gripper commands: every one must arrive, in order. -->
     <data_writer profile_name="cavla_command_writer">
       <times>  <!-- fast recovery of lost samples: heartbeats every 50 ms -->
@@ -39,6 +151,9 @@
         </historyQos>
       </topic>
       <qos>
+        <data_sharing>  <!-- off: segments of killed processes would pile up in /dev/shm -->
+          <kind>OFF</kind>
+        </data_sharing>
         <reliability>
           <kind>RELIABLE</kind>
           <max_blocking_time>
@@ -60,6 +175,9 @@
         </historyQos>
       </topic>
       <qos>
+        <data_sharing>  <!-- off: segments of killed processes would pile up in /dev/shm -->
+          <kind>OFF</kind>
+        </data_sharing>
         <reliability>
           <kind>RELIABLE</kind>
         </reliability>
@@ -86,6 +204,9 @@
         </historyQos>
       </topic>
       <qos>
+        <data_sharing>  <!-- off: segments of killed processes would pile up in /dev/shm -->
+          <kind>OFF</kind>
+        </data_sharing>
         <reliability>
           <kind>RELIABLE</kind>
         </reliability>
@@ -106,6 +227,9 @@
         </historyQos>
       </topic>
       <qos>
+        <data_sharing>  <!-- off: segments of killed processes would pile up in /dev/shm -->
+          <kind>OFF</kind>
+        </data_sharing>
         <reliability>
           <kind>RELIABLE</kind>
         </reliability>
@@ -129,6 +253,9 @@
         </historyQos>
       </topic>
       <qos>
+        <data_sharing>  <!-- off: segments of killed processes would pile up in /dev/shm -->
+          <kind>OFF</kind>
+        </data_sharing>
         <reliability>
           <kind>BEST_EFFORT</kind>
         </reliability>
@@ -146,6 +273,9 @@
         </historyQos>
       </topic>
       <qos>
+        <data_sharing>  <!-- off: segments of killed processes would pile up in /dev/shm -->
+          <kind>OFF</kind>
+        </data_sharing>
         <reliability>
           <kind>BEST_EFFORT</kind>
         </reliability>

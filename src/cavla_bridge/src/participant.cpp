@@ -128,8 +128,9 @@ Participant::Participant(const BridgeOptions& options) : impl_(std::make_unique<
   load_profiles(options.profiles_path);
   auto* factory = dds::DomainParticipantFactory::get_instance();
   dds::DomainParticipantQos qos;
-  if (factory->get_participant_qos_from_profile("cavla_participant", qos) != ReturnCode_t::RETCODE_OK) {
-    throw BridgeError("DDS profiles: '" + options.profiles_path + "' has no participant profile 'cavla_participant'");
+  if (factory->get_participant_qos_from_profile(options.participant_profile, qos) != ReturnCode_t::RETCODE_OK) {
+    throw BridgeError("DDS profiles: '" + options.profiles_path + "' has no participant profile '" +
+                      options.participant_profile + "'");
   }
   qos.name(options.participant_name);
   set_transports(qos, options);

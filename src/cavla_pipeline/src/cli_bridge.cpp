@@ -24,12 +24,15 @@ std::atomic<bool> interrupted{false};
 
 struct CommonDds {
   int domain = 0;
-  std::string profiles = "configs/dds/profiles.xml", transport = "profile", secure, identity = "policy";
+  std::string profiles = "configs/dds/profiles.xml", transport = "profile", secure, identity = "policy",
+              profile = "cavla_participant";
   void add(CLI::App* app) {
     app->add_option("--secure", secure,
                     "DDS Security: a directory from scripts/make_dds_certs.sh (PKI-DH, signed access control, "
                     "AES-GCM)");
     app->add_option("--identity", identity, "Participant name of the certificate in --secure")->capture_default_str();
+    app->add_option("--profile", profile, "Participant profile of the XML (cavla_secure_policy: DDS Security)")
+        ->capture_default_str();
     app->add_option("--domain", domain, "DDS domain id")->capture_default_str()->check(CLI::Range(0, 232));
     app->add_option("--profiles", profiles, "Fast DDS XML profiles")->capture_default_str();
     app->add_option("--transport", transport, "profile (SHM + UDP), shm or udp")
@@ -42,6 +45,7 @@ struct CommonDds {
     b.profiles_path = profiles;
     b.transport = transport_from_string(transport);
     b.participant_name = name;
+    b.participant_profile = profile;
     if (!secure.empty()) b.security = SecurityFiles::from_directory(secure, identity);
     return b;
   }

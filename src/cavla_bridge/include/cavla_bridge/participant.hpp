@@ -52,6 +52,9 @@ struct BridgeOptions {
   int domain_id = 0;                                       ///< DDS domain, 0..232
   std::string profiles_path = "configs/dds/profiles.xml";  ///< loaded before any default is read
   std::string participant_name = "cavla";
+  /// The participant profile of the XML: "cavla_participant", or "cavla_secure_policy" /
+  /// "cavla_secure_controller" for DDS Security with the files in runs/dds_certs.
+  std::string participant_profile = "cavla_participant";
   Transport transport = Transport::kProfile;
   /// Drop this percentage of DATA, DATA_FRAG, HEARTBEAT and ACKNACK messages (Fast DDS's test
   /// UDP transport; implies UDP). For fault tests.
