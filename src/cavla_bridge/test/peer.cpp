@@ -6,6 +6,8 @@
 //   cavla_bridge_peer listen --domain D --seconds S --expect N [--drop P]
 //       prints "ready", "matched" once a writer matched, then the header stamp (s) of every
 //       JointTrajectory, one per line, until N arrived
+//   cavla_bridge_peer mirror --domain D --seconds S
+//       republishes every message type arriving on mirror/<name> on mirror/<name>/back
 //   cavla_bridge_peer cameras --domain D --seconds S [--transport T]
 //       publishes 640x480 RGB and 128x128 depth of camera "agentview" at 30 Hz; prints "sent N"
 //   cavla_bridge_peer stream --domain D --seconds S
@@ -18,7 +20,12 @@
 #include <string>
 #include <thread>
 
+#include <control_msgs/msg/GripperCommandPubSubTypes.h>
+#include <sensor_msgs/msg/CameraInfoPubSubTypes.h>
+#include <sensor_msgs/msg/ImagePubSubTypes.h>
+#include <sensor_msgs/msg/JointStatePubSubTypes.h>
 #include <trajectory_msgs/msg/JointTrajectoryPubSubTypes.h>
+#include <trajectory_msgs/msg/MultiDOFJointTrajectoryPubSubTypes.h>
 
 #include "bridge_test_util.hpp"
 #include "dds.hpp"
@@ -130,6 +137,36 @@ int main(int argc, char** argv) {
       publisher.publish(t, 50);
       std::this_thread::sleep_for(std::chrono::milliseconds(50));
     }
+    return 0;
+  }
+  if (mode == "mirror") {  // every message type back on <topic>/back, as it came
+    auto& impl = participant.impl();
+    std::vector<std::unique_ptr<cavla::dds::DataReaderListener>> listeners;
+    std::vector<cavla::dds::DataReader*> readers;
+    std::mutex m;
+    auto mirror = [&](auto type_tag, const std::string& topic) {
+      using PubSub = typename decltype(type_tag)::first_type;
+      using Msg = typename decltype(type_tag)::second_type;
+      cavla::dds::DataWriter* back = impl.writer(impl.topic<PubSub>(topic + "/back"), cavla::kCommandWriter);
+      listeners.push_back(std::make_unique<cavla::TakeAll<Msg>>([back, &m](Msg& msg, const cavla::dds::SampleInfo&) {
+        const std::lock_guard<std::mutex> lock(m);
+        back->write(&msg);
+      }));
+      readers.push_back(impl.reader(impl.topic<PubSub>(topic), cavla::kCommandReader, listeners.back().get()));
+    };
+    mirror(std::pair<trajectory_msgs::msg::JointTrajectoryPubSubType, trajectory_msgs::msg::JointTrajectory>{},
+           "mirror/joint_trajectory");
+    mirror(std::pair<trajectory_msgs::msg::MultiDOFJointTrajectoryPubSubType,
+                     trajectory_msgs::msg::MultiDOFJointTrajectory>{},
+           "mirror/cartesian_trajectory");
+    mirror(std::pair<sensor_msgs::msg::JointStatePubSubType, sensor_msgs::msg::JointState>{}, "mirror/joint_states");
+    mirror(std::pair<sensor_msgs::msg::ImagePubSubType, sensor_msgs::msg::Image>{}, "mirror/image");
+    mirror(std::pair<sensor_msgs::msg::CameraInfoPubSubType, sensor_msgs::msg::CameraInfo>{}, "mirror/camera_info");
+    mirror(std::pair<control_msgs::msg::GripperCommandPubSubType, control_msgs::msg::GripperCommand>{},
+           "mirror/gripper_command");
+    std::cout << "ready" << std::endl;
+    while (elapsed() < seconds) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    for (auto* r : readers) impl.remove(r);
     return 0;
   }
   if (mode == "cameras") {  // 640x480 RGB (900 KB) and 128x128 float depth (64 KB) at 30 Hz

@@ -10,7 +10,12 @@
 #include <thread>
 #include <vector>
 
+#include <control_msgs/msg/GripperCommandPubSubTypes.h>
+#include <sensor_msgs/msg/CameraInfoPubSubTypes.h>
+#include <sensor_msgs/msg/ImagePubSubTypes.h>
+#include <sensor_msgs/msg/JointStatePubSubTypes.h>
 #include <trajectory_msgs/msg/JointTrajectoryPubSubTypes.h>
+#include <trajectory_msgs/msg/MultiDOFJointTrajectoryPubSubTypes.h>
 
 #include "bridge_test_util.hpp"
 #include "convert.hpp"
@@ -45,6 +50,100 @@ bool eventually(const std::function<bool()>& f, double timeout_s) {
 }
 
 }  // namespace
+
+/// Sends `msgs` to the mirror peer on `topic` and returns what came back, in order.
+template <class PubSub, class Msg>
+std::vector<Msg> through_peer(cavla::Participant& participant, const std::string& topic, std::vector<Msg> msgs) {
+  auto& impl = participant.impl();
+  std::mutex m;
+  std::vector<Msg> back;
+  cavla::TakeAll<Msg> listener([&](Msg& msg, const cavla::dds::SampleInfo&) {
+    const std::lock_guard<std::mutex> lock(m);
+    back.push_back(msg);
+  });
+  cavla::dds::DataReader* reader = impl.reader(impl.topic<PubSub>(topic + "/back"), cavla::kCommandReader, &listener);
+  cavla::dds::DataWriter* writer = impl.writer(impl.topic<PubSub>(topic), cavla::kCommandWriter);
+  const bool matched = eventually(
+      [&] { return cavla::matched_subscriptions(writer) >= 1 && cavla::matched_publications(reader) >= 1; }, 20);
+  EXPECT_TRUE(matched) << topic;
+  for (Msg& msg : msgs) {
+    EXPECT_TRUE(writer->write(&msg));
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));  // keep-last 10: stay within the history
+  }
+  eventually(
+      [&] {
+        const std::lock_guard<std::mutex> lock(m);
+        return back.size() >= msgs.size();
+      },
+      10);
+  impl.remove(writer);
+  impl.remove(reader);
+  const std::lock_guard<std::mutex> lock(m);
+  return back;
+}
+
+TEST(TwoProcesses, EveryMessageTypeRoundTripsThroughAnotherProcessFieldByField) {
+  Peer mirror({"mirror", "--domain", domain(), "--seconds", "60"});
+  ASSERT_EQ(mirror.line(), "ready");
+  cavla::Participant participant(cavla::test::bridge_options("round_trip"));
+
+  cavla::Trajectory t;
+  t.joint_names = cavla::test::panda_options().joint_names;
+  for (int k = 0; k < 1000; ++k) {
+    cavla::TrajectorySample x;
+    x.t_s = 0.001 * k;
+    x.q = cavla::test::home() * (1.0 + 1e-4 * k);
+    x.dq = Eigen::VectorXd::Constant(7, 1e-3 * k);
+    x.ddq = Eigen::VectorXd::Constant(7, -0.25);
+    x.X_BE.translation() = Eigen::Vector3d(0.4, 0.1 * x.t_s, 0.3);
+    t.samples.push_back(x);
+  }
+  std::vector<trajectory_msgs::msg::JointTrajectory> trajectories = {
+      trajectory_msgs::msg::JointTrajectory{}, cavla::convert::to_msg(t, 1, 3.5)};  // empty, 1000 x 7
+  trajectories[1].points()[7].effort({1.0, -2.0});
+  EXPECT_EQ((through_peer<trajectory_msgs::msg::JointTrajectoryPubSubType>(participant, "mirror/joint_trajectory",
+                                                                           trajectories)),
+            trajectories);
+
+  std::vector<trajectory_msgs::msg::MultiDOFJointTrajectory> cartesian = {
+      trajectory_msgs::msg::MultiDOFJointTrajectory{}, cavla::convert::to_cartesian_msg(t, 10, "tcp")};
+  EXPECT_EQ((through_peer<trajectory_msgs::msg::MultiDOFJointTrajectoryPubSubType>(
+                participant, "mirror/cartesian_trajectory", cartesian)),
+            cartesian);
+
+  cavla::RobotState state;
+  state.stamp_s = 12.25;
+  state.q = cavla::test::home();
+  state.dq = Eigen::VectorXd::LinSpaced(7, -0.3, 0.3);
+  std::vector<sensor_msgs::msg::JointState> states = {sensor_msgs::msg::JointState{},
+                                                      cavla::convert::to_msg(state, t.joint_names)};
+  states[1].effort({0.5, 0.25, 0, 0, 0, 0, 1});
+  EXPECT_EQ((through_peer<sensor_msgs::msg::JointStatePubSubType>(participant, "mirror/joint_states", states)), states);
+
+  cavla::RgbdFrame f;
+  f.camera = "agentview";
+  f.stamp_s = 1.0;
+  f.rgb = cavla::Image<std::uint8_t>(640, 480, 3);
+  for (std::size_t i = 0; i < f.rgb.data.size(); ++i) f.rgb.data[i] = static_cast<std::uint8_t>(i * 7);
+  f.depth = cavla::Image<float>(128, 128, 1, 0.6f);
+  std::vector<sensor_msgs::msg::Image> images = {sensor_msgs::msg::Image{}, cavla::convert::color_msg(f),
+                                                 cavla::convert::depth_msg(f, cavla::DepthEncoding::k32FC1),
+                                                 cavla::convert::depth_msg(f, cavla::DepthEncoding::k16UC1)};
+  EXPECT_EQ((through_peer<sensor_msgs::msg::ImagePubSubType>(participant, "mirror/image", images)), images);
+
+  std::vector<sensor_msgs::msg::CameraInfo> infos = {
+      cavla::convert::to_msg(cavla::CameraModel::from_fovy("eye_in_hand", 128, 128, 75.0), 2.0)};
+  infos[0].roi().do_rectify(true);
+  infos[0].binning_x(2);
+  EXPECT_EQ((through_peer<sensor_msgs::msg::CameraInfoPubSubType>(participant, "mirror/camera_info", infos)), infos);
+
+  std::vector<control_msgs::msg::GripperCommand> grippers(2);
+  grippers[1].position(0.021);
+  grippers[1].max_effort(40.0);
+  EXPECT_EQ(
+      (through_peer<control_msgs::msg::GripperCommandPubSubType>(participant, "mirror/gripper_command", grippers)),
+      grippers);
+}
 
 TEST(TwoProcesses, DiscoverySeesExactlyTheRos2TopicAndTypeNames) {
   Peer controller({"controller", "--domain", domain(), "--seconds", "20"});
