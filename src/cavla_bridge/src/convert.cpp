@@ -72,33 +72,31 @@ trajectory_msgs::msg::JointTrajectory to_msg(const Trajectory& trajectory, int s
 
 void fill_msg(const Trajectory& trajectory, int stride, double stamp_s, trajectory_msgs::msg::JointTrajectory& msg) {
   if (stride < 1) throw BridgeError("trajectory stride must be >= 1, got " + std::to_string(stride));
-  // Checks what the message carries (times, sizes, finite joint values), not the Cartesian poses
-  // that Trajectory::validate also checks: this runs on every publish.
+  msg.header().stamp(to_time(stamp_s));
+  msg.header().frame_id().clear();
+  if (msg.joint_names() != trajectory.joint_names) msg.joint_names(trajectory.joint_names);
+  // One pass: each published sample is checked (times, sizes, finite joint values; not the
+  // Cartesian poses Trajectory::validate also checks) as it is copied. This runs on every publish.
   const std::vector<std::size_t> indices = trajectory.point_indices(stride);
   const auto n = static_cast<Eigen::Index>(trajectory.joint_names.size());
+  msg.points().resize(indices.size());
   double previous = -1.0;
-  for (const std::size_t i : indices) {
-    const TrajectorySample& s = trajectory.samples[i];
+  for (std::size_t k = 0; k < indices.size(); ++k) {
+    const TrajectorySample& s = trajectory.samples[indices[k]];
     const bool sizes = s.q.size() == n && s.dq.size() == n && s.ddq.size() == n;
     if (!sizes || !std::isfinite(s.t_s) || s.t_s <= previous || !s.q.allFinite() || !s.dq.allFinite() ||
         !s.ddq.allFinite()) {
+      msg.points().clear();
       throw BridgeError(
-          "cannot publish the trajectory: sample " + std::to_string(i) +
+          "cannot publish the trajectory: sample " + std::to_string(indices[k]) +
           (sizes ? " has a non-finite value or a time that does not increase"
                  : " has " + std::to_string(s.q.size()) + " positions for " + std::to_string(n) + " joint names"));
     }
     previous = s.t_s;
-  }
-  msg.header().stamp(to_time(stamp_s));
-  msg.header().frame_id().clear();
-  if (msg.joint_names() != trajectory.joint_names) msg.joint_names(trajectory.joint_names);
-  msg.points().resize(indices.size());
-  for (std::size_t k = 0; k < indices.size(); ++k) {  // straight into the message: one copy
-    const TrajectorySample& s = trajectory.samples[indices[k]];
     auto& p = msg.points()[k];
-    p.positions().assign(s.q.data(), s.q.data() + s.q.size());
-    p.velocities().assign(s.dq.data(), s.dq.data() + s.dq.size());
-    p.accelerations().assign(s.ddq.data(), s.ddq.data() + s.ddq.size());
+    p.positions().assign(s.q.data(), s.q.data() + n);
+    p.velocities().assign(s.dq.data(), s.dq.data() + n);
+    p.accelerations().assign(s.ddq.data(), s.ddq.data() + n);
     p.effort().clear();
     p.time_from_start(to_duration(s.t_s));
   }

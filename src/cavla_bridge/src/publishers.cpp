@@ -26,8 +26,10 @@ struct Writer {
   Writer(const Writer&) = delete;
   Writer& operator=(const Writer&) = delete;
   template <class Msg>
-  void write(Msg& msg, const std::string& what) {
-    if (!w->write(&msg)) throw BridgeError("could not publish " + what + " on '" + w->get_topic()->get_name() + "'");
+  void write(Msg& msg, const char* what) {
+    if (!w->write(&msg)) {
+      throw BridgeError(std::string("could not publish ") + what + " on '" + w->get_topic()->get_name() + "'");
+    }
   }
 };
 
