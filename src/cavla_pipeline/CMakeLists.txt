@@ -6,6 +6,7 @@ find_package(cavla_waypoints REQUIRED)
 find_package(cavla_sim REQUIRED)
 find_package(cavla_depth REQUIRED)
 find_package(cavla_bridge REQUIRED)
+find_package(cavla_roi REQUIRED)
 # The encoder (libtorch) is absent in sanitizer builds; `bench depth` then says so.
 find_package(cavla_depth_encoder QUIET)
 find_package(CLI11 REQUIRED)
@@ -21,6 +22,7 @@ add_executable(cavla
   src/cli_depth.cpp
   src/cli_episode.cpp
   src/cli_replay.cpp
+  src/cli_roi.cpp
   src/cli_serve.cpp
   src/cli_sim.cpp
   src/cli_task.cpp
@@ -29,7 +31,7 @@ add_executable(cavla
   src/progress.cpp)
 cavla_target_defaults(cavla)
 target_compile_definitions(cavla PRIVATE CAVLA_BUILD_TYPE="${CMAKE_BUILD_TYPE}")
-target_link_libraries(cavla PRIVATE cavla_common::cavla_common cavla_waypoints::cavla_waypoints cavla_sim::cavla_sim cavla_depth::cavla_depth cavla_bridge::cavla_bridge CLI11::CLI11 opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio)
+target_link_libraries(cavla PRIVATE cavla_common::cavla_common cavla_waypoints::cavla_waypoints cavla_sim::cavla_sim cavla_depth::cavla_depth cavla_bridge::cavla_bridge cavla_roi::cavla_roi CLI11::CLI11 opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio)
 target_include_directories(cavla SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 if(cavla_depth_encoder_FOUND)
   # No libtorch header is compiled here: DepthEncoder keeps torch behind a pimpl.

@@ -12,6 +12,7 @@
   <depend>cavla_sim</depend>
   <depend>cavla_depth</depend>
   <depend>cavla_bridge</depend>
+  <depend>cavla_roi</depend>
   <depend>cli11</depend>
   <depend>opencv</depend>
   <test_depend>gtest</test_depend>

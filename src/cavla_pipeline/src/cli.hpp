@@ -21,6 +21,8 @@ void add_sim_serve_verb(CLI::App& sim);    // cli_serve.cpp (sim serve, over cav
 void add_depth_verbs(CLI::App& app);       // cli_depth.cpp
 void add_bridge_verbs(CLI::App& app);      // cli_bridge.cpp (and bench bridge)
 void add_bridge_bench_verb(CLI::App& bench);
+void add_roi_verbs(CLI::App& app);  // cli_roi.cpp (and bench roi)
+void add_roi_bench_verb(CLI::App& bench);
 /// bench depth: cli_bench_depth.cpp when the PointNet encoder was built, else an error (cli_depth.cpp).
 void add_depth_bench_verb(CLI::App& bench);
 

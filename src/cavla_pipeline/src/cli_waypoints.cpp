@@ -430,6 +430,7 @@ void add_bench_verbs(CLI::App& app) {
   add_sim_bench_verb(*bench);
   add_depth_bench_verb(*bench);
   add_bridge_bench_verb(*bench);
+  add_roi_bench_verb(*bench);
 }
 
 }  // namespace cavla::cli

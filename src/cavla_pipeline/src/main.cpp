@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
   cavla::cli::add_replay_verbs(app);
   cavla::cli::add_sim_verbs(app);
   cavla::cli::add_bridge_verbs(app);
+  cavla::cli::add_roi_verbs(app);
   cavla::cli::add_depth_verbs(app);
   app.parse_complete_callback([&] { cavla::set_log_level(log_level); });
   try {

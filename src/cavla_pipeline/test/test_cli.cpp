@@ -397,3 +397,20 @@ TEST(CavlaCli, BridgeVerbsSayWhatIsMissing) {
                             "/dds/profiles.xml --robot " + std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml");
   EXPECT_EQ(send.exit_code, 1);  // an HDF5 file is not a trajectory CSV
 }
+
+TEST(CavlaCli, RoiEntitiesReadsATaskOrAnInstruction) {
+  const CliRun task =
+      cavla("roi entities --lexicon " + std::string(CAVLA_CONFIG_DIR) + "/lexicon.yaml --bddl " + kKetchup);
+  ASSERT_EQ(task.exit_code, 0) << task.err;
+  const auto j = nlohmann::json::parse(task.out);
+  EXPECT_EQ(j["objects"][0]["instance"], "ketchup_1");
+  EXPECT_EQ(j["locations"][0]["instance"], "basket_1");
+  const CliRun text = cavla("roi entities --lexicon " + std::string(CAVLA_CONFIG_DIR) +
+                            "/lexicon.yaml --instruction 'put the soda in the green area' --vocabulary "
+                            "soda_can_1,green_area_1,sugar_box_1");
+  ASSERT_EQ(text.exit_code, 0) << text.err;
+  const auto k = nlohmann::json::parse(text.out);
+  EXPECT_EQ(k["objects"][0]["instance"], "soda_can_1");
+  EXPECT_EQ(k["locations"][0]["instance"], "green_area_1");
+  EXPECT_NE(cavla("roi entities --lexicon " + std::string(CAVLA_CONFIG_DIR) + "/lexicon.yaml").exit_code, 0);
+}
