@@ -4,18 +4,26 @@ project(cavla_roi VERSION 0.1.0 LANGUAGES CXX)
 find_package(cavla_common REQUIRED)
 find_package(Eigen3 REQUIRED NO_MODULE)
 find_package(nlohmann_json REQUIRED)
+find_package(cavla_depth REQUIRED)
+find_package(cavla_waypoints REQUIRED)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 include(GNUInstallDirs)
 set(CMAKE_INSTALL_RPATH_USE_LINK_PATH ON)
 
 # No libtorch: masks are computed, seen and tested on their own (the pooling is in the model).
-cavla_add_library(cavla_roi src/entities.cpp)
-target_link_libraries(cavla_roi PUBLIC cavla_common::cavla_common Eigen3::Eigen nlohmann_json::nlohmann_json)
+cavla_add_library(cavla_roi src/entities.cpp src/masks.cpp src/detectors.cpp)
+target_link_libraries(cavla_roi PUBLIC cavla_common::cavla_common Eigen3::Eigen nlohmann_json::nlohmann_json
+  PRIVATE cavla_depth::cavla_depth cavla_waypoints::cavla_waypoints opencv_core opencv_imgproc opencv_imgcodecs)
+target_include_directories(cavla_roi SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 
 include(CTest)
 if(BUILD_TESTING)
-  cavla_add_tests(cavla_roi_tests LINK cavla_roi SOURCES test/test_entities.cpp)
+  find_package(cavla_sim REQUIRED)
+  cavla_add_tests(cavla_roi_tests LINK cavla_roi cavla_sim::cavla_sim cavla_waypoints::cavla_waypoints opencv_core
+    opencv_imgcodecs SOURCES test/test_entities.cpp test/test_masks.cpp)
+  target_include_directories(cavla_roi_tests SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
   target_compile_definitions(cavla_roi_tests PRIVATE
     CAVLA_SHARED_BDDL_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../../shared/examples/libero_bddl")
 endif()
 
-cavla_install_library(cavla_roi DEPENDENCIES cavla_common Eigen3 nlohmann_json)
+cavla_install_library(cavla_roi DEPENDENCIES cavla_common Eigen3 nlohmann_json cavla_depth cavla_waypoints)

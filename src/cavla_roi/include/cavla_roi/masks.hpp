@@ -1,0 +1,57 @@
+#pragma once
+/// @file masks.hpp
+/// Binary masks, the ROI mask M (entity masks and the gripper's, dilated) and its per-patch
+/// weights on the vision encoder's token grid: what Pool(v, M) reads.
+///
+/// @code
+///   cavla::RoiOptions options;                        // dilation 4 px, 8 x 8 patches
+///   const cavla::RoiMask roi = cavla::make_roi_mask(128, 128, {&ketchup, &basket, &gripper}, options);
+///   // roi.patch_weights: 8 x 8 in [0, 1]; roi.coverage says when it is empty or everything
+/// @endcode
+
+#include <Eigen/Core>
+#include <cavla_common/types.hpp>
+#include <string>
+#include <vector>
+
+namespace cavla {
+
+/// H x W, 1 inside and 0 outside.
+using Mask = Image<std::uint8_t>;
+
+struct RoiOptions {
+  int dilation_px = 4;  ///< grows the union by this many pixels (a square structuring element)
+  int grid_rows = 8;    ///< the vision encoder's patch grid
+  int grid_cols = 8;
+};
+
+enum class RoiCoverage {
+  kPartial,  ///< some of the image
+  kEmpty,    ///< nothing was found: the mask is the whole image, and a warning says so
+  kFull,     ///< the found parts cover the whole image
+};
+const char* to_string(RoiCoverage c);
+
+struct RoiMask {
+  Mask mask;                      ///< H x W
+  Eigen::MatrixXf patch_weights;  ///< grid_rows x grid_cols: the covered share of each patch
+  RoiCoverage coverage = RoiCoverage::kPartial;
+  double fraction = 0.0;  ///< covered share of the image
+  std::vector<std::string> warnings;
+};
+
+/// The union of `parts` (each width x height; null entries are skipped), dilated, with its
+/// patch weights. Throws RoiError naming both sizes when a part has another size, or on bad
+/// options.
+RoiMask make_roi_mask(int width, int height, const std::vector<const Mask*>& parts, const RoiOptions& options = {});
+
+/// The covered share of each cell of a rows x cols grid (cells split the image evenly).
+Eigen::MatrixXf patch_weights(const Mask& mask, int rows, int cols);
+
+/// Intersection over union; 1 when both are empty. Throws RoiError on a size mismatch.
+double iou(const Mask& a, const Mask& b);
+
+/// Pixels set in `m`.
+std::size_t count(const Mask& m);
+
+}  // namespace cavla

@@ -1,0 +1,136 @@
+#include <gtest/gtest.h>
+
+#include <cavla_common/task.hpp>
+#include <cavla_roi/detectors.hpp>
+#include <cavla_roi/masks.hpp>
+#include <cavla_sim/evaluation.hpp>
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+cavla::Mask square(int w, int h, int u0, int v0, int size) {
+  cavla::Mask m(w, h, 1, 0);
+  for (int v = v0; v < v0 + size; ++v) {
+    for (int u = u0; u < u0 + size; ++u) m.at(v, u) = 1;
+  }
+  return m;
+}
+
+}  // namespace
+
+TEST(RoiMask, IsTheDilatedUnionWithTheCoveredShareOfEachPatch) {
+  const cavla::Mask a = square(64, 64, 0, 0, 16), b = square(64, 64, 40, 40, 8);
+  cavla::RoiOptions o;
+  o.dilation_px = 0;
+  o.grid_rows = o.grid_cols = 4;  // 16 x 16 patches
+  const cavla::RoiMask r = cavla::make_roi_mask(64, 64, {&a, nullptr, &b}, o);
+  EXPECT_EQ(r.coverage, cavla::RoiCoverage::kPartial);
+  EXPECT_EQ(cavla::count(r.mask), 16u * 16u + 8u * 8u);
+  EXPECT_FLOAT_EQ(r.patch_weights(0, 0), 1.0f);
+  EXPECT_FLOAT_EQ(r.patch_weights(2, 2), 0.25f);  // pixels 40..47 of the patch 32..47
+  EXPECT_FLOAT_EQ(r.patch_weights(3, 0), 0.0f);
+  o.dilation_px = 2;
+  const cavla::RoiMask d = cavla::make_roi_mask(64, 64, {&a, &b}, o);
+  EXPECT_EQ(cavla::count(d.mask), 18u * 18u + 12u * 12u);  // clipped at the image border on one side
+  o.grid_rows = 8;                                         // the grid is a parameter
+  EXPECT_EQ(cavla::make_roi_mask(64, 64, {&a}, o).patch_weights.rows(), 8);
+}
+
+TEST(RoiMask, ReportsAnEmptyOrAFullMask) {
+  const cavla::RoiMask empty = cavla::make_roi_mask(32, 32, {});
+  EXPECT_EQ(empty.coverage, cavla::RoiCoverage::kEmpty);
+  EXPECT_EQ(cavla::count(empty.mask), 32u * 32u);  // the whole image, so the rollout still runs
+  ASSERT_EQ(empty.warnings.size(), 1u);
+  const cavla::Mask all = square(32, 32, 0, 0, 32);
+  EXPECT_EQ(cavla::make_roi_mask(32, 32, {&all}).coverage, cavla::RoiCoverage::kFull);
+}
+
+TEST(RoiMask, RefusesAPartOfAnotherSizeNamingBoth) {
+  const cavla::Mask small = square(16, 16, 0, 0, 4);
+  try {
+    cavla::make_roi_mask(32, 24, {&small});
+    FAIL();
+  } catch (const cavla::RoiError& e) {
+    EXPECT_NE(std::string(e.what()).find("16x16"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("32x24"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(cavla::iou(small, square(8, 8, 0, 0, 2)), cavla::RoiError);
+}
+
+TEST(MaskFileDetector, ReadsOnePngPerEntityAndFrameAndRefusesAnotherSize) {
+  const fs::path dir = fs::path(::testing::TempDir()) / ("cavla_masks_" + std::to_string(::getpid()));
+  fs::create_directories(dir / "agentview" / "ketchup_1");
+  cv::Mat png(48, 64, CV_8UC1, cv::Scalar(0));
+  png(cv::Rect(10, 5, 20, 10)).setTo(255);
+  cv::imwrite((dir / "agentview" / "ketchup_1" / "000003.png").string(), png);
+  cavla::MaskFileDetector detector((dir / "{camera}" / "{instance}" / "{frame}.png").string());
+  detector.set_frame(3);
+  cavla::RgbdFrame frame;
+  frame.camera = "agentview";
+  const cavla::CameraModel camera = cavla::CameraModel::from_fovy("agentview", 64, 48, 45.0);
+  const cavla::Detections d = detector.detect(frame, camera, {"ketchup_1", "basket_1"});
+  ASSERT_EQ(d.found.size(), 1u);
+  EXPECT_EQ(d.found[0].pixels, 200u);
+  EXPECT_EQ(d.missing, std::vector<std::string>{"basket_1"});
+  const cavla::CameraModel other = cavla::CameraModel::from_fovy("agentview", 128, 128, 45.0);
+  try {
+    detector.detect(frame, other, {"ketchup_1"});
+    FAIL();
+  } catch (const cavla::RoiError& e) {
+    EXPECT_NE(std::string(e.what()).find("64x48"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("128x128"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Detectors, SegmentationFindsTheTaskObjectsAndKinematicsFindsTheGripper) {
+  const auto suite = cavla::Suite::load(CAVLA_CONFIG_DIR "/suites/tabletop10.yaml");
+  const cavla::BenchSetup setup = cavla::BenchSetup::load(suite);
+  const cavla::TaskSpec task = cavla::load_bddl(suite.task("pick_soda_can_green").bddl_path);
+  // The hand 25 cm above the table in front of the static camera, fingers down.
+  Eigen::Isometry3d X_BE = setup.robot.forward_kinematics(setup.robot.rest_posture());
+  X_BE.translation() = Eigen::Vector3d(0.45, 0.05, 0.25);
+  const cavla::IkResult ik = setup.robot.inverse_kinematics(X_BE, setup.robot.rest_posture());
+  ASSERT_EQ(ik.status, cavla::IkStatus::kSolved);
+  cavla::Simulation sim(cavla::build_scene(task, setup.catalog, setup.cameras, 3, &setup.robot), setup.robot, ik.q);
+  cavla::SegmentationDetector detector(sim.segment_names());
+  const auto& names = sim.segment_names();
+  for (const std::string camera : {"agentview", "eye_in_hand"}) {
+    SCOPED_TRACE(camera);
+    const cavla::RgbdFrame frame = sim.render(camera, 128, 128);
+    const cavla::CameraModel model = sim.camera_model(camera, 128, 128);
+    const cavla::Detections d = detector.detect(frame, model, {"soda_can_1", "green_area_1", "no_such_thing"});
+    EXPECT_EQ(d.missing.back(), "no_such_thing");
+    if (camera == std::string("agentview")) {
+      EXPECT_EQ(d.found.size(), 2u);
+    }
+    // The gripper from forward kinematics against the rendered hand and fingers.
+    const cavla::Mask fk = cavla::gripper_mask(setup.robot, ik.q, model);
+    cavla::Mask truth(128, 128, 1, 0);
+    for (std::size_t i = 0; i < truth.data.size(); ++i) {
+      const int id = frame.segmentation->data[i];
+      if (id < 0) continue;
+      const std::string& n = names[static_cast<std::size_t>(id)];
+      truth.data[i] = (n == "panda_hand" || n == "panda_leftfinger" || n == "panda_rightfinger") ? 1 : 0;
+    }
+    // The capsules know nothing of occlusion (the wrist hides the hand's top from this side), so
+    // the mask from kinematics must contain what is seen rather than equal it.
+    std::size_t seen_and_covered = 0;
+    for (std::size_t i = 0; i < truth.data.size(); ++i) seen_and_covered += (truth.data[i] && fk.data[i]) ? 1 : 0;
+    const double covered =
+        static_cast<double>(seen_and_covered) / static_cast<double>(std::max<std::size_t>(1, cavla::count(truth)));
+    std::printf("%s: the kinematic gripper mask covers %.3f of the rendered gripper (IoU %.3f; %zu and %zu px)\n",
+                camera.c_str(), covered, cavla::iou(fk, truth), cavla::count(fk), cavla::count(truth));
+    ASSERT_GT(cavla::count(truth), 100u);
+    // The ROI pools the static camera's tokens. In the wrist camera the fingers are ~10 cm
+    // away and the capsules of the URDF sit off the rendered fingers (covered: 0.45): not yet used.
+    if (camera == std::string("agentview")) {
+      EXPECT_GE(covered, 0.9);
+      EXPECT_LE(cavla::count(fk), 3 * cavla::count(truth));  // and not much more
+    }
+  }
+  EXPECT_THROW(cavla::gripper_mask(setup.robot, ik.q, sim.camera_model("agentview", 128, 128), {"no_such_link"}),
+               cavla::RoiError);
+}
