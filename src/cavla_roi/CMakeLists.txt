@@ -22,8 +22,6 @@ if(BUILD_TESTING)
   cavla_add_tests(cavla_roi_tests LINK cavla_roi cavla_sim::cavla_sim cavla_waypoints::cavla_waypoints opencv_core
     opencv_imgcodecs SOURCES test/test_entities.cpp test/test_masks.cpp)
   target_include_directories(cavla_roi_tests SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
-  target_compile_definitions(cavla_roi_tests PRIVATE
-    CAVLA_SHARED_BDDL_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../../shared/examples/libero_bddl")
 endif()
 
 cavla_install_library(cavla_roi DEPENDENCIES cavla_common Eigen3 nlohmann_json cavla_depth cavla_waypoints)

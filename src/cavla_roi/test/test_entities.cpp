@@ -52,7 +52,8 @@ std::set<std::string> goal_instances(const cavla::TaskSpec& t) {
 TEST(EntityExtractor, FindsEveryObjectOfInterestOfTheLiberoObjectTasks) {
   Score score;
   int files = 0;
-  for (const auto& f : fs::directory_iterator(CAVLA_SHARED_BDDL_DIR)) {
+  // The 10 LIBERO-Object files of ../shared/examples/libero_bddl, as bundled in the repository.
+  for (const auto& f : fs::directory_iterator(CAVLA_TEST_DATA_DIR "/tasks/libero_object")) {
     if (f.path().extension() != ".bddl") continue;
     ++files;
     const cavla::TaskSpec task = cavla::load_bddl(f.path().string());
