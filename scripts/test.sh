@@ -49,7 +49,10 @@ status=0
 mode=()
 if [ "$sanitize" -eq 1 ]; then
   mode=(--sanitize)
-  export ASAN_OPTIONS="detect_leaks=1:abort_on_error=0"
+  # new_delete_type_mismatch=0: Debian's libfastrtps 2.9.1 deletes its statistics writers through
+  # a base class of another size (inside the library, at every DataWriter deletion).
+  export ASAN_OPTIONS="detect_leaks=1:abort_on_error=0:new_delete_type_mismatch=0"
+  export LSAN_OPTIONS="suppressions=$PWD/scripts/lsan.supp"
   export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
 else
   ./scripts/format.sh --check || status=1

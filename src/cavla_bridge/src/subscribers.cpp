@@ -78,49 +78,32 @@ struct CameraSubscriber::Impl {
   Participant::Impl* p;
   std::string camera;
   mutable std::mutex mutex;
-  // The newest few of each stream, matched by stamp.
-  std::map<double, Image<std::uint8_t>> colors;
-  std::map<double, Image<float>> depths;
-  std::optional<CameraModel> model;
+  // The newest few messages of each stream by stamp, as they came: converting is left to
+  // latest(), so that the DDS thread only moves a buffer (a 900 KB image at 30 Hz).
+  std::map<double, sensor_msgs::msg::Image> colors, depths;
+  std::optional<sensor_msgs::msg::CameraInfo> info_msg;
   std::size_t n_color = 0, n_depth = 0;
   static constexpr std::size_t kKeep = 5;
 
-  template <class T>
-  static void keep_newest(std::map<double, T>& m) {
+  static void keep(std::map<double, sensor_msgs::msg::Image>& m, sensor_msgs::msg::Image& msg) {
+    const double stamp = convert::from_time(msg.header().stamp());
+    m[stamp] = std::move(msg);
     while (m.size() > kKeep) m.erase(m.begin());
   }
-  TakeAll<sensor_msgs::msg::Image> color_listener{[this](const sensor_msgs::msg::Image& m, const dds::SampleInfo&) {
-    try {
-      auto im = convert::rgb_from_msg(m);
-      const std::lock_guard<std::mutex> lock(mutex);
-      colors[convert::from_time(m.header().stamp())] = std::move(im);
-      keep_newest(colors);
-      ++n_color;
-    } catch (const BridgeError& e) {
-      logger()->warn("camera '{}': colour image dropped: {}", camera, e.what());
-    }
+  TakeAll<sensor_msgs::msg::Image> color_listener{[this](sensor_msgs::msg::Image& m, const dds::SampleInfo&) {
+    const std::lock_guard<std::mutex> lock(mutex);
+    keep(colors, m);
+    ++n_color;
   }};
-  TakeAll<sensor_msgs::msg::Image> depth_listener{[this](const sensor_msgs::msg::Image& m, const dds::SampleInfo&) {
-    try {
-      auto im = convert::depth_from_msg(m);
-      const std::lock_guard<std::mutex> lock(mutex);
-      depths[convert::from_time(m.header().stamp())] = std::move(im);
-      keep_newest(depths);
-      ++n_depth;
-    } catch (const BridgeError& e) {
-      logger()->warn("camera '{}': depth image dropped: {}", camera, e.what());
-    }
+  TakeAll<sensor_msgs::msg::Image> depth_listener{[this](sensor_msgs::msg::Image& m, const dds::SampleInfo&) {
+    const std::lock_guard<std::mutex> lock(mutex);
+    keep(depths, m);
+    ++n_depth;
   }};
-  TakeAll<sensor_msgs::msg::CameraInfo> info_listener{
-      [this](const sensor_msgs::msg::CameraInfo& m, const dds::SampleInfo&) {
-        try {
-          auto c = convert::from_msg(m, camera);
-          const std::lock_guard<std::mutex> lock(mutex);
-          model = std::move(c);
-        } catch (const BridgeError& e) {
-          logger()->warn("camera '{}': camera info dropped: {}", camera, e.what());
-        }
-      }};
+  TakeAll<sensor_msgs::msg::CameraInfo> info_listener{[this](sensor_msgs::msg::CameraInfo& m, const dds::SampleInfo&) {
+    const std::lock_guard<std::mutex> lock(mutex);
+    info_msg = std::move(m);
+  }};
   dds::DataReader *color = nullptr, *depth = nullptr, *info = nullptr;
   Impl(Participant::Impl& impl, std::string name) : p(&impl), camera(std::move(name)) {
     color = impl.reader(impl.topic<sensor_msgs::msg::ImagePubSubType>(Topics::color_image(camera)), kSensorReader,
@@ -142,22 +125,44 @@ CameraSubscriber::CameraSubscriber(Participant& participant, std::string camera)
 CameraSubscriber::~CameraSubscriber() = default;
 
 std::optional<RgbdFrame> CameraSubscriber::latest() const {
-  const std::lock_guard<std::mutex> lock(impl_->mutex);
-  for (auto it = impl_->depths.rbegin(); it != impl_->depths.rend(); ++it) {
-    auto c = impl_->colors.find(it->first);
-    if (c == impl_->colors.end()) continue;
-    RgbdFrame f;
-    f.stamp_s = it->first;
-    f.camera = impl_->camera;
-    f.rgb = c->second;
-    f.depth = it->second;
-    return f;
+  sensor_msgs::msg::Image color, depth;
+  double stamp = 0.0;
+  {
+    const std::lock_guard<std::mutex> lock(impl_->mutex);
+    auto it = impl_->depths.rbegin();
+    for (; it != impl_->depths.rend(); ++it) {
+      if (impl_->colors.count(it->first)) break;
+    }
+    if (it == impl_->depths.rend()) return std::nullopt;
+    stamp = it->first;
+    color = impl_->colors.at(stamp);
+    depth = it->second;
   }
-  return std::nullopt;
+  RgbdFrame f;
+  f.stamp_s = stamp;
+  f.camera = impl_->camera;
+  try {
+    f.rgb = convert::rgb_from_msg(color);
+    f.depth = convert::depth_from_msg(depth);
+  } catch (const BridgeError& e) {
+    logger()->warn("camera '{}': frame at {} s dropped: {}", impl_->camera, stamp, e.what());
+    return std::nullopt;
+  }
+  return f;
 }
 std::optional<CameraModel> CameraSubscriber::camera_model() const {
-  const std::lock_guard<std::mutex> lock(impl_->mutex);
-  return impl_->model;
+  std::optional<sensor_msgs::msg::CameraInfo> info;
+  {
+    const std::lock_guard<std::mutex> lock(impl_->mutex);
+    info = impl_->info_msg;
+  }
+  if (!info) return std::nullopt;
+  try {
+    return convert::from_msg(*info, impl_->camera);
+  } catch (const BridgeError& e) {
+    logger()->warn("camera '{}': camera info dropped: {}", impl_->camera, e.what());
+    return std::nullopt;
+  }
 }
 std::size_t CameraSubscriber::received_color() const {
   const std::lock_guard<std::mutex> lock(impl_->mutex);

@@ -112,7 +112,8 @@ class CameraSubscriber {
  public:
   CameraSubscriber(Participant& participant, std::string camera);
   ~CameraSubscriber();
-  /// The newest colour and depth images with the same stamp, as one frame (depth in metres).
+  /// The newest colour and depth images with the same stamp, as one frame (depth in metres),
+  /// converted on this call; nullopt (with a logged reason) when none pairs up or it is malformed.
   std::optional<RgbdFrame> latest() const;
   std::optional<CameraModel> camera_model() const;  ///< from the latest CameraInfo
   std::size_t received_color() const;
