@@ -92,6 +92,16 @@ struct Quintic {
   }
 };
 
+/// For each name of a message, the index of that joint in the controller's order (the names
+/// were checked to be the same set).
+std::vector<std::size_t> joint_order(const std::vector<std::string>& message, const std::vector<std::string>& ours) {
+  std::vector<std::size_t> out(message.size());
+  for (std::size_t i = 0; i < message.size(); ++i) {
+    out[i] = static_cast<std::size_t>(std::find(ours.begin(), ours.end(), message[i]) - ours.begin());
+  }
+  return out;
+}
+
 }  // namespace
 
 std::optional<std::string> check_joint_trajectory(const std::vector<std::string>& joint_names,
@@ -105,11 +115,8 @@ std::optional<std::string> check_joint_trajectory(const std::vector<std::string>
                                      std::multiset<std::string>(o.joint_names.begin(), o.joint_names.end())) {
     return "joint names " + joint_list(joint_names) + " do not match the controller's " + joint_list(o.joint_names);
   }
-  std::vector<std::size_t> to_ours(n);  // message index -> controller index
-  for (std::size_t i = 0; i < n; ++i) {
-    to_ours[i] = static_cast<std::size_t>(std::find(o.joint_names.begin(), o.joint_names.end(), joint_names[i]) -
-                                          o.joint_names.begin());
-  }
+  const std::vector<std::size_t> to_ours = joint_order(joint_names, o.joint_names);
+
   double previous_t = -1.0;
   for (std::size_t k = 0; k < points.size(); ++k) {
     const JointTrajectoryPoint& p = points[k];
@@ -275,11 +282,8 @@ struct ControllerEndpoint::Impl {
       return;
     }
     // Into the controller's joint order.
-    std::vector<std::size_t> to_ours(n);
-    for (std::size_t i = 0; i < n; ++i) {
-      to_ours[i] = static_cast<std::size_t>(std::find(o.joint_names.begin(), o.joint_names.end(), names[i]) -
-                                            o.joint_names.begin());
-    }
+    const std::vector<std::size_t> to_ours = joint_order(names, o.joint_names);
+
     auto vec = [&](const std::vector<double>& v) {
       Eigen::VectorXd out = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(n));
       for (std::size_t i = 0; i < v.size(); ++i) out(static_cast<Eigen::Index>(to_ours[i])) = v[i];

@@ -27,6 +27,20 @@ inline ControllerOptions panda_options() {
   return o;
 }
 
+/// The arm resting at home: `samples` samples 0.5 s apart, zero velocity and acceleration.
+inline Trajectory at_home(std::size_t samples = 1) {
+  Trajectory t;
+  t.joint_names = panda_options().joint_names;
+  for (std::size_t k = 0; k < samples; ++k) {
+    TrajectorySample x;
+    x.t_s = 0.5 * static_cast<double>(k);
+    x.q = home();
+    x.dq = x.ddq = Eigen::VectorXd::Zero(7);
+    t.samples.push_back(x);
+  }
+  return t;
+}
+
 /// A domain of this process's own (tests may run beside other DDS traffic).
 inline int test_domain() { return 20 + static_cast<int>(::getpid() % 200); }
 

@@ -41,18 +41,6 @@ cavla::Subprocess secure_controller(double seconds) {
                             "--identity", "controller"});
 }
 
-cavla::Trajectory hold_here() {
-  cavla::Trajectory t;
-  t.joint_names = cavla::test::panda_options().joint_names;
-  cavla::TrajectorySample x;
-  x.q = cavla::test::home();
-  x.dq = x.ddq = Eigen::VectorXd::Zero(7);
-  t.samples = {x};
-  x.t_s = 0.5;
-  t.samples.push_back(x);
-  return t;
-}
-
 bool receives_state_within(cavla::Participant& p, double seconds) {
   cavla::StateSubscriber states(p);
   return states.wait_for_message(seconds);
@@ -70,7 +58,7 @@ TEST(Security, AnAuthorizedParticipantExchangesCommandsAndStatesEncrypted) {
   const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(6);
   cavla::SendStatus s = cavla::SendStatus::kNoController;
   while (s != cavla::SendStatus::kSent && std::chrono::steady_clock::now() < end) {
-    s = link.send(hold_here(), 1);
+    s = link.send(cavla::test::at_home(2), 1);
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   EXPECT_EQ(s, cavla::SendStatus::kSent) << link.last_reason();
@@ -95,7 +83,7 @@ TEST(Security, ParticipantsOfAnotherCaOrWithoutCertificatesReadNothingAndAreNotO
   EXPECT_FALSE(receives_state_within(intruder, 2.0));
   cavla::TrajectoryPublisher publisher(intruder);
   EXPECT_FALSE(publisher.wait_for_subscribers(1, 0.5));
-  for (int i = 0; i < 10; ++i) publisher.publish(hold_here(), 1);  // whatever it sends goes nowhere
+  for (int i = 0; i < 10; ++i) publisher.publish(cavla::test::at_home(2), 1);  // whatever it sends goes nowhere
   std::string accepted;
   for (std::string l = controller.line(); !l.empty(); l = controller.line()) {
     if (l.rfind("accepted ", 0) == 0) accepted = l;

@@ -175,12 +175,7 @@ TEST(TwoProcesses, EveryReliableCommandArrivesInOrderAtTenAndThirtyPercentLoss) 
     cavla::TrajectoryPublisher publisher(participant);
     ASSERT_TRUE(publisher.wait_for_subscribers(1, 30.0));
     ASSERT_EQ(listener.line(), "matched");  // both sides: a volatile writer keeps nothing for late readers
-    cavla::Trajectory t;
-    t.joint_names = cavla::test::panda_options().joint_names;
-    cavla::TrajectorySample x;
-    x.q = cavla::test::home();
-    x.dq = x.ddq = Eigen::VectorXd::Zero(7);
-    t.samples = {x};
+    const cavla::Trajectory t = cavla::test::at_home();
     for (int i = 0; i < n; ++i) {  // the policy's 20 Hz; the stamp carries the sequence
       publisher.publish(t, 1, static_cast<double>(i));
       std::this_thread::sleep_for(std::chrono::milliseconds(50));
@@ -223,12 +218,7 @@ TEST(TwoProcesses, KillingTheControllerMakesThePolicySideHoldAndSayWhy) {
   cavla::Participant participant(cavla::test::bridge_options("policy"));
   cavla::PolicyLink link(participant, 0.1);
   ASSERT_TRUE(eventually([&] { return link.state().age_s() < 0.05; }, 20));
-  cavla::Trajectory t;
-  t.joint_names = cavla::test::panda_options().joint_names;
-  cavla::TrajectorySample x;
-  x.q = cavla::test::home();
-  x.dq = x.ddq = Eigen::VectorXd::Zero(7);
-  t.samples = {x};
+  const cavla::Trajectory t = cavla::test::at_home();
   ASSERT_TRUE(eventually([&] { return link.send(t, 1) == cavla::SendStatus::kSent; }, 10)) << link.last_reason();
   controller.kill();
   const auto killed = clock_type::now();

@@ -20,15 +20,15 @@
 namespace cavla::cli {
 namespace {
 
-/// Reads `t,x,y,z,qw,qx,qy,qz,gripper` rows (a header line is allowed).
-ActionChunk read_waypoints_csv(const std::string& path) {
+/// The rows of a numeric CSV (a first line starting with a letter is a header; lines starting
+/// with '#' are comments), each with exactly `columns` numbers; `layout` names them in errors.
+std::vector<std::vector<double>> read_numeric_csv(const std::string& path, std::size_t columns,
+                                                  const std::string& layout) {
   std::ifstream in(path);
   if (!in) throw Error("cannot read '" + path + "'");
-  ActionChunk chunk;
+  std::vector<std::vector<double>> rows;
   std::string line;
   int line_no = 0;
-  std::vector<double> times;
-  Eigen::MatrixXd rows(0, 8);
   while (std::getline(in, line)) {
     ++line_no;
     if (line.empty() || line[0] == '#' || (line_no == 1 && std::isalpha(static_cast<unsigned char>(line[0])))) continue;
@@ -37,26 +37,31 @@ ActionChunk read_waypoints_csv(const std::string& path) {
     std::vector<double> v;
     while (std::getline(ss, cell, ',')) {
       try {
-        size_t used = 0;
-        v.push_back(std::stod(cell, &used));
+        v.push_back(std::stod(cell));
       } catch (const std::exception&) {
         throw ParseError(path, line_no, 1, "expected a number, found '" + cell + "'");
       }
     }
-    if (v.size() != 9) {
-      throw ParseError(path, line_no, 1,
-                       "expected 9 columns t,x,y,z,qw,qx,qy,qz,gripper, found " + std::to_string(v.size()));
+    if (v.size() != columns) {
+      throw ParseError(
+          path, line_no, 1,
+          "expected " + std::to_string(columns) + " columns " + layout + ", found " + std::to_string(v.size()));
     }
-    times.push_back(v[0]);
-    rows.conservativeResize(rows.rows() + 1, 8);
-    for (int c = 0; c < 8; ++c) rows(rows.rows() - 1, c) = v[static_cast<size_t>(c) + 1];
+    rows.push_back(std::move(v));
   }
-  if (times.empty()) throw Error(path + ": no waypoints");
-  for (Eigen::Index k = 0; k < rows.rows(); ++k) {
-    chunk.waypoints.push_back(
-        Waypoint::from_row(rows.row(k).transpose(), times[static_cast<size_t>(k)], path + " row " + std::to_string(k)));
+  return rows;
+}
+
+/// Reads `t,x,y,z,qw,qx,qy,qz,gripper` rows (a header line is allowed).
+ActionChunk read_waypoints_csv(const std::string& path) {
+  const auto rows = read_numeric_csv(path, 9, "t,x,y,z,qw,qx,qy,qz,gripper");
+  if (rows.empty()) throw Error(path + ": no waypoints");
+  ActionChunk chunk;
+  for (std::size_t k = 0; k < rows.size(); ++k) {
+    const Eigen::Map<const Eigen::VectorXd> row(rows[k].data() + 1, 8);
+    chunk.waypoints.push_back(Waypoint::from_row(row, rows[k][0], path + " row " + std::to_string(k)));
   }
-  chunk.period_s = times.size() > 1 ? times[1] - times[0] : times[0];
+  chunk.period_s = rows.size() > 1 ? rows[1][0] - rows[0][0] : rows[0][0];
   return chunk;
 }
 
@@ -90,32 +95,12 @@ void write_trajectory_csv(const std::string& path, const Trajectory& t, int join
 }
 
 Trajectory read_trajectory_csv(const std::string& path, const std::vector<std::string>& joint_names) {
-  std::ifstream in(path);
-  if (!in) throw Error("cannot read '" + path + "'");
   const std::size_t n = joint_names.size();
-  const std::size_t columns = 1 + 3 * n + 8;
+  const auto rows = read_numeric_csv(
+      path, 1 + 3 * n + 8, "(t, q, dq, ddq of " + std::to_string(n) + " joints, x, y, z, qw, qx, qy, qz, gripper)");
   Trajectory t;
   t.joint_names = joint_names;
-  std::string line;
-  int line_no = 0;
-  while (std::getline(in, line)) {
-    ++line_no;
-    if (line.empty() || line[0] == '#' || (line_no == 1 && std::isalpha(static_cast<unsigned char>(line[0])))) continue;
-    std::stringstream ss(line);
-    std::string cell;
-    std::vector<double> v;
-    while (std::getline(ss, cell, ',')) {
-      try {
-        v.push_back(std::stod(cell));
-      } catch (const std::exception&) {
-        throw ParseError(path, line_no, 1, "expected a number, found '" + cell + "'");
-      }
-    }
-    if (v.size() != columns) {
-      throw ParseError(path, line_no, 1,
-                       "expected " + std::to_string(columns) + " columns (t, q, dq, ddq of " + std::to_string(n) +
-                           " joints, x, y, z, qw, qx, qy, qz, gripper), found " + std::to_string(v.size()));
-    }
+  for (const std::vector<double>& v : rows) {
     TrajectorySample s;
     s.t_s = v[0];
     const auto col = [&](std::size_t first) {

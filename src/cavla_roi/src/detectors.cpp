@@ -9,6 +9,27 @@
 
 namespace cavla {
 
+namespace {
+
+/// Adds `name` to found (with the pixels where inside(i) holds, row-major) or to missing.
+template <class Inside>
+void add_detection(Detections& out, const std::string& name, int width, int height, Inside inside) {
+  Detection d{name, Mask(width, height, 1, 0), 0};
+  for (std::size_t i = 0; i < d.mask.data.size(); ++i) {
+    if (inside(i)) {
+      d.mask.data[i] = 1;
+      ++d.pixels;
+    }
+  }
+  if (d.pixels == 0) {
+    out.missing.push_back(name);
+  } else {
+    out.found.push_back(std::move(d));
+  }
+}
+
+}  // namespace
+
 SegmentationDetector::SegmentationDetector(std::vector<std::string> segment_names) : names_(std::move(segment_names)) {}
 
 Detections SegmentationDetector::detect(const RgbdFrame& frame, const CameraModel& camera,
@@ -29,17 +50,8 @@ Detections SegmentationDetector::detect(const RgbdFrame& frame, const CameraMode
       out.warnings.push_back("'" + name + "' is not a body of the scene");
       continue;
     }
-    Detection d{name, Mask(seg.width, seg.height, 1, 0), 0};
-    for (std::size_t i = 0; i < seg.data.size(); ++i) {
-      if (seg.data[i] == it->second) {
-        d.mask.data[i] = 1;
-        ++d.pixels;
-      }
-    }
-    if (d.pixels == 0)
-      out.missing.push_back(name);
-    else
-      out.found.push_back(std::move(d));
+    const int id_of = it->second;
+    add_detection(out, name, seg.width, seg.height, [&](std::size_t i) { return seg.data[i] == id_of; });
   }
   return out;
 }
@@ -77,19 +89,9 @@ Detections MaskFileDetector::detect(const RgbdFrame& frame, const CameraModel& c
                      ", camera '" + camera.name + "' is " + std::to_string(camera.width) + "x" +
                      std::to_string(camera.height));
     }
-    Detection d{name, Mask(png.cols, png.rows, 1, 0), 0};
-    for (int v = 0; v < png.rows; ++v) {
-      for (int u = 0; u < png.cols; ++u) {
-        if (png.at<std::uint8_t>(v, u) > 127) {
-          d.mask.at(v, u) = 1;
-          ++d.pixels;
-        }
-      }
-    }
-    if (d.pixels == 0)
-      out.missing.push_back(name);
-    else
-      out.found.push_back(std::move(d));
+    add_detection(out, name, png.cols, png.rows, [&](std::size_t i) {
+      return png.at<std::uint8_t>(static_cast<int>(i / png.cols), static_cast<int>(i % png.cols)) > 127;
+    });
   }
   return out;
 }
