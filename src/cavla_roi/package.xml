@@ -13,6 +13,7 @@
   <depend>cavla_depth</depend>
   <depend>cavla_waypoints</depend>
   <depend>opencv</depend>
+  <depend>libpcl-dev</depend>
   <test_depend>cavla_sim</test_depend>
   <test_depend>gtest</test_depend>
 

@@ -1,0 +1,190 @@
+#include "cavla_roi/tracker.hpp"
+
+#include <cavla_waypoints/robot_model.hpp>
+
+#include "cloud.hpp"
+
+namespace cavla {
+
+using namespace roi_detail;
+
+struct EntityTracker::Impl {
+  AppearanceCatalog catalog;
+  TrackerOptions options;
+  BackProjector projector;
+  std::optional<Eigen::Vector4f> plane;
+  std::vector<Track> tracks;
+  std::vector<Eigen::Vector3f> colour;  // per track: the colour its flat regions are found by
+  std::vector<std::string> warnings;
+  const RobotModel* robot = nullptr;
+  std::optional<Eigen::VectorXd> q;
+
+  bool is_flat_point(const SceneCloud& c, int i) const {
+    return std::abs(height_above(*plane, c.p_B.col(i))) <= options.cloud.plane_distance_m;
+  }
+  bool is_above_point(const SceneCloud& c, int i) const {
+    return height_above(*plane, c.p_B.col(i)) > options.cloud.plane_distance_m;
+  }
+
+  /// Moves the track to the points `indices` of `cloud` (its new mask, box and velocity).
+  void place(Track& t, const SceneCloud& cloud, const std::vector<int>& indices, bool first) {
+    const Cluster c = make_cluster(cloud, indices, options.cloud.histogram_bins);
+    const Eigen::Vector3f centre_before = 0.5f * (t.min_B + t.max_B);
+    t.min_B = c.min_B;
+    t.max_B = c.max_B;
+    const Eigen::Vector3f moved = 0.5f * (t.min_B + t.max_B) - centre_before;
+    // Smoothed, so that one noisy box does not throw the next gate off.
+    t.velocity_B = first || t.flat ? Eigen::Vector3f::Zero() : Eigen::Vector3f(0.5f * t.velocity_B + 0.5f * moved);
+    t.histogram = first ? c.histogram : Eigen::VectorXf(0.8f * t.histogram + 0.2f * c.histogram);
+    t.mask = mask_of(c.pixels, cloud.width, cloud.height);
+    t.lost_frames = 0;
+  }
+
+  /// The cloud's points inside the track's predicted box grown by the gate margin: those in the
+  /// table plane, or those above it.
+  std::vector<int> gate(const Track& t, const SceneCloud& cloud, bool flat_points) const {
+    const Eigen::Vector3f lo = t.min_B + t.velocity_B - Eigen::Vector3f::Constant(options.gate_margin_m);
+    const Eigen::Vector3f hi = t.max_B + t.velocity_B + Eigen::Vector3f::Constant(options.gate_margin_m);
+    std::vector<int> out;
+    for (int i = 0; i < cloud.p_B.cols(); ++i) {
+      const auto p = cloud.p_B.col(i);
+      if ((p.array() < lo.array()).any() || (p.array() > hi.array()).any()) continue;
+      if (flat_points ? is_flat_point(cloud, i) : is_above_point(cloud, i)) out.push_back(i);
+    }
+    return out;
+  }
+};
+
+EntityTracker::EntityTracker(AppearanceCatalog catalog, TrackerOptions options) : impl_(std::make_unique<Impl>()) {
+  if (options.gate_margin_m <= 0.0f || options.max_lost_frames < 0 || options.max_colour_distance <= 0.0) {
+    throw RoiError("tracker options: gate_margin_m and max_colour_distance must be positive, max_lost_frames >= 0");
+  }
+  impl_->catalog = std::move(catalog);
+  impl_->options = options;
+}
+
+EntityTracker::~EntityTracker() = default;
+
+void EntityTracker::set_robot(const RobotModel* robot, std::optional<Eigen::VectorXd> q) {
+  impl_->robot = robot;
+  impl_->q = std::move(q);
+}
+
+const std::vector<Track>& EntityTracker::tracks() const { return impl_->tracks; }
+const std::vector<std::string>& EntityTracker::warnings() const { return impl_->warnings; }
+
+bool EntityTracker::start(const RgbdFrame& frame, const CameraModel& camera, const Detections& initial) {
+  Impl& m = *impl_;
+  m.tracks.clear();
+  m.colour.clear();
+  m.warnings.clear();
+  const SceneCloud cloud = scene_cloud(m.projector, frame, camera, m.options.cloud);
+  m.plane = fit_table_plane(cloud, m.options.cloud);
+  if (!m.plane) {
+    m.warnings.push_back("no table plane in the first frame of camera '" + camera.name + "': nothing is tracked");
+    return false;
+  }
+  for (const Detection& d : initial.found) {
+    if (d.mask.width != camera.width || d.mask.height != camera.height) {
+      throw RoiError("mask of '" + d.instance + "' is " + std::to_string(d.mask.width) + "x" +
+                     std::to_string(d.mask.height) + ", camera '" + camera.name + "' is " +
+                     std::to_string(camera.width) + "x" + std::to_string(camera.height));
+    }
+    std::vector<int> above, flat;
+    for (int i = 0; i < cloud.p_B.cols(); ++i) {
+      if (!d.mask.data[static_cast<std::size_t>(cloud.pixel[static_cast<std::size_t>(i)])]) continue;
+      if (m.is_above_point(cloud, i)) above.push_back(i);
+      if (m.is_flat_point(cloud, i)) flat.push_back(i);
+    }
+    Track t;
+    t.instance = d.instance;
+    // A mask whose points lie mostly in the table plane is an area of the table.
+    t.flat = flat.size() > above.size();
+    const std::vector<int>& mine = t.flat ? flat : above;
+    if (mine.empty()) {
+      m.warnings.push_back("'" + d.instance + "' has no valid depth under its mask: not tracked");
+      continue;
+    }
+    m.place(t, cloud, mine, true);
+    Eigen::Vector3f rgb = Eigen::Vector3f::Zero();
+    for (const int i : mine) rgb += cloud.rgb.col(i).cast<float>();
+    m.colour.push_back(rgb / (255.0f * static_cast<float>(mine.size())));
+    m.tracks.push_back(std::move(t));
+  }
+  return true;
+}
+
+Detections EntityTracker::update(const RgbdFrame& frame, const CameraModel& camera) {
+  Impl& m = *impl_;
+  const CloudDetectorOptions& o = m.options.cloud;
+  Detections out;
+  if (!m.plane) {
+    for (const Track& t : m.tracks) out.missing.push_back(t.instance);
+    out.warnings.push_back("the tracker was not started");
+    return out;
+  }
+  const SceneCloud cloud = scene_cloud(m.projector, frame, camera, o);
+  for (std::size_t k = 0; k < m.tracks.size(); ++k) {
+    Track& t = m.tracks[k];
+    std::vector<int> gated = m.gate(t, cloud, t.flat);
+    std::vector<int> chosen;
+    if (t.flat) {
+      const std::vector<Mask> regions = coloured_regions(cloud, gated, m.colour[k], o);
+      if (!regions.empty()) {
+        for (const int i : gated) {
+          if (regions.front().data[static_cast<std::size_t>(cloud.pixel[static_cast<std::size_t>(i)])]) {
+            chosen.push_back(i);
+          }
+        }
+      }
+    } else {
+      if (m.robot != nullptr && m.q) gated = cut_robot(cloud, gated, *m.robot, *m.q, o.robot_margin_m);
+      const Eigen::Vector3f predicted = 0.5f * (t.min_B + t.max_B) + t.velocity_B;
+      // The nearest cluster of the track's colour, and the fragments of it the arm split off.
+      std::vector<Cluster> parts;
+      std::vector<std::vector<int>> members;
+      for (auto& c : euclidean_clusters(cloud, gated, o.cluster_tolerance_m, o.min_cluster_points)) {
+        Cluster cluster = make_cluster(cloud, c, o.histogram_bins);
+        if (histogram_distance(cluster.histogram, t.histogram) > m.options.max_colour_distance) continue;
+        parts.push_back(std::move(cluster));
+        members.push_back(std::move(c));
+      }
+      if (!parts.empty()) {
+        std::size_t best = 0;
+        for (std::size_t p = 1; p < parts.size(); ++p) {
+          if ((parts[p].centroid_B - predicted).norm() < (parts[best].centroid_B - predicted).norm()) best = p;
+        }
+        const float reach = 3.0f * o.cluster_tolerance_m;
+        for (std::size_t p = 0; p < parts.size(); ++p) {
+          const bool near = ((parts[p].min_B - parts[best].max_B).array() <= reach).all() &&
+                            ((parts[best].min_B - parts[p].max_B).array() <= reach).all();
+          if (p == best || near) chosen.insert(chosen.end(), members[p].begin(), members[p].end());
+        }
+        if (!chosen.empty()) chosen = with_footprint(cloud, chosen, m.gate(t, cloud, true));
+      }
+    }
+    if (chosen.empty()) {
+      ++t.lost_frames;
+      t.mask = Mask(camera.width, camera.height, 1, 0);
+      t.velocity_B *= 0.5f;  // a lost object most likely stopped (or is hidden where it was)
+      out.missing.push_back(t.instance);
+      continue;
+    }
+    m.place(t, cloud, chosen, false);
+    out.found.push_back(Detection{t.instance, t.mask, count(t.mask)});
+  }
+  // Tracks lost for too long are dropped, with a warning.
+  for (auto it = m.tracks.begin(); it != m.tracks.end();) {
+    if (it->lost_frames > m.options.max_lost_frames) {
+      out.warnings.push_back("'" + it->instance + "' was lost for " + std::to_string(it->lost_frames) +
+                             " frames: its track ends");
+      m.colour.erase(m.colour.begin() + (it - m.tracks.begin()));
+      it = m.tracks.erase(it);
+    } else {
+      ++it;
+    }
+  }
+  return out;
+}
+
+}  // namespace cavla
