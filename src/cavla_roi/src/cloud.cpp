@@ -244,7 +244,8 @@ Mask mask_of(const std::vector<int>& pixels, int width, int height) {
 }
 
 std::vector<Mask> coloured_regions(const SceneCloud& cloud, const std::vector<int>& plane_points,
-                                   const Eigen::Vector3f& rgb, const CloudDetectorOptions& options) {
+                                   const Eigen::Vector3f& rgb, const CloudDetectorOptions& options,
+                                   bool open_speckle) {
   const Eigen::Vector2f target = chromaticity(rgb);
   cv::Mat hit(cloud.height, cloud.width, CV_8UC1, cv::Scalar(0));
   for (const int i : plane_points) {
@@ -254,7 +255,7 @@ std::vector<Mask> coloured_regions(const SceneCloud& cloud, const std::vector<in
       hit.at<std::uint8_t>(p / cloud.width, p % cloud.width) = 1;
     }
   }
-  cv::morphologyEx(hit, hit, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
+  if (open_speckle) cv::morphologyEx(hit, hit, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
   cv::Mat labels, stats, centroids;
   const int n = cv::connectedComponentsWithStats(hit, labels, stats, centroids, 8, CV_32S);
   std::vector<std::pair<int, int>> by_area;  // (pixels, label)

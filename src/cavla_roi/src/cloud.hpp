@@ -64,9 +64,12 @@ std::vector<int> pixels_of(const SceneCloud& cloud, const std::vector<int>& indi
 Mask mask_of(const std::vector<int>& pixels, int width, int height);
 
 /// The connected regions of plane points whose chromaticity is within the options' distance
-/// of `rgb`, largest first, each as a mask (opened by a 3 x 3 square against speckle).
+/// of `rgb`, largest first, each as a mask. `open_speckle` opens them by a 3 x 3 square first
+/// (for a search of the whole table; a tracker that looks only inside an area's box keeps the
+/// thin slivers an arm leaves visible).
 std::vector<Mask> coloured_regions(const SceneCloud& cloud, const std::vector<int>& plane_points,
-                                   const Eigen::Vector3f& rgb, const CloudDetectorOptions& options);
+                                   const Eigen::Vector3f& rgb, const CloudDetectorOptions& options,
+                                   bool open_speckle = true);
 
 /// Throws RoiError unless the frame has depth and colour of the camera's size and comes from it.
 void check_frame(const RgbdFrame& frame, const CameraModel& camera);

@@ -1,6 +1,7 @@
 #include "cavla_roi/tracker.hpp"
 
 #include <cavla_waypoints/robot_model.hpp>
+#include <limits>
 
 #include "cloud.hpp"
 
@@ -30,8 +31,12 @@ struct EntityTracker::Impl {
   void place(Track& t, const SceneCloud& cloud, const std::vector<int>& indices, bool first) {
     const Cluster c = make_cluster(cloud, indices, options.cloud.histogram_bins);
     const Eigen::Vector3f centre_before = 0.5f * (t.min_B + t.max_B);
-    t.min_B = c.min_B;
-    t.max_B = c.max_B;
+    // Areas of the table do not move: their box stays the first one, so that an arm that hid
+    // part of one does not shrink where it is looked for.
+    if (first || !t.flat) {
+      t.min_B = c.min_B;
+      t.max_B = c.max_B;
+    }
     const Eigen::Vector3f moved = 0.5f * (t.min_B + t.max_B) - centre_before;
     // Smoothed, so that one noisy box does not throw the next gate off.
     t.velocity_B = first || t.flat ? Eigen::Vector3f::Zero() : Eigen::Vector3f(0.5f * t.velocity_B + 0.5f * moved);
@@ -43,8 +48,11 @@ struct EntityTracker::Impl {
   /// The cloud's points inside the track's predicted box grown by the gate margin: those in the
   /// table plane, or those above it.
   std::vector<int> gate(const Track& t, const SceneCloud& cloud, bool flat_points) const {
-    const Eigen::Vector3f lo = t.min_B + t.velocity_B - Eigen::Vector3f::Constant(options.gate_margin_m);
-    const Eigen::Vector3f hi = t.max_B + t.velocity_B + Eigen::Vector3f::Constant(options.gate_margin_m);
+    const float margin =
+        t.flat ? options.gate_margin_m
+               : std::min(options.max_gate_margin_m, options.gate_margin_m * static_cast<float>(1 + t.lost_frames));
+    const Eigen::Vector3f lo = t.min_B + t.velocity_B - Eigen::Vector3f::Constant(margin);
+    const Eigen::Vector3f hi = t.max_B + t.velocity_B + Eigen::Vector3f::Constant(margin);
     std::vector<int> out;
     for (int i = 0; i < cloud.p_B.cols(); ++i) {
       const auto p = cloud.p_B.col(i);
@@ -56,8 +64,9 @@ struct EntityTracker::Impl {
 };
 
 EntityTracker::EntityTracker(AppearanceCatalog catalog, TrackerOptions options) : impl_(std::make_unique<Impl>()) {
-  if (options.gate_margin_m <= 0.0f || options.max_lost_frames < 0 || options.max_colour_distance <= 0.0) {
-    throw RoiError("tracker options: gate_margin_m and max_colour_distance must be positive, max_lost_frames >= 0");
+  if (options.gate_margin_m <= 0.0f || options.max_gate_margin_m < options.gate_margin_m ||
+      options.max_colour_distance <= 0.0) {
+    throw RoiError("tracker options: gate_margin_m and max_colour_distance must be positive, max_gate_margin_m >= gate_margin_m");
   }
   impl_->catalog = std::move(catalog);
   impl_->options = options;
@@ -129,12 +138,14 @@ Detections EntityTracker::update(const RgbdFrame& frame, const CameraModel& came
     std::vector<int> gated = m.gate(t, cloud, t.flat);
     std::vector<int> chosen;
     if (t.flat) {
-      const std::vector<Mask> regions = coloured_regions(cloud, gated, m.colour[k], o);
-      if (!regions.empty()) {
-        for (const int i : gated) {
-          if (regions.front().data[static_cast<std::size_t>(cloud.pixel[static_cast<std::size_t>(i)])]) {
-            chosen.push_back(i);
-          }
+      // Every piece of its colour: an object standing on it or the arm above it splits it.
+      CloudDetectorOptions pieces = o;
+      pieces.area_min_pixels = 1;
+      const std::vector<Mask> regions = coloured_regions(cloud, gated, m.colour[k], pieces, false);
+      for (const int i : gated) {
+        const auto pixel = static_cast<std::size_t>(cloud.pixel[static_cast<std::size_t>(i)]);
+        if (std::any_of(regions.begin(), regions.end(), [&](const Mask& r) { return r.data[pixel] != 0; })) {
+          chosen.push_back(i);
         }
       }
     } else {
@@ -160,7 +171,12 @@ Detections EntityTracker::update(const RgbdFrame& frame, const CameraModel& came
                             ((parts[best].min_B - parts[p].max_B).array() <= reach).all();
           if (p == best || near) chosen.insert(chosen.end(), members[p].begin(), members[p].end());
         }
-        if (!chosen.empty()) chosen = with_footprint(cloud, chosen, m.gate(t, cloud, true));
+        // Only an object that stands on the table hides the plane under it; a lifted one does not.
+        float lowest = std::numeric_limits<float>::infinity();
+        for (const int i : chosen) lowest = std::min(lowest, height_above(*m.plane, cloud.p_B.col(i)));
+        if (lowest <= 2.0f * o.plane_distance_m + o.cluster_tolerance_m) {
+          chosen = with_footprint(cloud, chosen, m.gate(t, cloud, true));
+        }
       }
     }
     if (chosen.empty()) {
@@ -172,17 +188,6 @@ Detections EntityTracker::update(const RgbdFrame& frame, const CameraModel& came
     }
     m.place(t, cloud, chosen, false);
     out.found.push_back(Detection{t.instance, t.mask, count(t.mask)});
-  }
-  // Tracks lost for too long are dropped, with a warning.
-  for (auto it = m.tracks.begin(); it != m.tracks.end();) {
-    if (it->lost_frames > m.options.max_lost_frames) {
-      out.warnings.push_back("'" + it->instance + "' was lost for " + std::to_string(it->lost_frames) +
-                             " frames: its track ends");
-      m.colour.erase(m.colour.begin() + (it - m.tracks.begin()));
-      it = m.tracks.erase(it);
-    } else {
-      ++it;
-    }
   }
   return out;
 }

@@ -83,3 +83,107 @@ TEST(PointCloudDetector, FindsTheObjectsOfInterestOfTheLiberoObjectScenes) {
   ASSERT_GE(all.size(), 10u);
   std::printf("%zu masks, worst IoU %.3f\n", all.size(), *std::min_element(all.begin(), all.end()));
 }
+
+/// Runs the scripted expert on `task_id` and tracks the picked object and its target area from
+/// the point-cloud detector's first masks, holding every step to the segmentation.
+void track_through_episode(const std::string& task_id, std::uint64_t seed) {
+  SCOPED_TRACE(task_id + " seed " + std::to_string(seed));
+  const auto suite = cavla::Suite::load(kSuite);
+  const cavla::BenchSetup setup = cavla::BenchSetup::load(suite);
+  const cavla::TaskSpec task = cavla::load_bddl(suite.task(task_id).bddl_path);
+  auto sim = cavla::make_simulation(setup, task, seed, true);
+  const cavla::CameraModel camera = sim->camera_model("agentview", 128, 128);
+  // The goal (On X Y): X is carried onto Y.
+  ASSERT_EQ(task.goal.children.size(), 1u);
+  const std::vector<std::string> names = task.goal.children[0].arguments;
+  const std::string& carried = names.at(0);
+  cavla::EntityTracker tracker(bench_catalog());
+  cavla::ScriptedExpert expert(setup.robot);
+  cavla::RolloutOptions options;
+  options.render = true;
+  double worst = 1.0;
+  int steps = 0, lifted_steps = 0, hidden = 0;
+  const double rest_height = sim->object_pose(carried).translation().z();
+  const auto result = cavla::run_rollout(*sim, task, expert, options, [&](int step, const auto& frames) {
+    const cavla::RgbdFrame& frame = frames.at("agentview");
+    const auto truth = truth_of(*sim, frame, camera, names);
+    if (step == 0) {
+      cavla::PointCloudDetector detector(bench_catalog());
+      detector.set_scene(cavla::instance_types(task));
+      detector.set_robot(&setup.robot, sim->robot_state().q);
+      ASSERT_TRUE(tracker.start(frame, camera, detector.detect(frame, camera, names)));
+      ASSERT_EQ(tracker.tracks().size(), 2u);
+      return;
+    }
+    tracker.set_robot(&setup.robot, sim->robot_state().q);
+    const cavla::Detections d = tracker.update(frame, camera);
+    for (const std::string& name : names) {
+      if (!truth.count(name) || cavla::count(truth.at(name)) < 20) {  // hidden by the arm
+        ++hidden;
+        continue;
+      }
+      const auto it = std::find_if(d.found.begin(), d.found.end(), [&](const auto& x) { return x.instance == name; });
+      const double iou = it == d.found.end() ? 0.0 : cavla::iou(it->mask, truth.at(name));
+      EXPECT_GE(iou, 0.7) << name << " at step " << step << ": IoU " << iou << " ("  << cavla::count(truth.at(name)) << " px seen)";
+      worst = std::min(worst, iou);
+    }
+    ++steps;
+    if (sim->object_pose(carried).translation().z() > rest_height + 0.03) ++lifted_steps;
+  });
+  EXPECT_TRUE(result.success) << result.failure;
+  EXPECT_GT(lifted_steps, 10);  // it was carried, not only watched
+  EXPECT_LT(hidden, steps * static_cast<int>(names.size()) / 5);  // most masks were held to the truth
+  std::printf("%s seed %d: %d steps (%d with %s lifted), worst IoU %.3f; %d masks skipped as hidden (< 20 px)\n",
+              task_id.c_str(), static_cast<int>(seed), steps, lifted_steps, carried.c_str(), worst, hidden);
+}
+
+TEST(EntityTracker, FollowsTheObjectThroughAGraspAndCarryWithIoUOfAtLeastSevenTenthsAtEveryStep) {
+  // A short can, and a layout where the arm hides the target area for a while.
+  track_through_episode("pick_soda_can_green", 2);
+  track_through_episode("pick_can_of_peas_orange", 4);
+}
+
+TEST(PointCloudDetector, ReportsNoDetectionsWithTheReasonForAnEmptyCloud) {
+  const cavla::CameraModel camera = cavla::CameraModel::from_fovy("agentview", 32, 24, 45.0);
+  cavla::RgbdFrame frame;
+  frame.camera = "agentview";
+  frame.rgb = cavla::Image<std::uint8_t>(32, 24, 3, 128);
+  frame.depth = cavla::Image<float>(32, 24, 1, 0.0f);  // no return anywhere
+  cavla::PointCloudDetector detector(bench_catalog());
+  const cavla::Detections d = detector.detect(frame, camera, {"ketchup_1", "orange_area_1"});
+  EXPECT_TRUE(d.found.empty());
+  EXPECT_EQ(d.missing, (std::vector<std::string>{"ketchup_1", "orange_area_1"}));
+  ASSERT_EQ(d.warnings.size(), 1u);
+  EXPECT_NE(d.warnings[0].find("point cloud of camera 'agentview' is empty"), std::string::npos) << d.warnings[0];
+  EXPECT_NE(d.warnings[0].find("0 of 768 pixels had valid depth"), std::string::npos) << d.warnings[0];
+  // A tracker started on it tracks nothing and says why.
+  cavla::EntityTracker tracker(bench_catalog());
+  EXPECT_FALSE(tracker.start(frame, camera, d));
+  ASSERT_EQ(tracker.warnings().size(), 1u);
+  EXPECT_EQ(tracker.update(frame, camera).warnings, std::vector<std::string>{"the tracker was not started"});
+}
+
+TEST(PointCloudDetector, RefusesAFrameOfAnotherCameraAndAnUnknownType) {
+  const cavla::CameraModel camera = cavla::CameraModel::from_fovy("agentview", 32, 24, 45.0);
+  cavla::RgbdFrame frame;
+  frame.camera = "eye_in_hand";
+  frame.rgb = cavla::Image<std::uint8_t>(32, 24, 3, 128);
+  frame.depth = cavla::Image<float>(32, 24, 1, 1.0f);
+  cavla::PointCloudDetector detector(bench_catalog());
+  try {
+    detector.detect(frame, camera, {"ketchup_1"});
+    FAIL();
+  } catch (const cavla::RoiError& e) {
+    EXPECT_NE(std::string(e.what()).find("'eye_in_hand'"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("'agentview'"), std::string::npos) << e.what();
+  }
+  frame.camera = "agentview";
+  try {
+    detector.detect(frame, camera, {"teapot_1"});
+    FAIL();
+  } catch (const cavla::RoiError& e) {
+    EXPECT_NE(std::string(e.what()).find("type 'teapot'"), std::string::npos) << e.what();
+  }
+  frame.rgb = cavla::Image<std::uint8_t>();
+  EXPECT_THROW(detector.detect(frame, camera, {"ketchup_1"}), cavla::RoiError);
+}

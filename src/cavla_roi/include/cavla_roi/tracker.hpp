@@ -4,7 +4,8 @@
 /// track keeps its object's 3-D box, velocity and colour; in the next frame only the points
 /// near the predicted box are clustered (the arm cut out when its configuration is known), and
 /// the clusters whose colour matches the track become its new mask. Flat areas do not move, so
-/// they are re-found by colour inside their last box. Any detector can start the tracks.
+/// they are re-found by colour inside their first box. A lost track is kept (the arm may hide
+/// an object for seconds) and looks further afield each frame. Any detector can start the tracks.
 ///
 /// @code
 ///   cavla::EntityTracker tracker(catalog);
@@ -28,8 +29,9 @@ namespace cavla {
 struct TrackerOptions {
   CloudDetectorOptions cloud;         ///< crop, plane, clustering and colour settings
   float gate_margin_m = 0.04f;        ///< search box around the predicted box
+  /// While an object is lost its search box grows by gate_margin_m per frame, up to this.
+  float max_gate_margin_m = 0.25f;
   double max_colour_distance = 0.6;   ///< a cluster further from the track's colour is another object
-  int max_lost_frames = 20;           ///< a track unseen this long is dropped
 };
 
 /// One followed entity.
@@ -54,7 +56,7 @@ class EntityTracker {
   bool start(const RgbdFrame& frame, const CameraModel& camera, const Detections& initial);
   /// The arm at `q` is cut from the cloud; call before each update (empty to stop).
   void set_robot(const RobotModel* robot, std::optional<Eigen::VectorXd> q);
-  /// Follows every track into `frame`: found = tracks seen in it, missing = tracks lost.
+  /// Follows every track into `frame`: found = tracks seen in it, missing = tracks not seen.
   Detections update(const RgbdFrame& frame, const CameraModel& camera);
 
   const std::vector<Track>& tracks() const;
