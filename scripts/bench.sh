@@ -8,7 +8,7 @@ out=${1:-runs/bench}
 mkdir -p "$out"
 ./scripts/build.sh > /dev/null
 cavla=install/cavla_pipeline/bin/cavla
-for verb in waypoints reach sim depth bridge; do
+for verb in waypoints reach sim depth bridge roi; do
   echo "bench $verb -> $out/$verb.json"
   "$cavla" bench "$verb" --out "$out/$verb.json" > /dev/null
 done

@@ -28,6 +28,7 @@ add_executable(cavla
   src/cli_task.cpp
   src/cli_waypoints.cpp
   src/plot.cpp
+  src/recorded.cpp
   src/progress.cpp)
 cavla_target_defaults(cavla)
 target_compile_definitions(cavla PRIVATE CAVLA_BUILD_TYPE="${CMAKE_BUILD_TYPE}")

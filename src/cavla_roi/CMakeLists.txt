@@ -23,6 +23,8 @@ target_link_libraries(cavla_roi PUBLIC cavla_common::cavla_common Eigen3::Eigen 
 target_include_directories(cavla_roi SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS} ${PCL_INCLUDE_DIRS})
 target_compile_definitions(cavla_roi PRIVATE ${PCL_DEFINITIONS})
 
+cavla_add_examples(cavla_roi 01_roi_from_a_point_cloud)
+
 include(CTest)
 if(BUILD_TESTING)
   find_package(cavla_sim REQUIRED)

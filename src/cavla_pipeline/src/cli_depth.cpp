@@ -10,6 +10,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "cli.hpp"
+#include "recorded.hpp"
 
 namespace cavla::cli {
 namespace {
@@ -82,46 +83,9 @@ void add_depth_verbs(CLI::App& app) {
   cloud->callback([a] {
     const std::string ext = std::filesystem::path(a->out).extension().string();
     if (ext != ".pcd" && ext != ".ply") throw InvalidArgument("--out must end in .pcd or .ply, got '" + a->out + "'");
-    EpisodeReader reader(a->episode);
-    if (static_cast<std::size_t>(a->demo) >= reader.num_demos()) {
-      throw InvalidArgument(a->episode + ": --demo " + std::to_string(a->demo) + " is out of range (" +
-                            std::to_string(reader.num_demos()) + " demos)");
-    }
-    const Episode e = reader.read(static_cast<std::size_t>(a->demo));
-    const CameraModel* camera = nullptr;
-    std::string names;
-    for (const auto& c : reader.info().cameras) {
-      if (c.name == a->camera) camera = &c;
-      names += (names.empty() ? "" : ", ") + c.name;
-    }
-    if (!camera || !e.depth.count(a->camera)) {
-      throw InvalidArgument(a->episode + ": no depth of camera '" + a->camera + "' (cameras: " + names + ")");
-    }
-    if (a->step >= e.length()) {
-      throw InvalidArgument(a->episode + ": --step " + std::to_string(a->step) + " is out of range (" +
-                            std::to_string(e.length()) + " steps)");
-    }
-    CameraModel cam = *camera;
-    if (cam.X_EC) {  // a wrist camera: its pose at this step follows the recorded TCP pose
-      const Eigen::RowVectorXd w = e.waypoints.row(a->step);
-      Eigen::Isometry3d X_BE = Eigen::Isometry3d::Identity();
-      X_BE.linear() = Eigen::Quaterniond(w(3), w(4), w(5), w(6)).normalized().toRotationMatrix();
-      X_BE.translation() = w.head<3>().transpose();
-      cam.X_BC = X_BE * *cam.X_EC;
-    }
-    const auto& d = e.depth.at(a->camera);
-    const std::size_t H = d.shape[1], W = d.shape[2], off = static_cast<std::size_t>(a->step) * H * W;
-    RgbdFrame frame;
-    frame.camera = a->camera;
-    frame.depth = Image<float>(static_cast<int>(W), static_cast<int>(H), 1);
-    std::copy(d.data.begin() + static_cast<long>(off), d.data.begin() + static_cast<long>(off + H * W),
-              frame.depth.data.begin());
-    if (e.rgb.count(a->camera)) {
-      frame.rgb = Image<std::uint8_t>(static_cast<int>(W), static_cast<int>(H), 3);
-      const auto& r = e.rgb.at(a->camera).data;
-      std::copy(r.begin() + static_cast<long>(3 * off), r.begin() + static_cast<long>(3 * (off + H * W)),
-                frame.rgb.data.begin());
-    }
+    const Recorded recorded = Recorded::read(a->episode, a->demo);
+    const CameraModel cam = recorded.camera_at(a->camera, a->step);
+    const RgbdFrame frame = recorded.frame(a->camera, a->step);
     DepthConfig config = DepthConfig::load(a->config);
     config.colour = !frame.rgb.empty();
     BackprojectStats bp;

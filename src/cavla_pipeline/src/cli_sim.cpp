@@ -19,18 +19,13 @@
 #include <opencv2/videoio.hpp>
 
 #include "cli.hpp"
+#include "plot.hpp"
 #include "progress.hpp"
 
 namespace fs = std::filesystem;
 
 namespace cavla::cli {
 namespace {
-
-cv::Mat bgr_of(const RgbdFrame& f) {
-  cv::Mat rgb(f.rgb.height, f.rgb.width, CV_8UC3, const_cast<std::uint8_t*>(f.rgb.data.data())), bgr;
-  cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
-  return bgr;
-}
 
 /// Depth as a turbo colour map (near = red), invalid pixels black; returns the valid range.
 cv::Mat depth_picture(const RgbdFrame& f, double& lo, double& hi) {

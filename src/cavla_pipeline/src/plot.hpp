@@ -1,6 +1,7 @@
 #pragma once
 // Private to `cavla`: small line charts rendered with OpenCV, for the PNG reports.
 
+#include <cavla_common/types.hpp>
 #include <opencv2/core.hpp>
 #include <string>
 #include <vector>
@@ -27,6 +28,9 @@ struct Chart {
 /// Charts stacked in a grid of `columns` and written as one PNG. Throws cavla::Error on failure.
 void write_charts_png(const std::string& path, const std::vector<Chart>& charts, int columns = 1, int width = 640,
                       int height = 360);
+
+/// A frame's RGB as an OpenCV BGR image (a copy).
+cv::Mat bgr_of(const RgbdFrame& f);
 
 /// A distinct colour per index (BGR).
 cv::Scalar palette(size_t i);

@@ -325,7 +325,7 @@ TEST(CavlaCli, DepthCloudWritesTheSampledCloudAndAPicture) {
   EXPECT_EQ(j["points_written"], j["valid"]);
   r = cavla("depth cloud --episode " + episode + " --camera overhead --config " + config + " --out " + dir + "/x.pcd");
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_NE(r.err.find("cameras: agentview, eye_in_hand"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("unknown camera 'overhead' (the file has: agentview, eye_in_hand)"), std::string::npos) << r.err;
 }
 
 TEST(CavlaCli, SimServeFollowsATrajectoryFromSendTrajectoryAndEchoShowsTheJointStates) {
@@ -403,14 +403,38 @@ TEST(CavlaCli, RoiEntitiesReadsATaskOrAnInstruction) {
       cavla("roi entities --lexicon " + std::string(CAVLA_CONFIG_DIR) + "/lexicon.yaml --bddl " + kKetchup);
   ASSERT_EQ(task.exit_code, 0) << task.err;
   const auto j = nlohmann::json::parse(task.out);
-  EXPECT_EQ(j["objects"][0]["instance"], "ketchup_1");
-  EXPECT_EQ(j["locations"][0]["instance"], "basket_1");
+  EXPECT_EQ(j["objects"][0]["name"], "ketchup_1");
+  EXPECT_EQ(j["locations"][0]["name"], "basket_1");
   const CliRun text = cavla("roi entities --lexicon " + std::string(CAVLA_CONFIG_DIR) +
                             "/lexicon.yaml --instruction 'put the soda in the green area' --vocabulary "
                             "soda_can_1,green_area_1,sugar_box_1");
   ASSERT_EQ(text.exit_code, 0) << text.err;
   const auto k = nlohmann::json::parse(text.out);
-  EXPECT_EQ(k["objects"][0]["instance"], "soda_can_1");
-  EXPECT_EQ(k["locations"][0]["instance"], "green_area_1");
+  EXPECT_EQ(k["objects"][0]["name"], "soda_can_1");
+  EXPECT_EQ(k["locations"][0]["name"], "green_area_1");
   EXPECT_NE(cavla("roi entities --lexicon " + std::string(CAVLA_CONFIG_DIR) + "/lexicon.yaml").exit_code, 0);
+}
+
+TEST(CavlaCli, RoiShowTracksTheTaskThroughAnEpisodeAndDrawsIt) {
+  const std::string dir = (fs::path(::testing::TempDir()) / "roi_show").string();
+  fs::remove_all(dir);
+  const std::string episode = kData + "/episodes/bench/pick_soda_can_green.hdf5";
+  const std::string configs = " --robot " + std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --catalog " +
+                              std::string(CAVLA_CONFIG_DIR) + "/sim/objects.yaml --lexicon " +
+                              std::string(CAVLA_CONFIG_DIR) + "/lexicon.yaml";
+  const CliRun r = cavla("roi show --episode " + episode + " --pictures 2 --strip 3 --out " + dir + configs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_TRUE(fs::exists(dir + "/strip.png"));
+  const auto j = nlohmann::json::parse(std::ifstream(dir + "/roi.json"));
+  ASSERT_EQ(j["pictures"].size(), 2u);
+  for (const auto& p : j["pictures"]) EXPECT_GT(fs::file_size(p.get<std::string>()), 1000u);
+  EXPECT_EQ(j["tracked"], (std::vector<std::string>{"soda_can_1", "green_area_1"}));
+  EXPECT_TRUE(j["gripper_from_kinematics"].get<bool>());
+  EXPECT_GE(j["worst_iou_vs_segmentation"]["soda_can_1"].get<double>(), 0.7);
+  EXPECT_EQ(j["steps"].size(), j["track_update_ms"]["n"].get<std::size_t>() + 1);
+  EXPECT_EQ(j["steps"][0]["coverage"], "partial");
+  const CliRun bad = cavla("roi show --episode " + episode + " --camera overhead --out " + dir + configs);
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_NE(bad.err.find("unknown camera 'overhead' (the file has: agentview, eye_in_hand)"), std::string::npos)
+      << bad.err;
 }

@@ -129,7 +129,7 @@ nlohmann::json Entities::to_json() const {
     nlohmann::json a = nlohmann::json::array();
     for (const Entity& e : es) {
       nlohmann::json j = {
-          {"instance", e.instance}, {"type", e.type}, {"text", e.span.text}, {"span", {e.span.begin, e.span.end}}};
+          {"name", e.instance}, {"type", e.type}, {"text", e.span.text}, {"span", {e.span.begin, e.span.end}}};
       if (e.modifier) j["modifier"] = *e.modifier;
       a.push_back(j);
     }

@@ -103,11 +103,13 @@ void track_through_episode(const std::string& task_id, std::uint64_t seed) {
   options.render = true;
   double worst = 1.0;
   int steps = 0, lifted_steps = 0, hidden = 0;
+  std::map<std::string, std::size_t> first_pixels;
   const double rest_height = sim->object_pose(carried).translation().z();
   const auto result = cavla::run_rollout(*sim, task, expert, options, [&](int step, const auto& frames) {
     const cavla::RgbdFrame& frame = frames.at("agentview");
     const auto truth = truth_of(*sim, frame, camera, names);
     if (step == 0) {
+      for (const auto& [n, m] : truth) first_pixels[n] = cavla::count(m);
       cavla::PointCloudDetector detector(bench_catalog());
       detector.set_scene(cavla::instance_types(task));
       detector.set_robot(&setup.robot, sim->robot_state().q);
@@ -118,7 +120,9 @@ void track_through_episode(const std::string& task_id, std::uint64_t seed) {
     tracker.set_robot(&setup.robot, sim->robot_state().q);
     const cavla::Detections d = tracker.update(frame, camera);
     for (const std::string& name : names) {
-      if (!truth.count(name) || cavla::count(truth.at(name)) < 20) {  // hidden by the arm
+      // Mostly hidden by the arm (under 15% of the first frame's view): a sliver's IoU measures its
+      // boundary pixels, not the tracker.
+      if (!truth.count(name) || cavla::count(truth.at(name)) < cavla::kMostlyHiddenShare * first_pixels[name]) {
         ++hidden;
         continue;
       }
@@ -133,7 +137,7 @@ void track_through_episode(const std::string& task_id, std::uint64_t seed) {
   EXPECT_TRUE(result.success) << result.failure;
   EXPECT_GT(lifted_steps, 10);  // it was carried, not only watched
   EXPECT_LT(hidden, steps * static_cast<int>(names.size()) / 5);  // most masks were held to the truth
-  std::printf("%s seed %d: %d steps (%d with %s lifted), worst IoU %.3f; %d masks skipped as hidden (< 20 px)\n",
+  std::printf("%s seed %d: %d steps (%d with %s lifted), worst IoU %.3f; %d masks skipped as mostly hidden\n",
               task_id.c_str(), static_cast<int>(seed), steps, lifted_steps, carried.c_str(), worst, hidden);
 }
 
@@ -141,6 +145,7 @@ TEST(EntityTracker, FollowsTheObjectThroughAGraspAndCarryWithIoUOfAtLeastSevenTe
   // A short can, and a layout where the arm hides the target area for a while.
   track_through_episode("pick_soda_can_green", 2);
   track_through_episode("pick_can_of_peas_orange", 4);
+  track_through_episode("pick_can_of_peas_orange", 1);
 }
 
 TEST(PointCloudDetector, ReportsNoDetectionsWithTheReasonForAnEmptyCloud) {

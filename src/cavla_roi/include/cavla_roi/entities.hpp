@@ -73,7 +73,7 @@ struct Entities {
   std::vector<Entity> locations;      ///< where it goes ("in the basket", "on the plate", "in the orange area")
   std::vector<std::string> warnings;  ///< e.g. the instruction names nothing in the scene
   bool empty() const { return objects.empty() && locations.empty(); }
-  /// {"objects": [{instance, type, text, span: [begin, end], modifier?}], "locations": [...],
+  /// {"objects": [{name (the instance), type, text, span: [begin, end], modifier?}], "locations": [...],
   ///  "warnings": [...]}
   nlohmann::json to_json() const;
 };

@@ -26,6 +26,12 @@
 
 namespace cavla {
 
+/// The scoring convention of the tracking tests and `cavla bench roi`: an entity that the
+/// segmentation sees with less than this share of its first frame's pixels is mostly hidden (by
+/// the arm, as a held object often is), and its IoU there is not scored; a sliver's IoU measures
+/// its boundary pixels rather than the tracker.
+inline constexpr double kMostlyHiddenShare = 0.15;
+
 struct TrackerOptions {
   CloudDetectorOptions cloud;         ///< crop, plane, clustering and colour settings
   float gate_margin_m = 0.04f;        ///< search box around the predicted box
