@@ -35,13 +35,13 @@ if [ "$print_dirs" -eq 1 ]; then echo "$build $install $logs"; exit 0; fi
 
 select=()
 if [ "$sanitize" -eq 1 ]; then
-  # libtorch is not built with sanitizers: skip the packages that use it and all above them.
-  # Packages that need libtorch outright (a top-level find_package); cavla_depth's encoder is an
-  # option, switched off by -DCAVLA_DEPTH_ENCODER=OFF above.
+  # libtorch is not built with sanitizers: skip the packages that need it outright (a top-level
+  # find_package). cavla_depth's encoder is an option, switched off by -DCAVLA_DEPTH_ENCODER=OFF
+  # above; the pipeline finds cavla_core QUIET and leaves out `train` and `bench policy`.
   torch_pkgs=$( (grep -l '^find_package(Torch' src/*/CMakeLists.txt 2>/dev/null || true) | xargs -r -n1 dirname | xargs -r -n1 basename)
   if [ -n "$torch_pkgs" ]; then
     # shellcheck disable=SC2086
-    skip=$(colcon list --names-only --packages-above $torch_pkgs | tr '\n' ' ')
+    skip=$(echo $torch_pkgs | tr '\n' ' ')
     # shellcheck disable=SC2206
     select=(--packages-skip $skip)
     echo "build.sh --sanitize: skipping packages that use libtorch: $skip" >&2

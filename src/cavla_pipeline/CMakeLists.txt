@@ -9,6 +9,8 @@ find_package(cavla_bridge REQUIRED)
 find_package(cavla_roi REQUIRED)
 # The encoder (libtorch) is absent in sanitizer builds; `bench depth` then says so.
 find_package(cavla_depth_encoder QUIET)
+# The policy (libtorch), absent in sanitizer builds: `train` and `bench policy` join when it is there.
+find_package(cavla_core QUIET)
 find_package(CLI11 REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio)
 include(GNUInstallDirs)
@@ -39,6 +41,12 @@ if(cavla_depth_encoder_FOUND)
   target_sources(cavla PRIVATE src/cli_bench_depth.cpp)
   target_compile_definitions(cavla PRIVATE CAVLA_HAVE_DEPTH_ENCODER=1)
   target_link_libraries(cavla PRIVATE cavla_depth_encoder::cavla_depth_encoder)
+endif()
+
+if(cavla_core_FOUND)
+  target_sources(cavla PRIVATE src/cli_policy.cpp)
+  target_compile_definitions(cavla PRIVATE CAVLA_HAVE_CORE=1)
+  target_link_libraries(cavla PRIVATE cavla_core::cavla_core)
 endif()
 
 include(CTest)

@@ -13,6 +13,7 @@
   <depend>cavla_depth</depend>
   <depend>cavla_bridge</depend>
   <depend>cavla_roi</depend>
+  <depend>cavla_core</depend>
   <depend>cli11</depend>
   <depend>opencv</depend>
   <test_depend>gtest</test_depend>

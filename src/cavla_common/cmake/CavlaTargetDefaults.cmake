@@ -56,11 +56,11 @@ function(cavla_install_library target)
     DESTINATION ${config_dir})
 endfunction()
 
-# cavla_add_tests(<target> LINK <libraries>... SOURCES <files>...)
+# cavla_add_tests(<target> LINK <libraries>... SOURCES <files>... [LABELS <label>...])
 # A package's GoogleTest executable: cavla_target_defaults(), gtest_main, CAVLA_CONFIG_DIR and
 # CAVLA_TEST_DATA_DIR pointing into the workspace, and one CTest test per TEST().
 function(cavla_add_tests target)
-  cmake_parse_arguments(ARG "" "" "LINK;SOURCES" ${ARGN})
+  cmake_parse_arguments(ARG "" "" "LINK;SOURCES;LABELS" ${ARGN})
   find_package(GTest REQUIRED)
   include(GoogleTest)
   add_executable(${target} ${ARG_SOURCES})
@@ -69,7 +69,11 @@ function(cavla_add_tests target)
   target_compile_definitions(${target} PRIVATE
     CAVLA_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../configs"
     CAVLA_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../test_data")
-  gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60)
+  if(ARG_LABELS)
+    gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${ARG_LABELS}")
+  else()
+    gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60)
+  endif()
 endfunction()
 
 # cavla_add_examples(<package> <example>...)

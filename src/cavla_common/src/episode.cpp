@@ -620,4 +620,57 @@ std::vector<DatasetEntry> EpisodeReader::keys(const std::string& demo_name) cons
   return out;
 }
 
+namespace {
+/// Copies image `step` of a (T, H, W[, C]) stack.
+template <class T>
+Image<T> stack_slice(const NdArray<T>& stack, int step) {
+  const int h = static_cast<int>(stack.shape.at(1)), w = static_cast<int>(stack.shape.at(2));
+  const int c = stack.shape.size() > 3 ? static_cast<int>(stack.shape[3]) : 1;
+  Image<T> out(w, h, c);
+  const auto begin = stack.data.begin() + static_cast<long>(step) * w * h * c;
+  std::copy(begin, begin + static_cast<long>(w) * h * c, out.data.begin());
+  return out;
+}
+}  // namespace
+
+CameraModel recorded_camera(const EpisodeFileInfo& info, const Episode& e, const std::string& name, int step) {
+  const CameraModel* camera = nullptr;
+  std::string names;
+  for (const auto& c : info.cameras) {
+    if (c.name == name) camera = &c;
+    names += (names.empty() ? "" : ", ") + c.name;
+  }
+  if (camera == nullptr) {
+    throw InvalidArgument("unknown camera '" + name + "' (the file has: " +
+                          (names.empty() ? "none" : names) + ")");
+  }
+  if (step < 0 || step >= e.length()) {
+    throw InvalidArgument(e.name + ": step " + std::to_string(step) + " is out of range (" +
+                          std::to_string(e.length()) + " steps)");
+  }
+  CameraModel cam = *camera;
+  if (cam.X_EC && e.waypoints.rows() > step) {
+    const Eigen::RowVectorXd w = e.waypoints.row(step);
+    Eigen::Isometry3d X_BE = Eigen::Isometry3d::Identity();
+    X_BE.linear() = Eigen::Quaterniond(w(3), w(4), w(5), w(6)).normalized().toRotationMatrix();
+    X_BE.translation() = w.head<3>().transpose();
+    cam.X_BC = X_BE * *cam.X_EC;
+  }
+  return cam;
+}
+
+RgbdFrame recorded_frame(const Episode& e, const std::string& camera, int step) {
+  if (!e.depth.count(camera)) throw InvalidArgument(e.name + ": no depth of camera '" + camera + "'");
+  if (step < 0 || step >= e.length()) {
+    throw InvalidArgument(e.name + ": step " + std::to_string(step) + " is out of range (" +
+                          std::to_string(e.length()) + " steps)");
+  }
+  RgbdFrame f;
+  f.camera = camera;
+  f.depth = stack_slice(e.depth.at(camera), step);
+  if (e.rgb.count(camera)) f.rgb = stack_slice(e.rgb.at(camera), step);
+  if (e.segmentation.count(camera)) f.segmentation = stack_slice(e.segmentation.at(camera), step);
+  return f;
+}
+
 }  // namespace cavla

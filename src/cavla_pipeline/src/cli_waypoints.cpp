@@ -416,6 +416,9 @@ void add_bench_verbs(CLI::App& app) {
   add_depth_bench_verb(*bench);
   add_bridge_bench_verb(*bench);
   add_roi_bench_verb(*bench);
+#ifdef CAVLA_HAVE_CORE
+  add_policy_bench_verb(*bench);
+#endif
 }
 
 }  // namespace cavla::cli

@@ -23,6 +23,9 @@ int main(int argc, char** argv) {
   cavla::cli::add_bridge_verbs(app);
   cavla::cli::add_roi_verbs(app);
   cavla::cli::add_depth_verbs(app);
+#ifdef CAVLA_HAVE_CORE
+  cavla::cli::add_policy_verbs(app);
+#endif
   app.parse_complete_callback([&] { cavla::set_log_level(log_level); });
   try {
     app.parse(argc, argv);

@@ -96,6 +96,14 @@ struct Episode {
   int length() const { return static_cast<int>(actions.rows()); }
 };
 
+/// Camera `name` of a recording at `step`: its model from the file's `cameras`, a wrist
+/// camera's X_BC following the recorded TCP pose (waypoints). Throws InvalidArgument naming
+/// the cameras the file has, or the step range.
+CameraModel recorded_camera(const EpisodeFileInfo& info, const Episode& e, const std::string& name, int step);
+/// The RGB-D frame (and segmentation when recorded) of `camera` at `step`. Throws
+/// InvalidArgument when the recording has no depth of that camera or the step is out of range.
+RgbdFrame recorded_frame(const Episode& e, const std::string& camera, int step);
+
 /// A dataset under `data/demo_<i>` as listed by EpisodeReader::keys.
 struct DatasetEntry {
   std::string key;  ///< path relative to the demo, e.g. "obs/agentview_rgb"

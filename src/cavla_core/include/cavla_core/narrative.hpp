@@ -14,7 +14,7 @@
 ///   // n.text(): "locate the soda can -> grasp the soda can -> ... -> release"
 /// @endcode
 
-#include <cavla_common/errors.hpp>
+#include "cavla_core/errors.hpp"
 #include <map>
 #include <memory>
 #include <optional>
@@ -22,12 +22,6 @@
 #include <vector>
 
 namespace cavla {
-
-/// Bad input and misuse in the policy package (configs, checkpoints, observations).
-class CoreError : public InvalidArgument {
- public:
-  using InvalidArgument::InvalidArgument;
-};
 
 /// What the scene has, when known: the phrases of the instruction's entities (cavla_roi's
 /// extractor gives them). Without it the decomposer finds the phrases itself.

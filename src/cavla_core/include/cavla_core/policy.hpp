@@ -1,0 +1,82 @@
+#pragma once
+/// @file policy.hpp
+/// The trained policy (CavlaPolicy: cavla_sim's Policy is the bench's interface that drives a
+/// simulation) for callers that do not compile libtorch (the command line, the bench,
+/// the deployed loop): load a checkpoint, set the task once, then act at every step.
+///
+/// @code
+///   cavla::CavlaPolicy policy = cavla::CavlaPolicy::load("test_data/models/default");
+///   cavla::TaskContext task{instruction, cavla::Decomposer().narrate(instruction), std::nullopt};
+///   policy.set_task(task);                       // the narrative is encoded once
+///   task.roi_weights = roi.patch_weights;        // this step's tracked ROI (8 x 8)
+///   const cavla::ActionChunk chunk = policy.act(input, task);   // K absolute SE(3) waypoints
+/// @endcode
+
+#include <Eigen/Core>
+#include <cavla_common/types.hpp>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "cavla_core/narrative.hpp"
+#include "cavla_core/policy_config.hpp"
+
+namespace cavla {
+
+/// What the policy sees at one step.
+struct PolicyInput {
+  std::map<std::string, RgbdFrame> frames;     ///< by camera name: RGB and depth
+  std::map<std::string, CameraModel> cameras;  ///< the frames' camera models (a wrist camera's X_BC now)
+  RobotState robot;                            ///< q, X_BE, gripper width
+};
+
+/// What the policy knows of the task: computed once before the rollout, except the ROI.
+struct TaskContext {
+  std::string instruction;
+  Narrative narrative;                         ///< its steps are read when the model uses CoT
+  std::optional<Eigen::MatrixXf> roi_weights;  ///< static_grid x static_grid in [0, 1]; none = no ROI
+};
+
+/// The checkpoint's description (model.json): what was trained, on what, for how long.
+struct CheckpointInfo {
+  std::string format;  ///< "cavla_policy"
+  int version = 0;
+  ModelOptions model;
+  std::int64_t parameters = 0;
+  nlohmann::json training;  ///< steps, data, final validation figures
+};
+
+class CavlaPolicy {
+ public:
+  /// Loads a checkpoint directory (model.json, weights.pt, depth.yaml; adapters.pt when trained
+  /// with LoRA, merged on load when `merge_lora`). Throws CoreError when files are missing, or
+  /// when the format, version or architecture differ, naming both.
+  static CavlaPolicy load(const std::string& dir, bool merge_lora = true);
+  /// A policy of shape `model` with initial weights (seeded), unit normalization and the
+  /// vocabulary of `texts`: what `cavla bench policy` times when no checkpoint is given.
+  static CavlaPolicy untrained(const ModelOptions& model, const std::string& depth_config_path,
+                          const std::vector<std::string>& texts = {}, std::uint64_t seed = 0);
+  ~CavlaPolicy();
+  CavlaPolicy(CavlaPolicy&&) noexcept;
+  CavlaPolicy& operator=(CavlaPolicy&&) noexcept;
+
+  /// Encodes the task's text (the narrative, or the instruction without CoT) for the next acts.
+  void set_task(const TaskContext& task);
+  /// One chunk of K absolute waypoints at the model's control period. Calls set_task when the
+  /// task's text changed. Throws CoreError naming a missing camera, a frame of the wrong size,
+  /// NaN in the proprioception or an ROI grid of the wrong shape.
+  ActionChunk act(const PolicyInput& input, const TaskContext& task);
+
+  const CheckpointInfo& info() const;
+  /// libtorch's intra-op threads (process-wide).
+  static void set_threads(int threads);
+
+ private:
+  CavlaPolicy();
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace cavla

@@ -1,0 +1,126 @@
+#pragma once
+/// @file policy_config.hpp
+/// What the policy is made of and how it is trained (configs/train/*.yaml), the word-level
+/// tokenizer, and the action and proprioception encodings with their q01/q99 normalization.
+/// No libtorch here: the command line and the pipeline read these without compiling it.
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <array>
+#include <cavla_common/types.hpp>
+#include <cstdint>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "cavla_core/errors.hpp"
+
+namespace cavla {
+
+/// The network's shape. Part of a checkpoint: a checkpoint loads only into the same shape.
+struct ModelOptions {
+  // --- Tokens.
+  int width = 128;              ///< model width D of every token
+  int heads = 4;
+  int fusion_layers = 4;        ///< bidirectional transformer over all tokens
+  int text_layers = 2;          ///< the text encoder's own transformer
+  int ffn = 256;                ///< hidden size of the transformers' MLPs
+  int max_text_tokens = 64;     ///< narratives are cut to this many words
+  int chunk = 8;                ///< K: waypoints decoded in parallel
+  // --- Cameras.
+  std::vector<std::string> cameras{"agentview", "eye_in_hand"};
+  std::string static_camera = "agentview";  ///< the camera whose tokens TA-ROI pools
+  int image_size = 128;                     ///< square input, pixels
+  int static_grid = 8;                      ///< patch grid of the static camera (= the ROI grid)
+  int wrist_grid = 4;                       ///< other cameras' tokens are pooled to this grid
+  std::vector<int> vision_channels{16, 32, 64, 96};  ///< stem and three stride-2 residual stages
+  int depth_points = 256;                   ///< N sampled points per camera for the PointNet
+  // --- The paper's additions (the ablations switch them off).
+  bool use_cot = true;    ///< read the narrative (else the plain instruction)
+  bool use_depth = true;  ///< one PointNet token per camera
+  bool use_roi = true;    ///< TA-ROI pooling of the static camera's tokens
+
+  nlohmann::json to_json() const;
+  /// Throws CoreError naming the field.
+  static ModelOptions from_json(const nlohmann::json& j);
+  void validate() const;
+  bool operator==(const ModelOptions& o) const { return to_json() == o.to_json(); }
+};
+
+struct TrainingOptions {
+  int steps = 6000;                ///< optimizer steps
+  int batch = 16;
+  double lr = 3e-4;                ///< peak learning rate (AdamW)
+  double weight_decay = 0.01;
+  int warmup_steps = 200;          ///< linear warm-up, then cosine decay to lr_min_ratio * lr
+  double lr_min_ratio = 0.05;
+  double grad_clip = 1.0;          ///< global gradient-norm clip
+  double roi_disable_rate = 0.3;   ///< share of samples trained without ROI pooling (the paper's 30%)
+  double val_fraction = 0.1;       ///< demos held out for validation
+  int validate_every = 250;        ///< steps between validation passes
+  int checkpoint_every = 1000;     ///< steps between checkpoints (also at the end)
+  int threads = 2;                 ///< libtorch intra-op threads
+  std::uint64_t seed = 1;
+  // Augmentation of training images.
+  int shift_px = 4;                ///< random shift (pad and crop)
+  double brightness = 0.1, contrast = 0.1, saturation = 0.1;  ///< colour jitter amplitudes
+};
+
+/// One training config file: the model, the training, and where narratives come from.
+struct PolicyConfig {
+  ModelOptions model;
+  TrainingOptions training;
+  std::string config_path;
+  /// Loads configs/train/*.yaml (every key checked). `cot:` is kept for make_narrator.
+  static PolicyConfig load(const std::string& path);
+};
+
+/// A word-level vocabulary: lower-case words, "->" as the step separator <step>, unknown
+/// words as <unk>. Saved in the checkpoint.
+class Tokenizer {
+ public:
+  static constexpr std::int64_t kPad = 0, kUnk = 1, kCls = 2, kStep = 3;
+  Tokenizer();
+  /// Every word of `texts` (seen at least `min_count` times) joins the vocabulary.
+  static Tokenizer build(const std::vector<std::string>& texts, int min_count = 1);
+  /// [<cls>, words...] cut or padded (<pad>) to `length`.
+  std::vector<std::int64_t> encode(const std::string& text, int length) const;
+  /// The words of a text as the tokenizer splits them.
+  static std::vector<std::string> split(const std::string& text);
+  std::size_t size() const { return words_.size(); }
+  const std::string& word(std::int64_t id) const { return words_.at(static_cast<std::size_t>(id)); }
+  nlohmann::json to_json() const;
+  static Tokenizer from_json(const nlohmann::json& j);
+
+ private:
+  std::vector<std::string> words_;
+  std::unordered_map<std::string, std::int64_t> index_;
+};
+
+/// Dimensions of one action (a waypoint): xyz (3), 6-D rotation (the first two columns of R),
+/// gripper (1).
+inline constexpr int kActionDims = 10;
+/// Proprioception: TCP xyz (3), 6-D rotation (6), gripper width (1), joints (7).
+inline constexpr int kProprioDims = 17;
+
+/// One waypoint as its 10 numbers, and back (the rotation re-orthonormalized, the gripper binarized at 0.5).
+Eigen::Matrix<float, kActionDims, 1> encode_waypoint(const Eigen::Isometry3d& X_BE, double gripper);
+Waypoint decode_waypoint(const Eigen::Matrix<float, kActionDims, 1>& a, double time_from_start_s);
+/// The policy's proprioception vector. Throws CoreError naming the element when one is NaN or
+/// infinite, and on a joint count other than 7.
+Eigen::Matrix<float, kProprioDims, 1> encode_proprio(const Eigen::Isometry3d& X_BE, double gripper_width_m,
+                                                     const Eigen::VectorXd& q);
+
+/// Per-dimension q01 / q99 bounds: x -> 2 (x - q01) / (q99 - q01) - 1, so the training data
+/// spans [-1, 1]. Dimensions whose range is degenerate keep a unit range.
+struct Normalizer {
+  Eigen::VectorXf q01, q99;
+  static Normalizer fit(const Eigen::MatrixXf& rows);  ///< one sample per row
+  Eigen::VectorXf normalize(const Eigen::VectorXf& x) const;
+  Eigen::VectorXf denormalize(const Eigen::VectorXf& y) const;
+  nlohmann::json to_json() const;
+  static Normalizer from_json(const nlohmann::json& j);
+};
+
+}  // namespace cavla

@@ -1,0 +1,508 @@
+#include "cavla_core/training.hpp"
+
+#include <cavla_common/errors.hpp>
+#include <cavla_depth/processing.hpp>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <random>
+#include <sstream>
+
+#include "checkpoint.hpp"
+#include "tensors.hpp"
+
+namespace fs = std::filesystem;
+
+namespace cavla {
+
+using namespace core_detail;
+
+namespace {
+
+/// One training sample: a recorded step.
+struct Sample {
+  std::vector<torch::Tensor> images;  // per camera: 3 x S x S uint8 (memory: a quarter of float)
+  std::vector<torch::Tensor> points;  // per camera: N x 3 float (with depth)
+  std::vector<bool> has_depth;
+  Eigen::VectorXf proprio;                              // raw, kProprioDims
+  Eigen::Matrix<float, Eigen::Dynamic, kActionDims> target;  // raw, K x 10
+  int text = 0;                                         // index into Impl::texts
+  std::optional<Eigen::MatrixXf> roi;
+  int demo = 0;
+};
+
+Eigen::Isometry3d pose_at(const Episode& e, int t) {
+  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+  const Eigen::RowVectorXd w = e.waypoints.row(t);
+  X.linear() = Eigen::Quaterniond(w(3), w(4), w(5), w(6)).normalized().toRotationMatrix();
+  X.translation() = w.head<3>().transpose();
+  return X;
+}
+
+/// A step where nothing is asked for (OpenVLA's no-op filter): the whole chunk stays within 1 mm
+/// and 1 degree of the current pose with the gripper command unchanged. Such steps look alike
+/// and are followed by different actions (the wait before a release), which no policy can learn.
+bool is_idle(const Episode& e, int t, const Eigen::Matrix<float, Eigen::Dynamic, kActionDims>& target) {
+  const auto now = encode_waypoint(pose_at(e, t), e.waypoints(t, 7));
+  for (Eigen::Index k = 0; k < target.rows(); ++k) {
+    const Eigen::Matrix<float, kActionDims, 1> a = target.row(k).transpose();
+    if ((a.head<3>() - now.head<3>()).norm() > 1e-3f || (a.segment<6>(3) - now.segment<6>(3)).norm() > 0.0175f ||
+        a(9) != now(9)) {
+      return false;
+    }
+  }
+  return true;
+}
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw Error("cannot read '" + path + "'");
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+}  // namespace
+
+struct Trainer::Impl {
+  PolicyConfig config;
+  std::string out;
+  std::vector<Sample> samples;
+  std::vector<std::string> texts;
+  std::vector<torch::Tensor> text_ids;  // per text: L int64
+  std::vector<int> train, val;
+  Tokenizer tokenizer;
+  Normalizer actions, proprio;
+  std::string depth_yaml;
+  CavlaNet net{nullptr};
+  std::unique_ptr<torch::optim::AdamW> optimizer;
+  int step = 0, demos = 0;
+  int lora_rank = 0;
+  double lora_alpha = 16.0;
+  std::optional<Checkpoint> parent;  // fine-tuning: the checkpoint's tokenizer and normalizers
+  std::vector<std::string> warnings;
+  std::mt19937_64 rng;
+  std::int64_t roi_drawn = 0, roi_enabled = 0;
+  std::vector<TrainMetrics> metrics;
+  nlohmann::json data_record = nlohmann::json::array();
+
+  Checkpoint checkpoint() const {
+    Checkpoint c;
+    c.model = config.model;
+    c.tokenizer = tokenizer;
+    c.actions = actions;
+    c.proprio = proprio;
+    c.lora_rank = lora_rank;
+    c.lora_alpha = lora_alpha;
+    c.training = {{"step", step},
+                  {"steps", config.training.steps},
+                  {"data", data_record},
+                  {"train_samples", train.size()},
+                  {"val_samples", val.size()},
+                  {"seed", config.training.seed}};
+    if (!metrics.empty() && metrics.back().val_l1) {
+      c.training["val_l1"] = *metrics.back().val_l1;
+      c.training["val_position_cm"] = *metrics.back().val_position_cm;
+      c.training["val_gripper_accuracy"] = *metrics.back().val_gripper_accuracy;
+    }
+    return c;
+  }
+
+  /// The tensors of samples `idx`: the batch and its normalized targets (B x K x 10).
+  std::pair<PolicyBatch, torch::Tensor> batch(const std::vector<int>& idx, bool augment) {
+    const ModelOptions& o = config.model;
+    const TrainingOptions& t = config.training;
+    const auto B = static_cast<std::int64_t>(idx.size());
+    PolicyBatch b;
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    std::bernoulli_distribution keep_roi(1.0 - t.roi_disable_rate);
+    for (std::size_t c = 0; c < o.cameras.size(); ++c) {
+      std::vector<torch::Tensor> images, points;
+      for (const int i : idx) {
+        torch::Tensor img = samples[static_cast<std::size_t>(i)].images[c].to(torch::kFloat32).div(255.0);
+        if (augment) {
+          if (t.shift_px > 0) {
+            std::uniform_int_distribution<int> shift(0, 2 * t.shift_px);
+            const int dx = shift(rng), dy = shift(rng), s = o.image_size;
+            img = torch::nn::functional::pad(img.unsqueeze(0), torch::nn::functional::PadFuncOptions(
+                                                                   {t.shift_px, t.shift_px, t.shift_px, t.shift_px})
+                                                                   .mode(torch::kReplicate))
+                      .squeeze(0)
+                      .slice(1, dy, dy + s)
+                      .slice(2, dx, dx + s);
+          }
+          const double brightness = 1.0 + t.brightness * u(rng), contrast = 1.0 + t.contrast * u(rng),
+                       saturation = 1.0 + t.saturation * u(rng);
+          img = img * brightness;
+          img = (img - img.mean()) * contrast + img.mean();
+          const torch::Tensor grey = img.mean(0, true);
+          img = ((img - grey) * saturation + grey).clamp(0.0, 1.0);
+        }
+        images.push_back(img);
+        if (o.use_depth) points.push_back(samples[static_cast<std::size_t>(i)].points[c]);
+      }
+      b.images[o.cameras[c]] = torch::stack(images);
+      if (o.use_depth) b.points[o.cameras[c]] = torch::stack(points);
+    }
+    std::vector<float> proprio_v, target_v, roi_v;
+    std::vector<std::uint8_t> has_depth_v, roi_on_v;
+    std::vector<torch::Tensor> texts_v;
+    const int G = o.static_grid;
+    for (const int i : idx) {
+      const Sample& s = samples[static_cast<std::size_t>(i)];
+      const Eigen::VectorXf p = proprio.normalize(s.proprio);
+      proprio_v.insert(proprio_v.end(), p.data(), p.data() + p.size());
+      for (int k = 0; k < o.chunk; ++k) {
+        const Eigen::VectorXf a = actions.normalize(s.target.row(k).transpose());
+        target_v.insert(target_v.end(), a.data(), a.data() + a.size());
+      }
+      for (const bool h : s.has_depth) has_depth_v.push_back(h ? 1 : 0);
+      texts_v.push_back(text_ids[static_cast<std::size_t>(s.text)]);
+      const bool have = s.roi.has_value();
+      bool on = have;
+      if (have && augment) {
+        on = keep_roi(rng);
+        ++roi_drawn;
+        roi_enabled += on ? 1 : 0;
+      }
+      roi_on_v.push_back(on ? 1 : 0);
+      for (int r = 0; r < G; ++r) {
+        for (int c = 0; c < G; ++c) roi_v.push_back(have ? (*s.roi)(r, c) : 0.0f);
+      }
+    }
+    b.proprio = torch::tensor(proprio_v).view({B, kProprioDims});
+    if (o.use_depth) {
+      b.has_depth = torch::tensor(has_depth_v, torch::kUInt8).view({B, static_cast<std::int64_t>(o.cameras.size())}).to(torch::kBool);
+    }
+    b.text = torch::stack(texts_v);
+    b.roi_weights = torch::tensor(roi_v).view({B, G, G});
+    b.roi_enabled = torch::tensor(roi_on_v, torch::kUInt8).to(torch::kBool);
+    return {b, torch::tensor(target_v).view({B, o.chunk, kActionDims})};
+  }
+
+  /// Normalized L1, position error (cm) and gripper accuracy on the validation samples.
+  TrainMetrics validate() {
+    torch::NoGradGuard no_grad;
+    net->eval();
+    std::vector<int> use = val.empty() ? train : val;
+    // At most 512 samples, evenly spread over the demos.
+    if (use.size() > 512) {
+      std::vector<int> sub;
+      for (std::size_t k = 0; k < 512; ++k) sub.push_back(use[k * use.size() / 512]);
+      use = sub;
+    }
+    double l1 = 0.0, pos = 0.0, grip = 0.0;
+    std::int64_t n = 0, waypoints = 0;
+    const torch::Tensor q01 = torch::from_blob(actions.q01.data(), {kActionDims}, torch::kFloat32).clone();
+    const torch::Tensor q99 = torch::from_blob(actions.q99.data(), {kActionDims}, torch::kFloat32).clone();
+    for (std::size_t b0 = 0; b0 < use.size(); b0 += 32) {
+      const std::vector<int> idx(use.begin() + static_cast<long>(b0),
+                                 use.begin() + static_cast<long>(std::min(use.size(), b0 + 32)));
+      auto [batch_in, target] = batch(idx, false);
+      const torch::Tensor pred = net->forward(batch_in);
+      l1 += action_l1(pred, target).mean().item<double>() * static_cast<double>(idx.size());
+      const torch::Tensor raw_p = q01 + (pred + 1.0) * 0.5 * (q99 - q01);
+      const torch::Tensor raw_t = q01 + (target + 1.0) * 0.5 * (q99 - q01);
+      pos += (raw_p.slice(2, 0, 3) - raw_t.slice(2, 0, 3)).norm(2, 2).sum().item<double>() * 100.0;
+      grip += raw_p.select(2, 9).ge(0.5).eq(raw_t.select(2, 9).ge(0.5)).sum().item<double>();
+      n += static_cast<std::int64_t>(idx.size());
+      waypoints += static_cast<std::int64_t>(idx.size()) * config.model.chunk;
+    }
+    net->train();
+    TrainMetrics m;
+    m.val_l1 = l1 / static_cast<double>(std::max<std::int64_t>(1, n));
+    m.val_position_cm = pos / static_cast<double>(std::max<std::int64_t>(1, waypoints));
+    m.val_gripper_accuracy = grip / static_cast<double>(std::max<std::int64_t>(1, waypoints));
+    return m;
+  }
+
+  double lr_at(int s) const {
+    const TrainingOptions& t = config.training;
+    if (s < t.warmup_steps) return t.lr * static_cast<double>(s + 1) / static_cast<double>(t.warmup_steps);
+    const double progress = static_cast<double>(s - t.warmup_steps) /
+                            static_cast<double>(std::max(1, t.steps - t.warmup_steps));
+    const double cosine = 0.5 * (1.0 + std::cos(M_PI * std::min(1.0, progress)));
+    return t.lr * (t.lr_min_ratio + (1.0 - t.lr_min_ratio) * cosine);
+  }
+
+  void make_optimizer() {
+    std::vector<torch::Tensor> trainable;
+    for (const auto& p : net->parameters(true)) {
+      if (p.requires_grad()) trainable.push_back(p);
+    }
+    optimizer = std::make_unique<torch::optim::AdamW>(
+        trainable, torch::optim::AdamWOptions(config.training.lr).weight_decay(config.training.weight_decay));
+  }
+
+  void save(const std::string& dir) {
+    save_checkpoint(dir, net, checkpoint(), depth_yaml);
+    torch::save(*optimizer, (fs::path(dir) / "optimizer.pt").string());
+    std::ostringstream rng_state;
+    rng_state << rng;
+    std::ofstream(fs::path(dir) / "trainer_state.json")
+        << nlohmann::json{{"step", step}, {"rng", rng_state.str()}, {"roi_drawn", roi_drawn}, {"roi_enabled", roi_enabled}}
+               .dump(2);
+  }
+
+  void write_metrics_csv() const {
+    std::ofstream csv(fs::path(out) / "metrics.csv");
+    csv << "step,lr,train_l1,val_l1,val_position_cm,val_gripper_accuracy,elapsed_s\n";
+    for (const TrainMetrics& m : metrics) {
+      csv << m.step << "," << m.lr << "," << m.train_l1 << ",";
+      if (m.val_l1) csv << *m.val_l1 << "," << *m.val_position_cm << "," << *m.val_gripper_accuracy;
+      else csv << ",,";
+      csv << "," << m.elapsed_s << "\n";
+    }
+  }
+};
+
+Trainer::Trainer(PolicyConfig config, std::string out_dir) : impl_(std::make_unique<Impl>()) {
+  config.model.validate();
+  impl_->config = std::move(config);
+  impl_->out = std::move(out_dir);
+  impl_->rng.seed(impl_->config.training.seed);
+}
+
+Trainer::~Trainer() = default;
+
+const PolicyConfig& Trainer::config() const { return impl_->config; }
+
+double Trainer::roi_enabled_share() const {
+  return impl_->roi_drawn == 0 ? 0.0 : static_cast<double>(impl_->roi_enabled) / static_cast<double>(impl_->roi_drawn);
+}
+
+void Trainer::load_data(const std::vector<std::string>& files, NarrativeProvider& narrator, const RoiSource& roi,
+                        const std::string& depth_config_path, int frame_stride,
+                        const std::function<void(int, int)>& progress) {
+  Impl& m = *impl_;
+  ModelOptions& o = m.config.model;
+  if (files.empty()) throw CoreError("no training files");
+  if (frame_stride < 1) throw CoreError("frame_stride must be >= 1, got " + std::to_string(frame_stride));
+  m.depth_yaml = slurp(depth_config_path);
+  DepthConfig depth = DepthConfig::load(depth_config_path);
+  depth.num_points = o.depth_points;
+  DepthBranch branch(depth);
+  // Narratives once per instruction, never per step.
+  std::map<std::string, int> text_of;
+  int total = 0;
+  for (const auto& f : files) total += static_cast<int>(EpisodeReader(f).num_demos());
+  int done = 0;
+  for (const std::string& file : files) {
+    EpisodeReader reader(file);
+    const EpisodeFileInfo& info = reader.info();
+    for (const std::string& cam : o.cameras) {
+      if (std::none_of(info.cameras.begin(), info.cameras.end(), [&](const CameraModel& c) { return c.name == cam; })) {
+        std::string have;
+        for (const auto& c : info.cameras) have += (have.empty() ? "" : ", ") + c.name;
+        throw CoreError(file + ": the model reads camera '" + cam + "', the file has: " + (have.empty() ? "none" : have));
+      }
+    }
+    const std::string instruction = info.instruction;
+    const Narrative narrative = narrator.narrate(instruction);
+    for (const auto& w : narrative.warnings) m.warnings.push_back(file + ": " + w);
+    const std::string text = policy_text(instruction, narrative, o.use_cot);
+    if (!text_of.count(text)) {
+      text_of[text] = static_cast<int>(m.texts.size());
+      m.texts.push_back(text);
+    }
+    m.data_record.push_back({{"file", file}, {"instruction", instruction}, {"narrative", narrative.text()},
+                             {"demos", reader.num_demos()}});
+    auto& record = m.data_record.back();
+    int idle = 0;
+    for (std::size_t d = 0; d < reader.num_demos(); ++d) {
+      const Episode e = reader.read(d);
+      const int T = e.length();
+      if (o.use_depth && !e.depth.count(o.cameras.front())) {
+        m.warnings.push_back(file + ": no depth in the recording: the depth branch is off");
+        o.use_depth = false;
+      }
+      if (e.joint_states.rows() != T) m.warnings.push_back(file + " " + e.name + ": no joint states: zeros instead");
+      for (int t = 0; t < T; t += frame_stride) {
+        Sample s;
+        s.demo = m.demos;
+        s.text = text_of[text];
+        for (const std::string& cam : o.cameras) {
+          const RgbdFrame frame = recorded_frame(e, cam, t);
+          s.images.push_back(image_tensor(frame.rgb, o.image_size).mul(255.0).round().to(torch::kUInt8));
+          if (o.use_depth) {
+            const SampledCloud cloud = branch.process(frame, recorded_camera(info, e, cam, t));
+            s.points.push_back(points_tensor(cloud));
+            s.has_depth.push_back(cloud.has_depth);
+          }
+        }
+        const Eigen::VectorXd q = e.joint_states.rows() == T ? Eigen::VectorXd(e.joint_states.row(t).transpose())
+                                                             : Eigen::VectorXd::Zero(7);
+        s.proprio = encode_proprio(pose_at(e, t), e.gripper_states.row(t).sum(), q);
+        s.target.resize(o.chunk, kActionDims);
+        for (int k = 0; k < o.chunk; ++k) {
+          const int r = std::min(T - 1, t + 1 + k);
+          s.target.row(k) = encode_waypoint(pose_at(e, r), e.waypoints(r, 7)).transpose();
+        }
+        if (is_idle(e, t, s.target)) {
+          ++idle;
+          continue;
+        }
+        if (roi && o.use_roi) s.roi = roi(file, e, t);
+        if (s.roi && (s.roi->rows() != o.static_grid || s.roi->cols() != o.static_grid)) {
+          throw CoreError(file + " " + e.name + " step " + std::to_string(t) + ": ROI weights are " +
+                          std::to_string(s.roi->rows()) + "x" + std::to_string(s.roi->cols()) + ", the grid is " +
+                          std::to_string(o.static_grid));
+        }
+        m.samples.push_back(std::move(s));
+      }
+      ++m.demos;
+      if (progress) progress(++done, total);
+    }
+    record["idle_steps_dropped"] = idle;
+  }
+  // Depth switched off mid-way: drop what earlier files sampled.
+  if (!o.use_depth) {
+    for (Sample& s : m.samples) s.points.clear(), s.has_depth.clear();
+  }
+  // Validation demos: a seeded share of the demos (all of them train when there is one).
+  std::vector<int> demo_ids(static_cast<std::size_t>(m.demos));
+  std::iota(demo_ids.begin(), demo_ids.end(), 0);
+  std::mt19937_64 split_rng(m.config.training.seed ^ 0x5eedULL);
+  std::shuffle(demo_ids.begin(), demo_ids.end(), split_rng);
+  const int n_val = m.demos > 1 ? static_cast<int>(std::lround(m.config.training.val_fraction * m.demos)) : 0;
+  std::vector<bool> is_val(static_cast<std::size_t>(m.demos), false);
+  for (int k = 0; k < n_val; ++k) is_val[static_cast<std::size_t>(demo_ids[static_cast<std::size_t>(k)])] = true;
+  for (std::size_t i = 0; i < m.samples.size(); ++i) {
+    (is_val[static_cast<std::size_t>(m.samples[i].demo)] ? m.val : m.train).push_back(static_cast<int>(i));
+  }
+  if (m.val.empty()) m.warnings.push_back("no validation demos: validation runs on the training demos");
+  if (m.train.empty()) throw CoreError("no training samples");
+  // Vocabulary and normalization from the training data (or the fine-tuned checkpoint's).
+  if (m.parent) {
+    m.tokenizer = m.parent->tokenizer;
+    m.actions = m.parent->actions;
+    m.proprio = m.parent->proprio;
+  } else {
+    m.tokenizer = Tokenizer::build(m.texts);
+    Eigen::MatrixXf a(static_cast<Eigen::Index>(m.train.size()) * o.chunk, kActionDims);
+    Eigen::MatrixXf p(static_cast<Eigen::Index>(m.train.size()), kProprioDims);
+    Eigen::Index r = 0;
+    for (std::size_t k = 0; k < m.train.size(); ++k) {
+      const Sample& s = m.samples[static_cast<std::size_t>(m.train[k])];
+      p.row(static_cast<Eigen::Index>(k)) = s.proprio.transpose();
+      for (int j = 0; j < o.chunk; ++j) a.row(r++) = s.target.row(j);
+    }
+    m.actions = Normalizer::fit(a);
+    m.proprio = Normalizer::fit(p);
+  }
+  for (const std::string& t : m.texts) m.text_ids.push_back(ids_tensor(m.tokenizer.encode(t, o.max_text_tokens))[0]);
+}
+
+void Trainer::finetune_from(const std::string& checkpoint, int lora_rank, double lora_alpha) {
+  Impl& m = *impl_;
+  if (!m.samples.empty()) throw CoreError("finetune_from must come before load_data");
+  Checkpoint c = read_checkpoint_info(checkpoint, &m.config.model);
+  if (c.lora_rank > 0) throw CoreError("'" + checkpoint + "' already has LoRA adapters: fine-tune its base instead");
+  torch::manual_seed(m.config.training.seed);
+  m.net = load_network(checkpoint, c);
+  if (lora_rank > 0) {
+    m.net->enable_lora(lora_rank, lora_alpha);
+    m.net->freeze_for_lora();
+    m.lora_rank = lora_rank;
+    m.lora_alpha = lora_alpha;
+  }
+  m.parent = std::move(c);
+}
+
+bool Trainer::resume() {
+  Impl& m = *impl_;
+  const fs::path dir = fs::path(m.out) / "checkpoint";
+  if (!fs::exists(dir / "trainer_state.json")) return false;
+  const Checkpoint c = read_checkpoint_info(dir.string(), &m.config.model);
+  m.net = load_network(dir.string(), c);
+  m.lora_rank = c.lora_rank;
+  m.lora_alpha = c.lora_alpha;
+  if (m.lora_rank > 0) m.net->freeze_for_lora();
+  m.make_optimizer();
+  torch::load(*m.optimizer, (dir / "optimizer.pt").string());
+  const auto state = nlohmann::json::parse(std::ifstream(dir / "trainer_state.json"));
+  m.step = state.at("step");
+  std::istringstream rng_state(state.at("rng").get<std::string>());
+  rng_state >> m.rng;
+  m.roi_drawn = state.at("roi_drawn");
+  m.roi_enabled = state.at("roi_enabled");
+  // The vocabulary and normalization the weights were trained with.
+  m.tokenizer = c.tokenizer;
+  m.actions = c.actions;
+  m.proprio = c.proprio;
+  m.text_ids.clear();
+  for (const std::string& text : m.texts) {
+    m.text_ids.push_back(ids_tensor(m.tokenizer.encode(text, m.config.model.max_text_tokens))[0]);
+  }
+  return true;
+}
+
+TrainSummary Trainer::run(const std::function<void(const TrainMetrics&, int)>& progress) {
+  Impl& m = *impl_;
+  const TrainingOptions& t = m.config.training;
+  if (m.samples.empty()) throw CoreError("no data: call load_data first");
+  torch::set_num_threads(t.threads);
+  if (!m.net) {
+    torch::manual_seed(t.seed);
+    m.net = CavlaNet(m.config.model, static_cast<std::int64_t>(m.tokenizer.size()));
+  }
+  if (!m.optimizer) m.make_optimizer();
+  m.net->train();
+  fs::create_directories(m.out);
+  const auto t0 = std::chrono::steady_clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+  std::uniform_int_distribution<std::size_t> pick(0, m.train.size() - 1);
+  double loss_sum = 0.0;
+  int loss_n = 0;
+  std::vector<torch::Tensor> trainable;
+  for (const auto& p : m.net->parameters(true)) {
+    if (p.requires_grad()) trainable.push_back(p);
+  }
+  while (m.step < t.steps) {
+    const double lr = m.lr_at(m.step);
+    for (auto& group : m.optimizer->param_groups()) static_cast<torch::optim::AdamWOptions&>(group.options()).lr(lr);
+    std::vector<int> idx;
+    for (int k = 0; k < t.batch; ++k) idx.push_back(m.train[pick(m.rng)]);
+    auto [batch, target] = m.batch(idx, true);
+    m.optimizer->zero_grad();
+    const torch::Tensor loss = action_l1(m.net->forward(batch), target).mean();
+    loss.backward();
+    if (t.grad_clip > 0.0) torch::nn::utils::clip_grad_norm_(trainable, t.grad_clip);
+    m.optimizer->step();
+    ++m.step;
+    loss_sum += loss.item<double>();
+    ++loss_n;
+    TrainMetrics row;
+    row.step = m.step;
+    row.lr = lr;
+    row.train_l1 = loss_sum / loss_n;
+    row.elapsed_s = elapsed();
+    const bool last = m.step == t.steps;
+    if (m.step % t.validate_every == 0 || last) {
+      const TrainMetrics v = m.validate();
+      row.val_l1 = v.val_l1;
+      row.val_position_cm = v.val_position_cm;
+      row.val_gripper_accuracy = v.val_gripper_accuracy;
+      m.metrics.push_back(row);
+      m.write_metrics_csv();
+      loss_sum = 0.0;
+      loss_n = 0;
+    }
+    if (m.step % t.checkpoint_every == 0 || last) m.save((fs::path(m.out) / "checkpoint").string());
+    if (progress) progress(row, t.steps);
+  }
+  TrainSummary s;
+  s.steps = m.step;
+  s.train_samples = static_cast<int>(m.train.size());
+  s.val_samples = static_cast<int>(m.val.size());
+  s.demos = m.demos;
+  s.metrics = m.metrics;
+  s.checkpoint = (fs::path(m.out) / "checkpoint").string();
+  s.wall_s = elapsed();
+  s.parameters = m.net->parameter_count();
+  s.warnings = m.warnings;
+  return s;
+}
+
+}  // namespace cavla

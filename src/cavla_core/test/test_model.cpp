@@ -1,0 +1,287 @@
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+#include <unistd.h>
+
+#include <cavla_core/model.hpp>
+#include <cavla_core/policy.hpp>
+#include <cavla_core/training.hpp>
+#include <filesystem>
+#include <fstream>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kEpisode = CAVLA_TEST_DATA_DIR "/episodes/bench/pick_soda_can_green.hdf5";
+const std::string kDepthConfig = CAVLA_CONFIG_DIR "/depth/default.yaml";
+
+/// A model small enough to train in seconds.
+cavla::ModelOptions tiny() {
+  cavla::ModelOptions o;
+  o.width = 32;
+  o.heads = 2;
+  o.fusion_layers = 2;
+  o.text_layers = 1;
+  o.ffn = 64;
+  o.max_text_tokens = 40;
+  o.chunk = 4;
+  o.image_size = 64;
+  o.static_grid = 4;
+  o.wrist_grid = 2;
+  o.vision_channels = {8, 16, 16, 32};
+  o.depth_points = 32;
+  return o;
+}
+
+cavla::PolicyBatch random_batch(const cavla::ModelOptions& o, std::int64_t B) {
+  cavla::PolicyBatch b;
+  for (const auto& cam : o.cameras) {
+    b.images[cam] = torch::rand({B, 3, o.image_size, o.image_size});
+    b.points[cam] = torch::rand({B, o.depth_points, 3});
+  }
+  b.has_depth = torch::ones({B, static_cast<std::int64_t>(o.cameras.size())}, torch::kBool);
+  b.proprio = torch::randn({B, cavla::kProprioDims});
+  b.text = torch::randint(4, 20, {B, 12}, torch::kInt64);
+  b.text.select(1, 0).fill_(cavla::Tokenizer::kCls);
+  b.text.slice(1, 9, 12).fill_(cavla::Tokenizer::kPad);
+  return b;
+}
+
+std::string temp_dir(const std::string& name) {
+  const fs::path d = fs::path(::testing::TempDir()) / (name + "_" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  return d.string();
+}
+
+cavla::PolicyConfig tiny_config(int steps) {
+  cavla::PolicyConfig c;
+  c.model = tiny();
+  c.training.steps = steps;
+  c.training.batch = 8;
+  c.training.lr = 2e-3;
+  c.training.warmup_steps = 20;
+  c.training.validate_every = steps;
+  c.training.checkpoint_every = steps;
+  c.training.threads = 2;
+  c.training.shift_px = 0;
+  c.training.brightness = c.training.contrast = c.training.saturation = 0.0;
+  return c;
+}
+
+}  // namespace
+
+TEST(ActionEncoding, RoundTripsWaypointsThroughTheNormalizer) {
+  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+  X.linear() = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  X.translation() = Eigen::Vector3d(0.4, -0.1, 0.3);
+  const auto a = cavla::encode_waypoint(X, 1.0);
+  const cavla::Waypoint w = cavla::decode_waypoint(a, 0.05);
+  EXPECT_TRUE(w.X_BE.isApprox(X, 1e-6));
+  EXPECT_EQ(w.gripper, 1.0);
+  Eigen::MatrixXf rows = Eigen::MatrixXf::Random(200, cavla::kActionDims);
+  rows.col(9).setConstant(0.5f);  // a constant dimension keeps a unit range
+  const cavla::Normalizer n = cavla::Normalizer::fit(rows);
+  const Eigen::VectorXf x = rows.row(17).transpose();
+  EXPECT_TRUE(n.denormalize(n.normalize(x)).isApprox(x, 1e-5f));
+  EXPECT_LE(n.normalize(x).cwiseAbs().maxCoeff(), 1.1f);
+  const cavla::Normalizer back = cavla::Normalizer::from_json(n.to_json());
+  EXPECT_TRUE(back.q01.isApprox(n.q01));
+}
+
+TEST(CavlaNet, DecodesAChunkOfKActionsPerSampleInOnePass) {
+  torch::manual_seed(0);
+  const cavla::ModelOptions o = tiny();
+  cavla::CavlaNet net(o, 20);
+  const torch::Tensor out = net->forward(random_batch(o, 3));
+  EXPECT_EQ(out.sizes(), (std::vector<std::int64_t>{3, o.chunk, cavla::kActionDims}));
+  EXPECT_TRUE(torch::isfinite(out).all().item<bool>());
+  // The ablations change the token set, not the output's shape.
+  cavla::ModelOptions plain = o;
+  plain.use_depth = plain.use_roi = false;
+  cavla::CavlaNet baseline(plain, 20);
+  EXPECT_EQ(baseline->forward(random_batch(plain, 2)).sizes(), (std::vector<std::int64_t>{2, o.chunk, 10}));
+  EXPECT_LT(baseline->parameter_count(), net->parameter_count());
+}
+
+TEST(CavlaNet, AFullMaskEqualsNoRoiAndAnEmptyMaskIsNoRoi) {
+  torch::manual_seed(1);
+  const cavla::ModelOptions o = tiny();
+  cavla::CavlaNet net(o, 20);
+  net->eval();
+  cavla::PolicyBatch b = random_batch(o, 2);
+  torch::NoGradGuard no_grad;
+  const torch::Tensor none = net->forward(b);
+  b.roi_weights = torch::ones({2, o.static_grid, o.static_grid});
+  EXPECT_TRUE(torch::allclose(net->forward(b), none, 1e-6, 1e-6));
+  b.roi_weights = torch::zeros({2, o.static_grid, o.static_grid});
+  EXPECT_TRUE(torch::allclose(net->forward(b), none, 1e-6, 1e-6));
+  b.roi_weights = torch::zeros({2, o.static_grid, o.static_grid});
+  b.roi_weights.select(1, 0).fill_(1.0);
+  const torch::Tensor pooled = net->forward(b);
+  EXPECT_FALSE(torch::allclose(pooled, none, 1e-4, 1e-4));  // a partial mask pools
+  b.roi_enabled = torch::tensor({0, 1}, torch::kUInt8).to(torch::kBool);
+  const torch::Tensor mixed = net->forward(b);
+  EXPECT_TRUE(torch::allclose(mixed[0], none[0], 1e-6, 1e-6));  // disabled for sample 0 only
+  EXPECT_TRUE(torch::allclose(mixed[1], pooled[1], 1e-6, 1e-6));
+}
+
+TEST(Lora, TrainsOnlyTheAdaptersKeepsTheBaseBitIdenticalAndMergesWithin1e5) {
+  torch::manual_seed(2);
+  const cavla::ModelOptions o = tiny();
+  cavla::CavlaNet net(o, 20);
+  std::map<std::string, torch::Tensor> before;
+  for (const auto& p : net->named_parameters()) before[p.key()] = p.value().clone();
+  net->enable_lora(4, 8.0);
+  net->freeze_for_lora();
+  std::vector<torch::Tensor> trainable;
+  for (const auto& p : net->parameters()) {
+    if (p.requires_grad()) trainable.push_back(p);
+  }
+  torch::optim::AdamW opt(trainable, torch::optim::AdamWOptions(1e-2));
+  const cavla::PolicyBatch b = random_batch(o, 4);
+  const torch::Tensor target = torch::randn({4, o.chunk, 10});
+  for (int i = 0; i < 20; ++i) {
+    opt.zero_grad();
+    cavla::action_l1(net->forward(b), target).mean().backward();
+    opt.step();
+  }
+  int frozen = 0;
+  for (const auto& p : net->named_parameters()) {
+    const std::string& n = p.key();
+    if (n.find("_block") != std::string::npos && n.find("lora_") == std::string::npos) {
+      EXPECT_TRUE(torch::equal(p.value(), before.at(n))) << n;  // bit-identical
+      ++frozen;
+    }
+  }
+  EXPECT_GT(frozen, 10);
+  net->eval();
+  torch::NoGradGuard no_grad;
+  const torch::Tensor unmerged = net->forward(b);
+  std::int64_t adapter_numel = 0;
+  for (const auto& [n, t] : net->adapter_parameters()) adapter_numel += t.numel();
+  EXPECT_GT(adapter_numel, 0);
+  EXPECT_LT(adapter_numel * 5, net->parameter_count());
+  net->merge_lora();
+  EXPECT_TRUE(net->adapter_parameters().empty());
+  EXPECT_LE((net->forward(b) - unmerged).abs().max().item<float>(), 1e-5f);
+}
+
+TEST(Trainer, LearnsOneEpisodeQuickly) {
+  // The short version of the overfit test (cavla_core_slow_tests has the full one).
+  cavla::PolicyConfig c = tiny_config(300);
+  c.training.val_fraction = 0.0;  // one demo: validation is that demo
+  c.training.lr = 3e-3;
+  c.training.weight_decay = 0.0;
+  c.model.image_size = 32;
+  c.model.static_grid = 2;
+  c.model.wrist_grid = 1;
+  c.model.depth_points = 16;
+  const std::string out = temp_dir("learns");
+  cavla::Trainer trainer(c, out);
+  cavla::Decomposer narrator;
+  trainer.load_data({kEpisode}, narrator, {}, kDepthConfig, 8);
+  const cavla::TrainSummary s = trainer.run();
+  ASSERT_FALSE(s.metrics.empty());
+  std::printf("300 steps: val L1 %.4f, position %.2f cm, gripper %.3f, %.1f s\n", *s.metrics.back().val_l1,
+              *s.metrics.back().val_position_cm, *s.metrics.back().val_gripper_accuracy, s.wall_s);
+  EXPECT_LT(*s.metrics.back().val_l1, 0.08);  // from about 0.5 untrained
+  EXPECT_TRUE(fs::exists(out + "/metrics.csv"));
+  EXPECT_TRUE(fs::exists(out + "/checkpoint/model.json"));
+}
+
+TEST(Trainer, IsDeterministicForASeedAndDisablesRoiForItsShareOfSamples) {
+  auto train = [](const std::string& out) {
+    cavla::PolicyConfig c = tiny_config(150);
+    c.training.shift_px = 2;
+    c.training.brightness = 0.1;
+    cavla::Trainer trainer(c, out);
+    cavla::Decomposer narrator;
+    const cavla::RoiSource roi = [&](const std::string&, const cavla::Episode&, int) {
+      return std::optional<Eigen::MatrixXf>(Eigen::MatrixXf::Constant(4, 4, 0.5f));
+    };
+    trainer.load_data({kEpisode}, narrator, roi, kDepthConfig, 8);
+    trainer.run();
+    return trainer.roi_enabled_share();
+  };
+  const std::string a = temp_dir("seed_a"), b = temp_dir("seed_b");
+  const double share = train(a);
+  train(b);
+  // 150 steps x 8 samples: 1200 draws; the binomial's standard deviation is 1.3%.
+  EXPECT_NEAR(share, 0.7, 0.04);
+  std::ifstream fa(a + "/checkpoint/weights.pt", std::ios::binary), fb(b + "/checkpoint/weights.pt", std::ios::binary);
+  const std::string wa((std::istreambuf_iterator<char>(fa)), {}), wb((std::istreambuf_iterator<char>(fb)), {});
+  ASSERT_GT(wa.size(), 1000u);
+  EXPECT_TRUE(wa == wb) << "the same seed gave different weights";
+}
+
+TEST(Policy, LoadsACheckpointThatReproducesItsOutputsAndRefusesBadInput) {
+  const std::string out = temp_dir("policy");
+  cavla::PolicyConfig c = tiny_config(30);
+  cavla::Trainer trainer(c, out);
+  cavla::Decomposer narrator;
+  trainer.load_data({kEpisode}, narrator, {}, kDepthConfig, 16);
+  trainer.run();
+  cavla::CavlaPolicy policy = cavla::CavlaPolicy::load(out + "/checkpoint");
+  EXPECT_EQ(policy.info().model, tiny());
+  // An observation from the recording itself.
+  cavla::EpisodeReader reader(kEpisode);
+  const cavla::Episode e = reader.read(0);
+  cavla::PolicyInput in;
+  for (const std::string cam : {"agentview", "eye_in_hand"}) {
+    in.frames[cam] = cavla::recorded_frame(e, cam, 10);
+    in.cameras[cam] = cavla::recorded_camera(reader.info(), e, cam, 10);
+  }
+  in.robot.q = e.joint_states.row(10).transpose();
+  in.robot.X_BE.translation() = e.ee_pos.row(10).transpose();
+  in.robot.gripper_width_m = e.gripper_states.row(10).sum();
+  cavla::TaskContext task{reader.info().instruction, narrator.narrate(reader.info().instruction), std::nullopt};
+  const cavla::ActionChunk chunk = policy.act(in, task);
+  ASSERT_EQ(chunk.waypoints.size(), 4u);
+  EXPECT_NO_THROW(chunk.validate());
+  // A second load gives exactly the same chunk.
+  cavla::CavlaPolicy again = cavla::CavlaPolicy::load(out + "/checkpoint");
+  const cavla::ActionChunk same = again.act(in, task);
+  for (std::size_t k = 0; k < 4; ++k) {
+    EXPECT_TRUE(same.waypoints[k].X_BE.isApprox(chunk.waypoints[k].X_BE, 0.0)) << k;
+  }
+  // Bad input: a missing camera, NaN in the proprioception, an ROI grid of another size.
+  cavla::PolicyInput no_wrist = in;
+  no_wrist.frames.erase("eye_in_hand");
+  try {
+    policy.act(no_wrist, task);
+    FAIL();
+  } catch (const cavla::CoreError& err) {
+    EXPECT_NE(std::string(err.what()).find("'eye_in_hand'"), std::string::npos) << err.what();
+  }
+  cavla::PolicyInput nan = in;
+  nan.robot.q(3) = std::nan("");
+  try {
+    policy.act(nan, task);
+    FAIL();
+  } catch (const cavla::CoreError& err) {
+    EXPECT_NE(std::string(err.what()).find("element 13"), std::string::npos) << err.what();
+  }
+  cavla::TaskContext wrong = task;
+  wrong.roi_weights = Eigen::MatrixXf::Ones(8, 8);
+  EXPECT_THROW(policy.act(in, wrong), cavla::CoreError);
+  // A checkpoint of another version or architecture names both.
+  auto j = nlohmann::json::parse(std::ifstream(out + "/checkpoint/model.json"));
+  j["version"] = 99;
+  std::ofstream(out + "/checkpoint/model.json") << j.dump();
+  try {
+    cavla::CavlaPolicy::load(out + "/checkpoint");
+    FAIL();
+  } catch (const cavla::CoreError& err) {
+    EXPECT_NE(std::string(err.what()).find("version 99"), std::string::npos) << err.what();
+    EXPECT_NE(std::string(err.what()).find("version 1"), std::string::npos) << err.what();
+  }
+  j["version"] = 1;
+  j["model"]["width"] = 64;
+  std::ofstream(out + "/checkpoint/model.json") << j.dump();
+  try {
+    cavla::CavlaPolicy::load(out + "/checkpoint");
+    FAIL();
+  } catch (const cavla::CoreError& err) {
+    EXPECT_NE(std::string(err.what()).find("weights.pt"), std::string::npos) << err.what();
+  }
+}

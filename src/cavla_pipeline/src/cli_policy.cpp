@@ -1,0 +1,287 @@
+// cavla train --config F --data DIR --out DIR [--ablate cot,depth,roi] [--finetune-from CKPT --lora-rank R]
+// cavla bench policy [--config F | --checkpoint DIR] --out F.json
+// Compiled when cavla_core (libtorch) was built; no libtorch header is included here.
+#include <cavla_common/task.hpp>
+#include <cavla_core/narrative.hpp>
+#include <cavla_core/policy.hpp>
+#include <cavla_core/training.hpp>
+#include <cavla_common/config.hpp>
+#include <cavla_roi/detectors.hpp>
+#include <cavla_roi/entities.hpp>
+#include <cavla_sim/evaluation.hpp>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <set>
+
+#include "cli.hpp"
+#include "plot.hpp"
+#include "progress.hpp"
+
+namespace fs = std::filesystem;
+
+namespace cavla::cli {
+
+namespace {
+
+/// The episode files of --data: a file, or every .hdf5 of a directory (sorted).
+std::vector<std::string> data_files(const std::vector<std::string>& data) {
+  std::vector<std::string> files;
+  for (const std::string& d : data) {
+    if (fs::is_directory(d)) {
+      std::vector<std::string> in;
+      for (const auto& f : fs::directory_iterator(d)) {
+        if (f.path().extension() == ".hdf5") in.push_back(f.path().string());
+      }
+      std::sort(in.begin(), in.end());
+      files.insert(files.end(), in.begin(), in.end());
+    } else if (fs::is_regular_file(d)) {
+      files.push_back(d);
+    } else {
+      throw InvalidArgument("--data: no file or directory '" + d + "'");
+    }
+  }
+  if (files.empty()) throw InvalidArgument("--data: no .hdf5 episodes");
+  return files;
+}
+
+/// Training ROI masks from the recorded segmentation: the instruction's entities (cavla_roi)
+/// and the gripper from the recorded joints, as the static camera's patch weights. The
+/// segmentation ids name the bodies of the scene rebuilt from the demo's seed.
+class SegmentationRoi {
+ public:
+  SegmentationRoi(const BenchSetup& setup, const std::string& lexicon, const ModelOptions& model)
+      : setup_(setup), extractor_(Lexicon::load(lexicon)), model_(model) {
+    options_.grid_rows = options_.grid_cols = model.static_grid;
+  }
+  std::optional<Eigen::MatrixXf> operator()(const std::string& file, const Episode& e, int step) {
+    const std::string key = file + "#" + e.name;
+    if (key != key_) {
+      key_ = key;
+      names_.reset();
+      EpisodeReader reader(file);
+      info_ = reader.info();
+      if (info_.bddl_file_content.empty() || !e.seed || !e.segmentation.count(model_.static_camera)) return std::nullopt;
+      const TaskSpec task = parse_bddl(info_.bddl_file_content, info_.bddl_file_name);
+      names_ = make_simulation(setup_, task, *e.seed, true)->segment_names();
+      const Entities ents = extractor_.extract(task.language, Vocabulary::from_task(task));
+      entities_.clear();
+      for (const auto* list : {&ents.objects, &ents.locations}) {
+        for (const auto& x : *list) {
+          std::string n = x.instance;
+          for (const auto& o : task.objects) {
+            if (n.rfind(o.name + "_", 0) == 0) n = o.name;  // a region stands for its object
+          }
+          entities_.push_back(n);
+        }
+      }
+    }
+    if (!names_) return std::nullopt;
+    const RgbdFrame frame = recorded_frame(e, model_.static_camera, step);
+    const CameraModel camera = recorded_camera(info_, e, model_.static_camera, step);
+    const Detections d = SegmentationDetector(*names_).detect(frame, camera, entities_);
+    std::vector<const Mask*> parts;
+    for (const auto& x : d.found) parts.push_back(&x.mask);
+    Mask gripper;
+    if (e.joint_states.rows() == e.length()) {
+      gripper = gripper_mask(setup_.robot, e.joint_states.row(step).transpose(), camera);
+      parts.push_back(&gripper);
+    }
+    const RoiMask roi = make_roi_mask(camera.width, camera.height, parts, options_);
+    if (roi.coverage != RoiCoverage::kPartial) return std::nullopt;
+    return roi.patch_weights;
+  }
+
+ private:
+  const BenchSetup& setup_;
+  EntityExtractor extractor_;
+  ModelOptions model_;
+  RoiOptions options_;
+  std::string key_;
+  EpisodeFileInfo info_;
+  std::optional<std::vector<std::string>> names_;
+  std::vector<std::string> entities_;
+};
+
+void write_loss_png(const std::string& path, const std::vector<TrainMetrics>& metrics) {
+  Series train{"train L1", {}, {}, palette(0)}, val{"validation L1", {}, {}, palette(1), true};
+  for (const auto& m : metrics) {
+    train.x.push_back(m.step);
+    train.y.push_back(m.train_l1);
+    if (m.val_l1) {
+      val.x.push_back(m.step);
+      val.y.push_back(*m.val_l1);
+    }
+  }
+  Chart c{"Training loss (normalized L1)", "step", "L1", {train, val}};
+  write_charts_png(path, {c});
+}
+
+}  // namespace
+
+void add_policy_verbs(CLI::App& app) {
+  struct Args {
+    std::string config = "configs/train/default.yaml", out, ablate, finetune, depth = "configs/depth/default.yaml",
+                suite = "configs/suites/tabletop10.yaml", lexicon = "configs/lexicon.yaml";
+    std::vector<std::string> data;
+    int lora_rank = 0, frame_stride = 1, steps = 0;
+    bool resume = false;
+  };
+  auto a = std::make_shared<Args>();
+  CLI::App* train = app.add_subcommand(
+      "train",
+      "Train the 3D-CAVLA policy on demonstrations in the LIBERO HDF5 layout (--data: files or\n"
+      "directories of .hdf5). Narratives come from the config's cot: provider, once per task; ROI\n"
+      "masks from the recorded segmentation (the instruction's entities and the gripper). Writes\n"
+      "OUT/checkpoint/ (model.json, weights.pt, depth.yaml; adapters.pt with LoRA), OUT/metrics.csv,\n"
+      "OUT/loss.png and OUT/train.json. --ablate removes CoT (plain instruction), depth tokens or ROI\n"
+      "pooling, for the paper's ablation table. --resume continues OUT/checkpoint.");
+  train->add_option("--config", a->config, "Training config")->capture_default_str()->check(CLI::ExistingFile);
+  train->add_option("--data", a->data, "Episode files or directories")->required();
+  train->add_option("--out", a->out, "Output directory")->required();
+  train->add_option("--ablate", a->ablate, "Comma-separated: cot, depth, roi");
+  train->add_option("--finetune-from", a->finetune, "Checkpoint to fine-tune")->check(CLI::ExistingDirectory);
+  train->add_option("--lora-rank", a->lora_rank, "LoRA rank (with --finetune-from): freeze the base, train adapters")
+      ->check(CLI::Range(0, 1024));
+  train->add_option("--frame-stride", a->frame_stride, "Use every n-th recorded step")->capture_default_str()->check(CLI::Range(1, 1000));
+  train->add_option("--steps", a->steps, "Override the config's optimizer steps")->check(CLI::Range(1, 100000000));
+  train->add_option("--depth-config", a->depth, "Depth branch config")->capture_default_str()->check(CLI::ExistingFile);
+  train->add_option("--suite", a->suite, "Suite whose robot and catalog rebuild the scenes (ROI masks)")
+      ->capture_default_str()
+      ->check(CLI::ExistingFile);
+  train->add_option("--lexicon", a->lexicon, "Synonyms of types")->capture_default_str()->check(CLI::ExistingFile);
+  train->add_flag("--resume", a->resume, "Continue from OUT/checkpoint");
+  train->callback([a] {
+    PolicyConfig config = PolicyConfig::load(a->config);
+    if (a->steps > 0) config.training.steps = a->steps;
+    std::set<std::string> ablate;
+    for (std::size_t b = 0; b < a->ablate.size();) {
+      const std::size_t e = std::min(a->ablate.find(',', b), a->ablate.size());
+      const std::string x = a->ablate.substr(b, e - b);
+      if (x == "cot") config.model.use_cot = false;
+      else if (x == "depth") config.model.use_depth = false;
+      else if (x == "roi") config.model.use_roi = false;
+      else if (!x.empty()) throw InvalidArgument("--ablate: unknown '" + x + "' (cot, depth or roi)");
+      ablate.insert(x);
+      b = e + 1;
+    }
+    if (a->lora_rank > 0 && a->finetune.empty()) throw InvalidArgument("--lora-rank needs --finetune-from CKPT");
+    const auto files = data_files(a->data);
+    const ConfigNode root = ConfigNode::load_file(a->config);
+    const std::unique_ptr<NarrativeProvider> narrator =
+        root.has("cot") ? make_narrator(root.child("cot"), fs::path(a->config).parent_path().string())
+                        : std::make_unique<Decomposer>();
+    Trainer trainer(config, a->out);
+    if (!a->finetune.empty()) trainer.finetune_from(a->finetune, a->lora_rank);
+    const Suite suite = Suite::load(a->suite);
+    const BenchSetup setup = BenchSetup::load(suite);
+    SegmentationRoi roi(setup, a->lexicon, config.model);
+    {
+      std::optional<ProgressBar> bar;
+      trainer.load_data(files, *narrator, std::ref(roi), a->depth, a->frame_stride, [&](int done, int total) {
+        if (!bar) bar.emplace("train: reading demos", total);
+        bar->update(done);
+      });
+      if (bar) bar->finish();
+    }
+    if (a->resume && trainer.resume()) std::cerr << "train: resumed from " << a->out << "/checkpoint\n";
+    ProgressBar bar("train", config.training.steps);
+    const TrainSummary s = trainer.run([&](const TrainMetrics& m, int steps) {
+      char note[160];
+      std::snprintf(note, sizeof note, "loss %.4f%s", m.train_l1,
+                    m.val_l1 ? (std::string("  val L1 ") + std::to_string(*m.val_l1).substr(0, 6)).c_str() : "");
+      (void)steps;
+      bar.update(m.step, note);
+    });
+    bar.finish();
+    write_loss_png((fs::path(a->out) / "loss.png").string(), s.metrics);
+    nlohmann::json j = {{"checkpoint", s.checkpoint},
+                        {"steps", s.steps},
+                        {"demos", s.demos},
+                        {"train_samples", s.train_samples},
+                        {"val_samples", s.val_samples},
+                        {"parameters", s.parameters},
+                        {"wall_s", s.wall_s},
+                        {"ablate", std::vector<std::string>(ablate.begin(), ablate.end())},
+                        {"warnings", s.warnings}};
+    if (!s.metrics.empty() && s.metrics.back().val_l1) {
+      j["val_l1"] = *s.metrics.back().val_l1;
+      j["val_position_cm"] = *s.metrics.back().val_position_cm;
+      j["val_gripper_accuracy"] = *s.metrics.back().val_gripper_accuracy;
+    }
+    std::ofstream(fs::path(a->out) / "train.json") << j.dump(2) << "\n";
+    std::cout << j.dump(2) << "\n";
+  });
+}
+
+void add_policy_bench_verb(CLI::App& bench) {
+  struct Args {
+    std::string config = "configs/train/default.yaml", checkpoint, out = "bench_policy.json",
+                episode = "test_data/episodes/bench/pick_soda_can_green.hdf5", depth = "configs/depth/default.yaml";
+    int steps = 200, threads = 2;
+  };
+  auto a = std::make_shared<Args>();
+  CLI::App* b = bench.add_subcommand(
+      "policy",
+      "Time one policy step (policy_step_ms): depth tokens from both cameras' RGB-D, the vision,\n"
+      "proprioception and fusion passes, and the chunk's decoding, at batch 1, on the frames of a\n"
+      "recorded episode. With --checkpoint, that model; else an untrained one of --config's shape\n"
+      "(the time depends on the shape only).");
+  b->add_option("--config", a->config, "Model config (without --checkpoint)")->capture_default_str()->check(CLI::ExistingFile);
+  b->add_option("--checkpoint", a->checkpoint, "Checkpoint directory")->check(CLI::ExistingDirectory);
+  b->add_option("--episode", a->episode, "Recorded frames to act on")->capture_default_str()->check(CLI::ExistingFile);
+  b->add_option("--depth-config", a->depth, "Depth config (without --checkpoint)")->capture_default_str()->check(CLI::ExistingFile);
+  b->add_option("--steps", a->steps, "Timed steps")->capture_default_str()->check(CLI::Range(1, 100000));
+  b->add_option("--threads", a->threads, "libtorch threads")->capture_default_str()->check(CLI::Range(1, 256));
+  b->add_option("--out", a->out, "Output JSON")->capture_default_str();
+  b->callback([a] {
+    CavlaPolicy::set_threads(a->threads);
+    EpisodeReader reader(a->episode);
+    const Episode e = reader.read(0);
+    const std::string instruction = reader.info().instruction;
+    Decomposer decomposer;
+    const Narrative narrative = decomposer.narrate(instruction);
+    CavlaPolicy policy = a->checkpoint.empty()
+                        ? CavlaPolicy::untrained(PolicyConfig::load(a->config).model, a->depth, {narrative.text()})
+                        : CavlaPolicy::load(a->checkpoint);
+    const ModelOptions& m = policy.info().model;
+    TaskContext task{instruction, narrative, std::nullopt};
+    if (m.use_roi) task.roi_weights = Eigen::MatrixXf::Constant(m.static_grid, m.static_grid, 0.25f);
+    std::vector<double> ms;
+    ProgressBar bar("bench policy", a->steps);
+    for (int i = 0; i < a->steps + 5; ++i) {
+      const int t = i % e.length();
+      PolicyInput in;
+      for (const std::string& cam : m.cameras) {
+        in.frames[cam] = recorded_frame(e, cam, t);
+        in.cameras[cam] = recorded_camera(reader.info(), e, cam, t);
+      }
+      in.robot.q = e.joint_states.row(t).transpose();
+      in.robot.X_BE.translation() = e.ee_pos.row(t).transpose();
+      in.robot.gripper_width_m = e.gripper_states.row(t).sum();
+      const auto t0 = std::chrono::steady_clock::now();
+      const ActionChunk chunk = policy.act(in, task);
+      const double dt = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      if (chunk.waypoints.size() != static_cast<std::size_t>(m.chunk)) throw Error("bench policy: a chunk of the wrong size");
+      if (i >= 5) {  // the first steps warm libtorch's allocator and caches
+        ms.push_back(dt);
+        bar.update(i - 4);
+      }
+    }
+    bar.finish();
+    nlohmann::json metrics;
+    metrics["policy_step_ms"] = stats(ms);
+    metrics["policy_step_ms"]["chunk"] = m.chunk;
+    metrics["policy_step_ms"]["image_size"] = m.image_size;
+    metrics["policy_step_ms"]["cameras"] = m.cameras.size();
+    metrics["policy_step_ms"]["depth_points"] = m.depth_points;
+    metrics["policy_step_ms"]["threads"] = a->threads;
+    metrics["policy_params_count"] = {{"value", policy.info().parameters}};
+    const nlohmann::json out = {{"bench", "policy"}, {"machine", machine_json()}, {"metrics", metrics}};
+    std::ofstream(a->out) << out.dump(2) << "\n";
+    std::cout << out.dump(2) << "\n";
+  });
+}
+
+}  // namespace cavla::cli
