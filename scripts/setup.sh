@@ -25,6 +25,8 @@ PACKAGES=(
   libpcl-dev libopencv-dev
   # cavla_core
   libtorch-dev libcpp-httplib-dev
+  # an optimized BLAS for libtorch's linear layers (Debian's default libblas3 is the reference one)
+  libopenblas0-openmp
   # cavla_sim
   libmujoco-dev libosmesa6-dev libegl-dev
 )

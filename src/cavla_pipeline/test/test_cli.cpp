@@ -438,3 +438,36 @@ TEST(CavlaCli, RoiShowTracksTheTaskThroughAnEpisodeAndDrawsIt) {
   EXPECT_NE(bad.err.find("unknown camera 'overhead' (the file has: agentview, eye_in_hand)"), std::string::npos)
       << bad.err;
 }
+
+TEST(CavlaCli, TrainWritesACheckpointMetricsAndACurveThatBenchPolicyLoads) {
+  const std::string dir = (fs::path(::testing::TempDir()) / "train_cli").string();
+  fs::remove_all(dir);
+  const std::string episode = kData + "/episodes/bench/pick_soda_can_green.hdf5";
+  const std::string common = " --depth-config " + std::string(CAVLA_CONFIG_DIR) + "/depth/default.yaml";
+  const CliRun r = cavla("train --config " + kData + "/configs/train_tiny.yaml --data " + episode + " --out " + dir +
+                         " --frame-stride 16 --ablate cot --suite " + std::string(CAVLA_CONFIG_DIR) +
+                         "/suites/tabletop10.yaml --lexicon " + std::string(CAVLA_CONFIG_DIR) + "/lexicon.yaml" + common);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["steps"], 20);
+  EXPECT_EQ(j["ablate"], std::vector<std::string>{"cot"});
+  for (const char* f : {"/checkpoint/model.json", "/checkpoint/weights.pt", "/metrics.csv", "/loss.png", "/train.json"}) {
+    EXPECT_TRUE(fs::exists(dir + f)) << f;
+  }
+  const auto model = nlohmann::json::parse(std::ifstream(dir + "/checkpoint/model.json"));
+  EXPECT_FALSE(model["model"]["use_cot"].get<bool>());
+  const CliRun b = cavla("bench policy --checkpoint " + dir + "/checkpoint --episode " + episode + " --steps 3 --out " +
+                         dir + "/bench.json");
+  ASSERT_EQ(b.exit_code, 0) << b.err;
+  const auto bj = nlohmann::json::parse(b.out);
+  EXPECT_EQ(bj["bench"], "policy");
+  EXPECT_EQ(bj["metrics"]["policy_step_ms"]["n"], 3);
+  EXPECT_GT(bj["metrics"]["policy_params_count"]["value"].get<double>(), 1000.0);
+  // Bad input: an unknown ablation, a missing checkpoint.
+  const CliRun bad = cavla("train --config " + kData + "/configs/train_tiny.yaml --data " + episode + " --out " + dir +
+                           " --ablate wings");
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_NE(bad.err.find("unknown 'wings'"), std::string::npos) << bad.err;
+  const CliRun missing = cavla("bench policy --checkpoint " + dir + "/nothing --episode " + episode);
+  EXPECT_NE(missing.exit_code, 0);
+}
