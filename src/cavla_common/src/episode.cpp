@@ -641,8 +641,7 @@ CameraModel recorded_camera(const EpisodeFileInfo& info, const Episode& e, const
     names += (names.empty() ? "" : ", ") + c.name;
   }
   if (camera == nullptr) {
-    throw InvalidArgument("unknown camera '" + name + "' (the file has: " +
-                          (names.empty() ? "none" : names) + ")");
+    throw InvalidArgument("unknown camera '" + name + "' (the file has: " + (names.empty() ? "none" : names) + ")");
   }
   if (step < 0 || step >= e.length()) {
     throw InvalidArgument(e.name + ": step " + std::to_string(step) + " is out of range (" +

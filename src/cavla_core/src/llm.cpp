@@ -23,8 +23,8 @@ struct LlmNarrator::Impl {
   /// One request; the steps, or why there are none.
   std::optional<std::vector<std::string>> ask(const ChatPrompt& prompt, std::string& why) {
     httplib::Client client(scheme_host_port);
-    const auto timeout = std::chrono::duration_cast<std::chrono::microseconds>(
-        std::chrono::duration<double>(options.timeout_s));
+    const auto timeout =
+        std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::duration<double>(options.timeout_s));
     client.set_connection_timeout(timeout);
     client.set_read_timeout(timeout);
     client.set_write_timeout(timeout);
@@ -37,12 +37,11 @@ struct LlmNarrator::Impl {
       }
       headers.emplace("Authorization", std::string("Bearer ") + key);
     }
-    const nlohmann::json body = {{"model", options.model},
-                                 {"temperature", options.temperature},
-                                 {"max_tokens", options.max_tokens},
-                                 {"messages",
-                                  {{{"role", "system"}, {"content", prompt.system}},
-                                   {{"role", "user"}, {"content", prompt.user}}}}};
+    const nlohmann::json body = {
+        {"model", options.model},
+        {"temperature", options.temperature},
+        {"max_tokens", options.max_tokens},
+        {"messages", {{{"role", "system"}, {"content", prompt.system}}, {{"role", "user"}, {"content", prompt.user}}}}};
     ++requests;
     const auto res = client.Post(path_prefix + "/v1/chat/completions", headers, body.dump(), "application/json");
     if (!res) {
@@ -74,8 +73,8 @@ LlmNarrator::LlmNarrator(LlmOptions options) : impl_(std::make_unique<Impl>()) {
     throw CoreError("llm narrator: timeout_s must be positive, retries and retry_backoff_s non-negative");
   }
   const auto scheme = options.base_url.find("://");
-  if (scheme == std::string::npos || (options.base_url.compare(0, scheme, "http") != 0 &&
-                                      options.base_url.compare(0, scheme, "https") != 0)) {
+  if (scheme == std::string::npos ||
+      (options.base_url.compare(0, scheme, "http") != 0 && options.base_url.compare(0, scheme, "https") != 0)) {
     throw CoreError("llm narrator: base_url '" + options.base_url + "' is not an http:// or https:// URL");
   }
   const auto slash = options.base_url.find('/', scheme + 3);

@@ -94,10 +94,10 @@ TORCH_MODULE(ResidualStage);
 }  // namespace
 
 VisionEncoderImpl::VisionEncoderImpl(const std::vector<int>& c, std::int64_t width) {
-  net_ = register_module("net", torch::nn::Sequential(conv(3, c[0], 3, 2), torch::nn::GroupNorm(groups_for(c[0]), c[0]),
-                                                      torch::nn::ReLU(), ResidualStage(c[0], c[1]),
-                                                      ResidualStage(c[1], c[2]), ResidualStage(c[2], c[3]),
-                                                      torch::nn::Conv2d(torch::nn::Conv2dOptions(c[3], width, 1))));
+  net_ = register_module(
+      "net", torch::nn::Sequential(conv(3, c[0], 3, 2), torch::nn::GroupNorm(groups_for(c[0]), c[0]), torch::nn::ReLU(),
+                                   ResidualStage(c[0], c[1]), ResidualStage(c[1], c[2]), ResidualStage(c[2], c[3]),
+                                   torch::nn::Conv2d(torch::nn::Conv2dOptions(c[3], width, 1))));
 }
 
 torch::Tensor VisionEncoderImpl::forward(const torch::Tensor& images) {
@@ -141,10 +141,10 @@ CavlaNetImpl::CavlaNetImpl(const ModelOptions& o, std::int64_t vocabulary) : opt
   }
   text_norm_ = register_module("text_norm", torch::nn::LayerNorm(torch::nn::LayerNormOptions({D})));
   final_norm_ = register_module("final_norm", torch::nn::LayerNorm(torch::nn::LayerNormOptions({D})));
-  proprio_ = register_module("proprio", torch::nn::Sequential(torch::nn::Linear(kProprioDims, D), torch::nn::GELU(),
-                                                             torch::nn::Linear(D, D)));
-  head_ = register_module("head", torch::nn::Sequential(torch::nn::Linear(D, D), torch::nn::GELU(),
-                                                       torch::nn::Linear(D, kActionDims)));
+  proprio_ = register_module(
+      "proprio", torch::nn::Sequential(torch::nn::Linear(kProprioDims, D), torch::nn::GELU(), torch::nn::Linear(D, D)));
+  head_ = register_module(
+      "head", torch::nn::Sequential(torch::nn::Linear(D, D), torch::nn::GELU(), torch::nn::Linear(D, kActionDims)));
 }
 
 torch::Tensor CavlaNetImpl::encode_text(const torch::Tensor& text) {
@@ -159,7 +159,9 @@ torch::Tensor CavlaNetImpl::encode_text(const torch::Tensor& text) {
   return text_norm_(x);
 }
 
-torch::Tensor CavlaNetImpl::forward(const PolicyBatch& batch) { return forward_encoded(batch, encode_text(batch.text)); }
+torch::Tensor CavlaNetImpl::forward(const PolicyBatch& batch) {
+  return forward_encoded(batch, encode_text(batch.text));
+}
 
 torch::Tensor CavlaNetImpl::forward_encoded(const PolicyBatch& batch, const torch::Tensor& text_tokens) {
   const ModelOptions& o = options_;
@@ -224,8 +226,8 @@ void CavlaNetImpl::enable_lora(std::int64_t rank, double alpha) {
 void CavlaNetImpl::freeze_for_lora() {
   for (auto& p : named_parameters(true)) {
     const std::string& n = p.key();
-    const bool trains = n.find("lora_") != std::string::npos || n.rfind("depth_", 0) == 0 ||
-                        n.rfind("head", 0) == 0 || n == "queries";
+    const bool trains =
+        n.find("lora_") != std::string::npos || n.rfind("depth_", 0) == 0 || n.rfind("head", 0) == 0 || n == "queries";
     p.value().set_requires_grad(trains);
   }
 }

@@ -57,7 +57,7 @@ std::string the(const std::string& phrase) {
 }
 
 const std::vector<std::string>& verbs() {
-  static const std::vector<std::string> v{"pick", "place", "put", "move", "bring", "set", "grab", "take", "lift",
+  static const std::vector<std::string> v{"pick", "place", "put",  "move", "bring",  "set",  "grab",  "take", "lift",
                                           "open", "close", "shut", "turn", "switch", "push", "stack", "drop", "carry"};
   return v;
 }
@@ -65,10 +65,18 @@ bool is_verb(const std::string& w) { return std::find(verbs().begin(), verbs().e
 
 /// The prepositions that introduce a location, longest first.
 const std::vector<std::vector<std::string>>& location_preps() {
-  static const std::vector<std::vector<std::string>> p{{"on", "top", "of"}, {"in", "front", "of"}, {"into"},
-                                                       {"onto"},            {"inside"},            {"in"},
-                                                       {"on"},              {"to"},                {"at"},
-                                                       {"over"},            {"next", "to"},        {"toward"},
+  static const std::vector<std::vector<std::string>> p{{"on", "top", "of"},
+                                                       {"in", "front", "of"},
+                                                       {"into"},
+                                                       {"onto"},
+                                                       {"inside"},
+                                                       {"in"},
+                                                       {"on"},
+                                                       {"to"},
+                                                       {"at"},
+                                                       {"over"},
+                                                       {"next", "to"},
+                                                       {"toward"},
                                                        {"towards"}};
   return p;
 }
@@ -89,8 +97,8 @@ std::vector<std::vector<std::string>> clauses_of(const std::vector<std::string>&
   for (std::size_t i = 0; i < w.size(); ++i) {
     const bool then = w[i] == "then";
     const bool comma = w[i] == ",";
-    const bool and_verb = w[i] == "and" && i + 1 < w.size() &&
-                          (is_verb(w[i + 1]) || (w[i + 1] == "then") || (w[i + 1] == "finally"));
+    const bool and_verb =
+        w[i] == "and" && i + 1 < w.size() && (is_verb(w[i + 1]) || (w[i + 1] == "then") || (w[i + 1] == "finally"));
     if (then || comma || and_verb) {
       if (!out.back().empty()) out.emplace_back();
       continue;

@@ -105,8 +105,8 @@ Checkpoint read_checkpoint_info(const std::string& dir, const ModelOptions* expe
     throw CoreError("'" + path.string() + "': " + e.what());
   }
   if (expected != nullptr && !(c.model == *expected)) {
-    throw CoreError("'" + dir + "' holds a model of architecture " + c.model.to_json().dump() +
-                    ", but this one is " + expected->to_json().dump());
+    throw CoreError("'" + dir + "' holds a model of architecture " + c.model.to_json().dump() + ", but this one is " +
+                    expected->to_json().dump());
   }
   return c;
 }
@@ -128,9 +128,9 @@ struct CavlaPolicy::Impl {
   CheckpointInfo info;
   CavlaNet net{nullptr};
   std::unique_ptr<DepthBranch> depth;
-  std::string text;             // the text encoded last
-  torch::Tensor text_tokens;    // its ids, 1 x L
-  torch::Tensor text_encoded;   // 1 x L x D
+  std::string text;            // the text encoded last
+  torch::Tensor text_tokens;   // its ids, 1 x L
+  torch::Tensor text_encoded;  // 1 x L x D
 };
 
 CavlaPolicy::CavlaPolicy() : impl_(std::make_unique<Impl>()) {}
@@ -156,7 +156,7 @@ CavlaPolicy CavlaPolicy::load(const std::string& dir, bool merge_lora) {
 }
 
 CavlaPolicy CavlaPolicy::untrained(const ModelOptions& model, const std::string& depth_config_path,
-                         const std::vector<std::string>& texts, std::uint64_t seed) {
+                                   const std::vector<std::string>& texts, std::uint64_t seed) {
   CavlaPolicy p;
   Impl& m = *p.impl_;
   m.checkpoint.model = model;
@@ -208,8 +208,8 @@ ActionChunk CavlaPolicy::act(const PolicyInput& input, const TaskContext& task) 
     if (f == input.frames.end()) {
       std::string have;
       for (const auto& [n, x] : input.frames) have += (have.empty() ? "" : ", ") + n;
-      throw CoreError("the observation has no frame of camera '" + cam + "' (it has: " + (have.empty() ? "none" : have) +
-                      ")");
+      throw CoreError("the observation has no frame of camera '" + cam +
+                      "' (it has: " + (have.empty() ? "none" : have) + ")");
     }
     batch.images[cam] = image_tensor(f->second.rgb, o.image_size).unsqueeze(0);
     if (o.use_depth) {

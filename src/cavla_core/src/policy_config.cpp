@@ -84,7 +84,8 @@ void ModelOptions::validate() const {
   // The CNN halves the image four times.
   if (image_size % 16 != 0 || image_size / 16 < static_grid) {
     throw CoreError("model option image_size (" + std::to_string(image_size) +
-                    ") must be a multiple of 16 with image_size / 16 >= static_grid (" + std::to_string(static_grid) + ")");
+                    ") must be a multiple of 16 with image_size / 16 >= static_grid (" + std::to_string(static_grid) +
+                    ")");
   }
   if (cameras.empty() || std::find(cameras.begin(), cameras.end(), static_camera) == cameras.end()) {
     throw CoreError("model option static_camera '" + static_camera + "' is not among the cameras");
@@ -280,7 +281,9 @@ Normalizer Normalizer::fit(const Eigen::MatrixXf& rows) {
   for (Eigen::Index j = 0; j < d; ++j) {
     for (Eigen::Index i = 0; i < rows.rows(); ++i) col[static_cast<std::size_t>(i)] = rows(i, j);
     std::sort(col.begin(), col.end());
-    auto at = [&](double q) { return col[static_cast<std::size_t>(std::lround(q * static_cast<double>(col.size() - 1)))]; };
+    auto at = [&](double q) {
+      return col[static_cast<std::size_t>(std::lround(q * static_cast<double>(col.size() - 1)))];
+    };
     n.q01(j) = at(0.01);
     n.q99(j) = at(0.99);
     if (n.q99(j) - n.q01(j) < 1e-6f) {  // a constant dimension: unit range around it

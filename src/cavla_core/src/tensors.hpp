@@ -28,15 +28,18 @@ inline torch::Tensor ids_tensor(const std::vector<std::int64_t>& ids) {
 
 /// 3 x S x S float in [0, 1] from H x W x 3 uint8 (bilinear resize when H or W differ from S).
 inline torch::Tensor image_tensor(const Image<std::uint8_t>& rgb, int size) {
-  if (rgb.empty() || rgb.channels != 3) throw CoreError("an image must have 3 channels, got " + std::to_string(rgb.channels));
-  torch::Tensor t = torch::from_blob(const_cast<std::uint8_t*>(rgb.data.data()), {rgb.height, rgb.width, 3}, torch::kUInt8)
-                        .permute({2, 0, 1})
-                        .to(torch::kFloat32)
-                        .div(255.0);
+  if (rgb.empty() || rgb.channels != 3)
+    throw CoreError("an image must have 3 channels, got " + std::to_string(rgb.channels));
+  torch::Tensor t =
+      torch::from_blob(const_cast<std::uint8_t*>(rgb.data.data()), {rgb.height, rgb.width, 3}, torch::kUInt8)
+          .permute({2, 0, 1})
+          .to(torch::kFloat32)
+          .div(255.0);
   if (rgb.height != size || rgb.width != size) {
-    t = torch::nn::functional::interpolate(
-            t.unsqueeze(0),
-            torch::nn::functional::InterpolateFuncOptions().size(std::vector<std::int64_t>{size, size}).mode(torch::kBilinear).align_corners(false))
+    t = torch::nn::functional::interpolate(t.unsqueeze(0), torch::nn::functional::InterpolateFuncOptions()
+                                                               .size(std::vector<std::int64_t>{size, size})
+                                                               .mode(torch::kBilinear)
+                                                               .align_corners(false))
             .squeeze(0);
   }
   return t.contiguous();

@@ -25,9 +25,9 @@ struct Sample {
   std::vector<torch::Tensor> images;  // per camera: 3 x S x S uint8 (memory: a quarter of float)
   std::vector<torch::Tensor> points;  // per camera: N x 3 float (with depth)
   std::vector<bool> has_depth;
-  Eigen::VectorXf proprio;                              // raw, kProprioDims
+  Eigen::VectorXf proprio;                                   // raw, kProprioDims
   Eigen::Matrix<float, Eigen::Dynamic, kActionDims> target;  // raw, K x 10
-  int text = 0;                                         // index into Impl::texts
+  int text = 0;                                              // index into Impl::texts
   std::optional<Eigen::MatrixXf> roi;
   int demo = 0;
 };
@@ -173,7 +173,9 @@ struct Trainer::Impl {
     }
     b.proprio = torch::tensor(proprio_v).view({B, kProprioDims});
     if (o.use_depth) {
-      b.has_depth = torch::tensor(has_depth_v, torch::kUInt8).view({B, static_cast<std::int64_t>(o.cameras.size())}).to(torch::kBool);
+      b.has_depth = torch::tensor(has_depth_v, torch::kUInt8)
+                        .view({B, static_cast<std::int64_t>(o.cameras.size())})
+                        .to(torch::kBool);
     }
     b.text = torch::stack(texts_v);
     b.roi_weights = torch::tensor(roi_v).view({B, G, G});
@@ -220,8 +222,8 @@ struct Trainer::Impl {
   double lr_at(int s) const {
     const TrainingOptions& t = config.training;
     if (s < t.warmup_steps) return t.lr * static_cast<double>(s + 1) / static_cast<double>(t.warmup_steps);
-    const double progress = static_cast<double>(s - t.warmup_steps) /
-                            static_cast<double>(std::max(1, t.steps - t.warmup_steps));
+    const double progress =
+        static_cast<double>(s - t.warmup_steps) / static_cast<double>(std::max(1, t.steps - t.warmup_steps));
     const double cosine = 0.5 * (1.0 + std::cos(M_PI * std::min(1.0, progress)));
     return t.lr * (t.lr_min_ratio + (1.0 - t.lr_min_ratio) * cosine);
   }
@@ -240,9 +242,11 @@ struct Trainer::Impl {
     torch::save(*optimizer, (fs::path(dir) / "optimizer.pt").string());
     std::ostringstream rng_state;
     rng_state << rng;
-    std::ofstream(fs::path(dir) / "trainer_state.json")
-        << nlohmann::json{{"step", step}, {"rng", rng_state.str()}, {"roi_drawn", roi_drawn}, {"roi_enabled", roi_enabled}}
-               .dump(2);
+    std::ofstream(fs::path(dir) / "trainer_state.json") << nlohmann::json{
+        {"step", step},
+        {"rng", rng_state.str()},
+        {"roi_drawn", roi_drawn},
+        {"roi_enabled", roi_enabled}}.dump(2);
   }
 
   void write_metrics_csv() const {
@@ -250,8 +254,10 @@ struct Trainer::Impl {
     csv << "step,lr,train_l1,val_l1,val_position_cm,val_gripper_accuracy,elapsed_s\n";
     for (const TrainMetrics& m : metrics) {
       csv << m.step << "," << m.lr << "," << m.train_l1 << ",";
-      if (m.val_l1) csv << *m.val_l1 << "," << *m.val_position_cm << "," << *m.val_gripper_accuracy;
-      else csv << ",,";
+      if (m.val_l1)
+        csv << *m.val_l1 << "," << *m.val_position_cm << "," << *m.val_gripper_accuracy;
+      else
+        csv << ",,";
       csv << "," << m.elapsed_s << "\n";
     }
   }
@@ -295,7 +301,8 @@ void Trainer::load_data(const std::vector<std::string>& files, NarrativeProvider
       if (std::none_of(info.cameras.begin(), info.cameras.end(), [&](const CameraModel& c) { return c.name == cam; })) {
         std::string have;
         for (const auto& c : info.cameras) have += (have.empty() ? "" : ", ") + c.name;
-        throw CoreError(file + ": the model reads camera '" + cam + "', the file has: " + (have.empty() ? "none" : have));
+        throw CoreError(file + ": the model reads camera '" + cam +
+                        "', the file has: " + (have.empty() ? "none" : have));
       }
     }
     const std::string instruction = info.instruction;
@@ -306,8 +313,8 @@ void Trainer::load_data(const std::vector<std::string>& files, NarrativeProvider
       text_of[text] = static_cast<int>(m.texts.size());
       m.texts.push_back(text);
     }
-    m.data_record.push_back({{"file", file}, {"instruction", instruction}, {"narrative", narrative.text()},
-                             {"demos", reader.num_demos()}});
+    m.data_record.push_back(
+        {{"file", file}, {"instruction", instruction}, {"narrative", narrative.text()}, {"demos", reader.num_demos()}});
     auto& record = m.data_record.back();
     int idle = 0;
     for (std::size_t d = 0; d < reader.num_demos(); ++d) {
@@ -331,8 +338,8 @@ void Trainer::load_data(const std::vector<std::string>& files, NarrativeProvider
             s.has_depth.push_back(cloud.has_depth);
           }
         }
-        const Eigen::VectorXd q = e.joint_states.rows() == T ? Eigen::VectorXd(e.joint_states.row(t).transpose())
-                                                             : Eigen::VectorXd::Zero(7);
+        const Eigen::VectorXd q =
+            e.joint_states.rows() == T ? Eigen::VectorXd(e.joint_states.row(t).transpose()) : Eigen::VectorXd::Zero(7);
         s.proprio = encode_proprio(pose_at(e, t), e.gripper_states.row(t).sum(), q);
         s.target.resize(o.chunk, kActionDims);
         for (int k = 0; k < o.chunk; ++k) {

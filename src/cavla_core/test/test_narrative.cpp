@@ -137,7 +137,8 @@ TEST(CacheNarrator, AnswersFromItsFileAndFallsBackWithAWarning) {
 
 TEST(LlmNarrator, AsksALocalServerOnceAndCachesTheAnswer) {
   FakeLlmServer server("Steps: 1. locate the ketchup -> 2. grasp the ketchup -> 3. lift it");
-  const std::string cache_path = (fs::path(::testing::TempDir()) / ("llm_" + std::to_string(::getpid()) + ".yaml")).string();
+  const std::string cache_path =
+      (fs::path(::testing::TempDir()) / ("llm_" + std::to_string(::getpid()) + ".yaml")).string();
   fs::remove(cache_path);
   cavla::LlmOptions o;
   o.base_url = server.url();

@@ -24,7 +24,7 @@ void add_bridge_bench_verb(CLI::App& bench);
 void add_roi_verbs(CLI::App& app);  // cli_roi.cpp (and bench roi)
 void add_roi_bench_verb(CLI::App& bench);
 #ifdef CAVLA_HAVE_CORE
-void add_policy_verbs(CLI::App& app);        // cli_policy.cpp: train
+void add_policy_verbs(CLI::App& app);         // cli_policy.cpp: train
 void add_policy_bench_verb(CLI::App& bench);  // cli_policy.cpp: bench policy
 #endif
 /// bench depth: cli_bench_depth.cpp when the PointNet encoder was built, else an error (cli_depth.cpp).

@@ -1,11 +1,11 @@
 // cavla train --config F --data DIR --out DIR [--ablate cot,depth,roi] [--finetune-from CKPT --lora-rank R]
 // cavla bench policy [--config F | --checkpoint DIR] --out F.json
 // Compiled when cavla_core (libtorch) was built; no libtorch header is included here.
+#include <cavla_common/config.hpp>
 #include <cavla_common/task.hpp>
 #include <cavla_core/narrative.hpp>
 #include <cavla_core/policy.hpp>
 #include <cavla_core/training.hpp>
-#include <cavla_common/config.hpp>
 #include <cavla_roi/detectors.hpp>
 #include <cavla_roi/entities.hpp>
 #include <cavla_sim/evaluation.hpp>
@@ -62,7 +62,8 @@ class SegmentationRoi {
       names_.reset();
       EpisodeReader reader(file);
       info_ = reader.info();
-      if (info_.bddl_file_content.empty() || !e.seed || !e.segmentation.count(model_.static_camera)) return std::nullopt;
+      if (info_.bddl_file_content.empty() || !e.seed || !e.segmentation.count(model_.static_camera))
+        return std::nullopt;
       const TaskSpec task = parse_bddl(info_.bddl_file_content, info_.bddl_file_name);
       names_ = make_simulation(setup_, task, *e.seed, true)->segment_names();
       const Entities ents = extractor_.extract(task.language, Vocabulary::from_task(task));
@@ -144,7 +145,9 @@ void add_policy_verbs(CLI::App& app) {
   train->add_option("--finetune-from", a->finetune, "Checkpoint to fine-tune")->check(CLI::ExistingDirectory);
   train->add_option("--lora-rank", a->lora_rank, "LoRA rank (with --finetune-from): freeze the base, train adapters")
       ->check(CLI::Range(0, 1024));
-  train->add_option("--frame-stride", a->frame_stride, "Use every n-th recorded step")->capture_default_str()->check(CLI::Range(1, 1000));
+  train->add_option("--frame-stride", a->frame_stride, "Use every n-th recorded step")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1000));
   train->add_option("--steps", a->steps, "Override the config's optimizer steps")->check(CLI::Range(1, 100000000));
   train->add_option("--depth-config", a->depth, "Depth branch config")->capture_default_str()->check(CLI::ExistingFile);
   train->add_option("--suite", a->suite, "Suite whose robot and catalog rebuild the scenes (ROI masks)")
@@ -159,10 +162,14 @@ void add_policy_verbs(CLI::App& app) {
     for (std::size_t b = 0; b < a->ablate.size();) {
       const std::size_t e = std::min(a->ablate.find(',', b), a->ablate.size());
       const std::string x = a->ablate.substr(b, e - b);
-      if (x == "cot") config.model.use_cot = false;
-      else if (x == "depth") config.model.use_depth = false;
-      else if (x == "roi") config.model.use_roi = false;
-      else if (!x.empty()) throw InvalidArgument("--ablate: unknown '" + x + "' (cot, depth or roi)");
+      if (x == "cot")
+        config.model.use_cot = false;
+      else if (x == "depth")
+        config.model.use_depth = false;
+      else if (x == "roi")
+        config.model.use_roi = false;
+      else if (!x.empty())
+        throw InvalidArgument("--ablate: unknown '" + x + "' (cot, depth or roi)");
       ablate.insert(x);
       b = e + 1;
     }
@@ -228,10 +235,14 @@ void add_policy_bench_verb(CLI::App& bench) {
       "proprioception and fusion passes, and the chunk's decoding, at batch 1, on the frames of a\n"
       "recorded episode. With --checkpoint, that model; else an untrained one of --config's shape\n"
       "(the time depends on the shape only).");
-  b->add_option("--config", a->config, "Model config (without --checkpoint)")->capture_default_str()->check(CLI::ExistingFile);
+  b->add_option("--config", a->config, "Model config (without --checkpoint)")
+      ->capture_default_str()
+      ->check(CLI::ExistingFile);
   b->add_option("--checkpoint", a->checkpoint, "Checkpoint directory")->check(CLI::ExistingDirectory);
   b->add_option("--episode", a->episode, "Recorded frames to act on")->capture_default_str()->check(CLI::ExistingFile);
-  b->add_option("--depth-config", a->depth, "Depth config (without --checkpoint)")->capture_default_str()->check(CLI::ExistingFile);
+  b->add_option("--depth-config", a->depth, "Depth config (without --checkpoint)")
+      ->capture_default_str()
+      ->check(CLI::ExistingFile);
   b->add_option("--steps", a->steps, "Timed steps")->capture_default_str()->check(CLI::Range(1, 100000));
   b->add_option("--threads", a->threads, "libtorch threads")->capture_default_str()->check(CLI::Range(1, 256));
   b->add_option("--out", a->out, "Output JSON")->capture_default_str();
@@ -243,8 +254,8 @@ void add_policy_bench_verb(CLI::App& bench) {
     Decomposer decomposer;
     const Narrative narrative = decomposer.narrate(instruction);
     CavlaPolicy policy = a->checkpoint.empty()
-                        ? CavlaPolicy::untrained(PolicyConfig::load(a->config).model, a->depth, {narrative.text()})
-                        : CavlaPolicy::load(a->checkpoint);
+                             ? CavlaPolicy::untrained(PolicyConfig::load(a->config).model, a->depth, {narrative.text()})
+                             : CavlaPolicy::load(a->checkpoint);
     const ModelOptions& m = policy.info().model;
     TaskContext task{instruction, narrative, std::nullopt};
     if (m.use_roi) task.roi_weights = Eigen::MatrixXf::Constant(m.static_grid, m.static_grid, 0.25f);
@@ -263,7 +274,8 @@ void add_policy_bench_verb(CLI::App& bench) {
       const auto t0 = std::chrono::steady_clock::now();
       const ActionChunk chunk = policy.act(in, task);
       const double dt = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-      if (chunk.waypoints.size() != static_cast<std::size_t>(m.chunk)) throw Error("bench policy: a chunk of the wrong size");
+      if (chunk.waypoints.size() != static_cast<std::size_t>(m.chunk))
+        throw Error("bench policy: a chunk of the wrong size");
       if (i >= 5) {  // the first steps warm libtorch's allocator and caches
         ms.push_back(dt);
         bar.update(i - 4);

@@ -71,8 +71,8 @@ struct SequenceFrame {
 struct TrackedStep {
   Detections detections;
   RoiMask roi;
-  double update_ms = 0.0;  ///< the detector's time at step 0, the tracker's after
-  std::map<std::string, double> iou;  ///< against the segmentation, when the truth is known
+  double update_ms = 0.0;                           ///< the detector's time at step 0, the tracker's after
+  std::map<std::string, double> iou;                ///< against the segmentation, when the truth is known
   std::map<std::string, std::size_t> truth_pixels;  ///< what the segmentation sees of each
 };
 
@@ -189,7 +189,8 @@ void add_roi_verbs(CLI::App& app) {
   CLI::App* entities = roi->add_subcommand(
       "entities",
       "The objects and locations an instruction names, as JSON: {objects, locations, warnings}, each\n"
-      "entity with its name (the scene instance), type, text and character span. With --bddl, the task's instruction and\n"
+      "entity with its name (the scene instance), type, text and character span. With --bddl, the task's instruction "
+      "and\n"
       "its objects and fixtures (with their initial positions, for 'left', 'back', ...); with\n"
       "--instruction, the --vocabulary names, or noun phrases when none is given.");
   auto* bddl = entities->add_option("--bddl", a->bddl, "BDDL task file")->check(CLI::ExistingFile);
@@ -214,7 +215,7 @@ void add_roi_verbs(CLI::App& app) {
 
   struct ShowArgs {
     std::string episode, out, camera = "agentview", robot = "configs/robots/panda.yaml",
-                catalog = "configs/sim/objects.yaml", lexicon = "configs/lexicon.yaml";
+                              catalog = "configs/sim/objects.yaml", lexicon = "configs/lexicon.yaml";
     int demo = 0, pictures = 4, strip = 10, scale = 4, dilation = 4, grid = 8;
   };
   auto sa = std::make_shared<ShowArgs>();
@@ -232,13 +233,17 @@ void add_roi_verbs(CLI::App& app) {
   show->add_option("--demo", sa->demo, "Demo index")->capture_default_str()->check(CLI::NonNegativeNumber);
   show->add_option("--out", sa->out, "Output directory")->required();
   show->add_option("--camera", sa->camera, "Camera")->capture_default_str();
-  show->add_option("--pictures", sa->pictures, "Overlay pictures, evenly spaced")->capture_default_str()->check(CLI::Range(1, 100));
+  show->add_option("--pictures", sa->pictures, "Overlay pictures, evenly spaced")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 100));
   show->add_option("--strip", sa->strip, "Frames in the strip")->capture_default_str()->check(CLI::Range(2, 40));
   show->add_option("--scale", sa->scale, "Upscaling of the pictures")->capture_default_str()->check(CLI::Range(1, 8));
   show->add_option("--dilation", sa->dilation, "ROI dilation, pixels")->capture_default_str()->check(CLI::Range(0, 64));
   show->add_option("--grid", sa->grid, "Patch grid (rows = columns)")->capture_default_str()->check(CLI::Range(1, 64));
   show->add_option("--robot", sa->robot, "Robot config")->capture_default_str()->check(CLI::ExistingFile);
-  show->add_option("--catalog", sa->catalog, "Object catalog (appearance prototypes)")->capture_default_str()->check(CLI::ExistingFile);
+  show->add_option("--catalog", sa->catalog, "Object catalog (appearance prototypes)")
+      ->capture_default_str()
+      ->check(CLI::ExistingFile);
   show->add_option("--lexicon", sa->lexicon, "Synonyms of types")->capture_default_str()->check(CLI::ExistingFile);
   show->callback([sa] {
     const Recorded rec = Recorded::read(sa->episode, sa->demo);
@@ -246,10 +251,12 @@ void add_roi_verbs(CLI::App& app) {
     rec.camera_at(sa->camera, 0);  // an unknown camera fails here, naming the file's cameras
     if (rec.info.bddl_file_content.empty()) throw InvalidArgument(sa->episode + ": no BDDL task in the file");
     const TaskSpec task = parse_bddl(rec.info.bddl_file_content, rec.info.bddl_file_name);
-    const Entities entities = EntityExtractor(Lexicon::load(sa->lexicon)).extract(task.language, Vocabulary::from_task(task));
+    const Entities entities =
+        EntityExtractor(Lexicon::load(sa->lexicon)).extract(task.language, Vocabulary::from_task(task));
     const std::vector<std::string> names = entity_instances(entities, task);
     const RobotModel robot = RobotModel::load(sa->robot);
-    const bool have_q = rec.episode.joint_states.rows() == steps && rec.episode.joint_states.cols() == robot.num_joints();
+    const bool have_q =
+        rec.episode.joint_states.rows() == steps && rec.episode.joint_states.cols() == robot.num_joints();
     std::vector<SequenceFrame> frames;
     for (int t = 0; t < steps; ++t) {
       SequenceFrame f{rec.frame(sa->camera, t), rec.camera_at(sa->camera, t), std::nullopt};
@@ -274,16 +281,18 @@ void add_roi_verbs(CLI::App& app) {
     std::filesystem::create_directories(sa->out);
     auto spaced = [&](int n) {
       std::vector<int> at;
-      for (int k = 0; k < n; ++k) at.push_back(n == 1 ? 0 : static_cast<int>(std::lround(k * (steps - 1.0) / (n - 1.0))));
+      for (int k = 0; k < n; ++k)
+        at.push_back(n == 1 ? 0 : static_cast<int>(std::lround(k * (steps - 1.0) / (n - 1.0))));
       at.erase(std::unique(at.begin(), at.end()), at.end());
       return at;
     };
     nlohmann::json pictures = nlohmann::json::array();
     for (const int t : spaced(sa->pictures)) {
       const std::string path = (std::filesystem::path(sa->out) / cv::format("step_%04d.png", t)).string();
-      write_png(path, overlay(frames[static_cast<std::size_t>(t)], tracked[static_cast<std::size_t>(t)], names, sa->scale,
-                              cv::format("%s  step %d/%d  ROI %.0f%%", sa->camera.c_str(), t, steps - 1,
-                                         100.0 * tracked[static_cast<std::size_t>(t)].roi.fraction)));
+      write_png(path,
+                overlay(frames[static_cast<std::size_t>(t)], tracked[static_cast<std::size_t>(t)], names, sa->scale,
+                        cv::format("%s  step %d/%d  ROI %.0f%%", sa->camera.c_str(), t, steps - 1,
+                                   100.0 * tracked[static_cast<std::size_t>(t)].roi.fraction)));
       pictures.push_back(path);
     }
     std::vector<cv::Mat> tiles;
@@ -357,7 +366,9 @@ void add_roi_bench_verb(CLI::App& bench) {
   b->add_option("--repeats", a->repeats, "Passes over the tasks")->capture_default_str()->check(CLI::Range(1, 100000));
   b->add_option("--suite", a->suite, "Suite of the tracking episodes")->capture_default_str()->check(CLI::ExistingFile);
   b->add_option("--track-tasks", a->track_tasks, "Tasks of the tracking episodes")->capture_default_str();
-  b->add_option("--catalog", a->catalog, "Object catalog (appearance prototypes)")->capture_default_str()->check(CLI::ExistingFile);
+  b->add_option("--catalog", a->catalog, "Object catalog (appearance prototypes)")
+      ->capture_default_str()
+      ->check(CLI::ExistingFile);
   b->add_option("--size", a->size, "Image size (square)")->capture_default_str()->check(CLI::Range(32, 1024));
   b->callback([a] {
     const EntityExtractor extractor(Lexicon::load(a->lexicon));
@@ -403,8 +414,9 @@ void add_roi_bench_verb(CLI::App& bench) {
       ProgressBar bar("bench roi: " + id, suite.task(id).max_steps);
       const RolloutResult r = run_rollout(*sim, task, expert, options, [&](int step, const auto& rendered) {
         const RgbdFrame& f = rendered.at("agentview");
-        frames.push_back({f.rgb.width == a->size && f.rgb.height == a->size ? f : sim->render("agentview", a->size, a->size),
-                          camera, sim->robot_state().q});
+        frames.push_back(
+            {f.rgb.width == a->size && f.rgb.height == a->size ? f : sim->render("agentview", a->size, a->size), camera,
+             sim->robot_state().q});
         bar.update(step + 1);
       });
       bar.finish();
@@ -419,7 +431,8 @@ void add_roi_bench_verb(CLI::App& bench) {
         for (const auto& [n, v] : tracked[t].iou) {
           const auto first = tracked.front().truth_pixels.find(n);
           if (first != tracked.front().truth_pixels.end() &&
-              static_cast<double>(tracked[t].truth_pixels.at(n)) >= kMostlyHiddenShare * static_cast<double>(first->second)) {
+              static_cast<double>(tracked[t].truth_pixels.at(n)) >=
+                  kMostlyHiddenShare * static_cast<double>(first->second)) {
             ious.push_back(v);
           } else {
             ++hidden;

@@ -444,14 +444,16 @@ TEST(CavlaCli, TrainWritesACheckpointMetricsAndACurveThatBenchPolicyLoads) {
   fs::remove_all(dir);
   const std::string episode = kData + "/episodes/bench/pick_soda_can_green.hdf5";
   const std::string common = " --depth-config " + std::string(CAVLA_CONFIG_DIR) + "/depth/default.yaml";
-  const CliRun r = cavla("train --config " + kData + "/configs/train_tiny.yaml --data " + episode + " --out " + dir +
-                         " --frame-stride 16 --ablate cot --suite " + std::string(CAVLA_CONFIG_DIR) +
-                         "/suites/tabletop10.yaml --lexicon " + std::string(CAVLA_CONFIG_DIR) + "/lexicon.yaml" + common);
+  const CliRun r =
+      cavla("train --config " + kData + "/configs/train_tiny.yaml --data " + episode + " --out " + dir +
+            " --frame-stride 16 --ablate cot --suite " + std::string(CAVLA_CONFIG_DIR) +
+            "/suites/tabletop10.yaml --lexicon " + std::string(CAVLA_CONFIG_DIR) + "/lexicon.yaml" + common);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["steps"], 20);
   EXPECT_EQ(j["ablate"], std::vector<std::string>{"cot"});
-  for (const char* f : {"/checkpoint/model.json", "/checkpoint/weights.pt", "/metrics.csv", "/loss.png", "/train.json"}) {
+  for (const char* f :
+       {"/checkpoint/model.json", "/checkpoint/weights.pt", "/metrics.csv", "/loss.png", "/train.json"}) {
     EXPECT_TRUE(fs::exists(dir + f)) << f;
   }
   const auto model = nlohmann::json::parse(std::ifstream(dir + "/checkpoint/model.json"));

@@ -18,8 +18,8 @@ int main() {
   const Eigen::Vector3d eye = camera.X_BC.translation();
   for (int v = 0; v < 128; ++v) {
     for (int u = 0; u < 128; ++u) {
-      const Eigen::Vector3d ray_B = camera.X_BC.linear() * Eigen::Vector3d((u - camera.cx) / camera.fx,
-                                                                           (v - camera.cy) / camera.fy, 1.0);
+      const Eigen::Vector3d ray_B =
+          camera.X_BC.linear() * Eigen::Vector3d((u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy, 1.0);
       const Eigen::Vector3d top = eye + ray_B * ((0.15 - eye.z()) / ray_B.z());  // the box's top face
       const bool on_box = std::abs(top.x() - 0.5) <= 0.03 && std::abs(top.y()) <= 0.02;
       const double z = on_box ? eye.z() - 0.15 : eye.z();  // depth along the optical axis (straight down)

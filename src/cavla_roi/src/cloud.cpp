@@ -104,8 +104,7 @@ std::optional<Eigen::Vector4f> fit_table_plane(const SceneCloud& cloud, const Cl
   pcl::ModelCoefficients coefficients;
   seg.segment(inliers, coefficients);
   if (inliers.indices.size() < 3 || coefficients.values.size() != 4) return std::nullopt;
-  Eigen::Vector4f plane(coefficients.values[0], coefficients.values[1], coefficients.values[2],
-                        coefficients.values[3]);
+  Eigen::Vector4f plane(coefficients.values[0], coefficients.values[1], coefficients.values[2], coefficients.values[3]);
   plane /= plane.head<3>().norm();
   if (plane.z() < 0.0f) plane = -plane;  // heights above the table are positive
   return plane;
@@ -244,8 +243,7 @@ Mask mask_of(const std::vector<int>& pixels, int width, int height) {
 }
 
 std::vector<Mask> coloured_regions(const SceneCloud& cloud, const std::vector<int>& plane_points,
-                                   const Eigen::Vector3f& rgb, const CloudDetectorOptions& options,
-                                   bool open_speckle) {
+                                   const Eigen::Vector3f& rgb, const CloudDetectorOptions& options, bool open_speckle) {
   const Eigen::Vector2f target = chromaticity(rgb);
   cv::Mat hit(cloud.height, cloud.width, CV_8UC1, cv::Scalar(0));
   for (const int i : plane_points) {
@@ -255,7 +253,8 @@ std::vector<Mask> coloured_regions(const SceneCloud& cloud, const std::vector<in
       hit.at<std::uint8_t>(p / cloud.width, p % cloud.width) = 1;
     }
   }
-  if (open_speckle) cv::morphologyEx(hit, hit, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
+  if (open_speckle)
+    cv::morphologyEx(hit, hit, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
   cv::Mat labels, stats, centroids;
   const int n = cv::connectedComponentsWithStats(hit, labels, stats, centroids, 8, CV_32S);
   std::vector<std::pair<int, int>> by_area;  // (pixels, label)

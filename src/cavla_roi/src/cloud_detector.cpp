@@ -29,7 +29,8 @@ AppearanceCatalog AppearanceCatalog::load(const std::string& path) {
       p.size_m[static_cast<Eigen::Index>(k)] = static_cast<float>(size[k]);
     }
     for (std::size_t k = 0; k < 3; ++k) {
-      if (!(rgba[k] >= 0.0 && rgba[k] <= 1.0)) n.fail("rgba", "channel " + std::to_string(k) + " is " + std::to_string(rgba[k]));
+      if (!(rgba[k] >= 0.0 && rgba[k] <= 1.0))
+        n.fail("rgba", "channel " + std::to_string(k) + " is " + std::to_string(rgba[k]));
       p.rgb[static_cast<Eigen::Index>(k)] = static_cast<float>(rgba[k]);
     }
     out.prototypes.push_back(p);
@@ -121,9 +122,9 @@ double PointCloudDetector::match_cost(const Cluster& c, const AppearancePrototyp
   const double colour = histogram_distance(c.histogram, impl_->histogram_of(p));
   // Height is what every view of an upright object shows; the footprint seen from one side is
   // between the short side and the diagonal.
-  const double height = impl_->plane ? static_cast<double>(
-                                           (c.p_B.transpose() * impl_->plane->head<3>()).maxCoeff() + (*impl_->plane)[3])
-                                     : static_cast<double>(c.max_B.z());
+  const double height =
+      impl_->plane ? static_cast<double>((c.p_B.transpose() * impl_->plane->head<3>()).maxCoeff() + (*impl_->plane)[3])
+                   : static_cast<double>(c.max_B.z());
   const double footprint = (c.max_B.head<2>() - c.min_B.head<2>()).maxCoeff();
   const double short_side = std::min(p.size_m.x(), p.size_m.y());
   const double diagonal = p.size_m.head<2>().norm();
@@ -139,7 +140,8 @@ Detections PointCloudDetector::detect(const RgbdFrame& frame, const CameraModel&
   std::vector<const AppearancePrototype*> asked;
   for (const std::string& name : instances) {
     const AppearancePrototype* p = impl_->catalog.find(type_of(name));
-    if (p == nullptr) throw RoiError("'" + name + "' is of type '" + type_of(name) + "', which the catalog does not have");
+    if (p == nullptr)
+      throw RoiError("'" + name + "' is of type '" + type_of(name) + "', which the catalog does not have");
     asked.push_back(p);
   }
   const SceneCloud cloud = scene_cloud(impl_->projector, frame, camera, o);
@@ -158,7 +160,8 @@ Detections PointCloudDetector::detect(const RgbdFrame& frame, const CameraModel&
                       " pixels had valid depth, none inside the workspace)");
   }
   impl_->plane = fit_table_plane(cloud, o);
-  if (!impl_->plane) return none_found("no detections: no table plane in the point cloud of camera '" + camera.name + "'");
+  if (!impl_->plane)
+    return none_found("no detections: no table plane in the point cloud of camera '" + camera.name + "'");
   const Eigen::Vector4f plane = *impl_->plane;
   std::vector<int> above, on_plane;
   for (int i = 0; i < cloud.p_B.cols(); ++i) {

@@ -66,7 +66,8 @@ struct EntityTracker::Impl {
 EntityTracker::EntityTracker(AppearanceCatalog catalog, TrackerOptions options) : impl_(std::make_unique<Impl>()) {
   if (options.gate_margin_m <= 0.0f || options.max_gate_margin_m < options.gate_margin_m ||
       options.max_colour_distance <= 0.0) {
-    throw RoiError("tracker options: gate_margin_m and max_colour_distance must be positive, max_gate_margin_m >= gate_margin_m");
+    throw RoiError(
+        "tracker options: gate_margin_m and max_colour_distance must be positive, max_gate_margin_m >= gate_margin_m");
   }
   impl_->catalog = std::move(catalog);
   impl_->options = options;

@@ -11,7 +11,9 @@ namespace {
 
 const std::string kSuite = CAVLA_CONFIG_DIR "/suites/tabletop10.yaml";
 
-cavla::AppearanceCatalog bench_catalog() { return cavla::AppearanceCatalog::load(CAVLA_CONFIG_DIR "/sim/objects.yaml"); }
+cavla::AppearanceCatalog bench_catalog() {
+  return cavla::AppearanceCatalog::load(CAVLA_CONFIG_DIR "/sim/objects.yaml");
+}
 
 /// The segmentation detector's masks: the ground truth the others are held to.
 std::map<std::string, cavla::Mask> truth_of(cavla::Simulation& sim, const cavla::RgbdFrame& frame,
@@ -128,14 +130,15 @@ void track_through_episode(const std::string& task_id, std::uint64_t seed) {
       }
       const auto it = std::find_if(d.found.begin(), d.found.end(), [&](const auto& x) { return x.instance == name; });
       const double iou = it == d.found.end() ? 0.0 : cavla::iou(it->mask, truth.at(name));
-      EXPECT_GE(iou, 0.7) << name << " at step " << step << ": IoU " << iou << " ("  << cavla::count(truth.at(name)) << " px seen)";
+      EXPECT_GE(iou, 0.7) << name << " at step " << step << ": IoU " << iou << " (" << cavla::count(truth.at(name))
+                          << " px seen)";
       worst = std::min(worst, iou);
     }
     ++steps;
     if (sim->object_pose(carried).translation().z() > rest_height + 0.03) ++lifted_steps;
   });
   EXPECT_TRUE(result.success) << result.failure;
-  EXPECT_GT(lifted_steps, 10);  // it was carried, not only watched
+  EXPECT_GT(lifted_steps, 10);                                    // it was carried, not only watched
   EXPECT_LT(hidden, steps * static_cast<int>(names.size()) / 5);  // most masks were held to the truth
   std::printf("%s seed %d: %d steps (%d with %s lifted), worst IoU %.3f; %d masks skipped as mostly hidden\n",
               task_id.c_str(), static_cast<int>(seed), steps, lifted_steps, carried.c_str(), worst, hidden);

@@ -14,12 +14,12 @@
 ///   // n.text(): "locate the soda can -> grasp the soda can -> ... -> release"
 /// @endcode
 
-#include "cavla_core/errors.hpp"
 #include <map>
 #include <memory>
 #include <optional>
 #include <string>
 #include <vector>
+#include "cavla_core/errors.hpp"
 
 namespace cavla {
 

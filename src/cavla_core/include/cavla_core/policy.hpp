@@ -57,7 +57,7 @@ class CavlaPolicy {
   /// A policy of shape `model` with initial weights (seeded), unit normalization and the
   /// vocabulary of `texts`: what `cavla bench policy` times when no checkpoint is given.
   static CavlaPolicy untrained(const ModelOptions& model, const std::string& depth_config_path,
-                          const std::vector<std::string>& texts = {}, std::uint64_t seed = 0);
+                               const std::vector<std::string>& texts = {}, std::uint64_t seed = 0);
   ~CavlaPolicy();
   CavlaPolicy(CavlaPolicy&&) noexcept;
   CavlaPolicy& operator=(CavlaPolicy&&) noexcept;

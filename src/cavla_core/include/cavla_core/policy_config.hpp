@@ -21,21 +21,21 @@ namespace cavla {
 /// The network's shape. Part of a checkpoint: a checkpoint loads only into the same shape.
 struct ModelOptions {
   // --- Tokens.
-  int width = 128;              ///< model width D of every token
+  int width = 128;  ///< model width D of every token
   int heads = 4;
-  int fusion_layers = 4;        ///< bidirectional transformer over all tokens
-  int text_layers = 2;          ///< the text encoder's own transformer
-  int ffn = 256;                ///< hidden size of the transformers' MLPs
-  int max_text_tokens = 64;     ///< narratives are cut to this many words
-  int chunk = 8;                ///< K: waypoints decoded in parallel
+  int fusion_layers = 4;     ///< bidirectional transformer over all tokens
+  int text_layers = 2;       ///< the text encoder's own transformer
+  int ffn = 256;             ///< hidden size of the transformers' MLPs
+  int max_text_tokens = 64;  ///< narratives are cut to this many words
+  int chunk = 8;             ///< K: waypoints decoded in parallel
   // --- Cameras.
   std::vector<std::string> cameras{"agentview", "eye_in_hand"};
-  std::string static_camera = "agentview";  ///< the camera whose tokens TA-ROI pools
-  int image_size = 128;                     ///< square input, pixels
-  int static_grid = 8;                      ///< patch grid of the static camera (= the ROI grid)
-  int wrist_grid = 4;                       ///< other cameras' tokens are pooled to this grid
+  std::string static_camera = "agentview";           ///< the camera whose tokens TA-ROI pools
+  int image_size = 128;                              ///< square input, pixels
+  int static_grid = 8;                               ///< patch grid of the static camera (= the ROI grid)
+  int wrist_grid = 4;                                ///< other cameras' tokens are pooled to this grid
   std::vector<int> vision_channels{16, 32, 64, 96};  ///< stem and three stride-2 residual stages
-  int depth_points = 256;                   ///< N sampled points per camera for the PointNet
+  int depth_points = 256;                            ///< N sampled points per camera for the PointNet
   // --- The paper's additions (the ablations switch them off).
   bool use_cot = true;    ///< read the narrative (else the plain instruction)
   bool use_depth = true;  ///< one PointNet token per camera
@@ -49,21 +49,21 @@ struct ModelOptions {
 };
 
 struct TrainingOptions {
-  int steps = 6000;                ///< optimizer steps
+  int steps = 6000;  ///< optimizer steps
   int batch = 16;
-  double lr = 3e-4;                ///< peak learning rate (AdamW)
+  double lr = 3e-4;  ///< peak learning rate (AdamW)
   double weight_decay = 0.01;
-  int warmup_steps = 200;          ///< linear warm-up, then cosine decay to lr_min_ratio * lr
+  int warmup_steps = 200;  ///< linear warm-up, then cosine decay to lr_min_ratio * lr
   double lr_min_ratio = 0.05;
-  double grad_clip = 1.0;          ///< global gradient-norm clip
-  double roi_disable_rate = 0.3;   ///< share of samples trained without ROI pooling (the paper's 30%)
-  double val_fraction = 0.1;       ///< demos held out for validation
-  int validate_every = 250;        ///< steps between validation passes
-  int checkpoint_every = 1000;     ///< steps between checkpoints (also at the end)
-  int threads = 2;                 ///< libtorch intra-op threads
+  double grad_clip = 1.0;         ///< global gradient-norm clip
+  double roi_disable_rate = 0.3;  ///< share of samples trained without ROI pooling (the paper's 30%)
+  double val_fraction = 0.1;      ///< demos held out for validation
+  int validate_every = 250;       ///< steps between validation passes
+  int checkpoint_every = 1000;    ///< steps between checkpoints (also at the end)
+  int threads = 2;                ///< libtorch intra-op threads
   std::uint64_t seed = 1;
   // Augmentation of training images.
-  int shift_px = 4;                ///< random shift (pad and crop)
+  int shift_px = 4;                                           ///< random shift (pad and crop)
   double brightness = 0.1, contrast = 0.1, saturation = 0.1;  ///< colour jitter amplitudes
 };
 

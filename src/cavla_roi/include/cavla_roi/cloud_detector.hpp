@@ -60,10 +60,10 @@ struct CloudDetectorOptions {
   float cluster_tolerance_m = 0.015f;
   int min_cluster_points = 12;
   // --- Appearance matching.
-  int histogram_bins = 16;            ///< per chromaticity axis (r / sum, g / sum)
-  float histogram_sigma = 0.03f;      ///< spread of a prototype's chromaticity
-  float size_tolerance_m = 0.03f;     ///< a size error of this much costs as much as a poor colour
-  double max_match_cost = 1.5;        ///< above this a cluster is not that entity
+  int histogram_bins = 16;         ///< per chromaticity axis (r / sum, g / sum)
+  float histogram_sigma = 0.03f;   ///< spread of a prototype's chromaticity
+  float size_tolerance_m = 0.03f;  ///< a size error of this much costs as much as a poor colour
+  double max_match_cost = 1.5;     ///< above this a cluster is not that entity
   // --- Flat areas: plane pixels within this chromaticity distance of the area's colour.
   float area_chroma_distance = 0.06f;
   int area_min_pixels = 12;
@@ -74,11 +74,11 @@ struct CloudDetectorOptions {
 
 /// One cluster of the cloud above the table, in the base frame.
 struct Cluster {
-  Eigen::Matrix3Xf p_B;              ///< 3 x n, m
-  std::vector<int> pixels;           ///< row-major pixel of each point, the mask
+  Eigen::Matrix3Xf p_B;     ///< 3 x n, m
+  std::vector<int> pixels;  ///< row-major pixel of each point, the mask
   Eigen::Vector3f centroid_B = Eigen::Vector3f::Zero();
   Eigen::Vector3f min_B = Eigen::Vector3f::Zero(), max_B = Eigen::Vector3f::Zero();
-  Eigen::VectorXf histogram;         ///< chromaticity histogram, sums to 1
+  Eigen::VectorXf histogram;                           ///< chromaticity histogram, sums to 1
   Eigen::Vector3f mean_rgb = Eigen::Vector3f::Zero();  ///< [0, 1]
 };
 

@@ -33,22 +33,22 @@ namespace cavla {
 inline constexpr double kMostlyHiddenShare = 0.15;
 
 struct TrackerOptions {
-  CloudDetectorOptions cloud;         ///< crop, plane, clustering and colour settings
-  float gate_margin_m = 0.04f;        ///< search box around the predicted box
+  CloudDetectorOptions cloud;   ///< crop, plane, clustering and colour settings
+  float gate_margin_m = 0.04f;  ///< search box around the predicted box
   /// While an object is lost its search box grows by gate_margin_m per frame, up to this.
   float max_gate_margin_m = 0.25f;
-  double max_colour_distance = 0.6;   ///< a cluster further from the track's colour is another object
+  double max_colour_distance = 0.6;  ///< a cluster further from the track's colour is another object
 };
 
 /// One followed entity.
 struct Track {
   std::string instance;
   bool flat = false;
-  Mask mask;                                   ///< in the last frame (empty while lost)
+  Mask mask;  ///< in the last frame (empty while lost)
   Eigen::Vector3f min_B = Eigen::Vector3f::Zero(), max_B = Eigen::Vector3f::Zero();  ///< 3-D box, base frame, m
-  Eigen::Vector3f velocity_B = Eigen::Vector3f::Zero();  ///< m per frame
-  Eigen::VectorXf histogram;                   ///< chromaticity histogram of its points
-  int lost_frames = 0;                         ///< consecutive frames without a match
+  Eigen::Vector3f velocity_B = Eigen::Vector3f::Zero();                              ///< m per frame
+  Eigen::VectorXf histogram;  ///< chromaticity histogram of its points
+  int lost_frames = 0;        ///< consecutive frames without a match
 };
 
 class EntityTracker {
