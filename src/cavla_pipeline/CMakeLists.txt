@@ -31,6 +31,7 @@ add_executable(cavla
   src/cli_waypoints.cpp
   src/plot.cpp
   src/recorded.cpp
+  src/task_roi.cpp
   src/progress.cpp)
 cavla_target_defaults(cavla)
 target_compile_definitions(cavla PRIVATE CAVLA_BUILD_TYPE="${CMAKE_BUILD_TYPE}")
@@ -44,7 +45,7 @@ if(cavla_depth_encoder_FOUND)
 endif()
 
 if(cavla_core_FOUND)
-  target_sources(cavla PRIVATE src/cli_policy.cpp)
+  target_sources(cavla PRIVATE src/cli_policy.cpp src/learned_policy.cpp)
   target_compile_definitions(cavla PRIVATE CAVLA_HAVE_CORE=1)
   target_link_libraries(cavla PRIVATE cavla_core::cavla_core)
 endif()

@@ -18,6 +18,7 @@
 #include "cli.hpp"
 #include "plot.hpp"
 #include "progress.hpp"
+#include "task_roi.hpp"
 
 namespace fs = std::filesystem;
 
@@ -66,17 +67,7 @@ class SegmentationRoi {
         return std::nullopt;
       const TaskSpec task = parse_bddl(info_.bddl_file_content, info_.bddl_file_name);
       names_ = make_simulation(setup_, task, *e.seed, true)->segment_names();
-      const Entities ents = extractor_.extract(task.language, Vocabulary::from_task(task));
-      entities_.clear();
-      for (const auto* list : {&ents.objects, &ents.locations}) {
-        for (const auto& x : *list) {
-          std::string n = x.instance;
-          for (const auto& o : task.objects) {
-            if (n.rfind(o.name + "_", 0) == 0) n = o.name;  // a region stands for its object
-          }
-          entities_.push_back(n);
-        }
-      }
+      entities_ = entity_instances(extractor_.extract(task.language, Vocabulary::from_task(task)), task);
     }
     if (!names_) return std::nullopt;
     const RgbdFrame frame = recorded_frame(e, model_.static_camera, step);

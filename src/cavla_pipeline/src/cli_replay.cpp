@@ -12,6 +12,9 @@
 #include <nlohmann/json.hpp>
 
 #include "cli.hpp"
+#ifdef CAVLA_HAVE_CORE
+#include "learned_policy.hpp"
+#endif
 #include "plot.hpp"
 
 namespace fs = std::filesystem;
@@ -85,7 +88,8 @@ void write_plots(const std::string& dir, const ReplayResult& r, const RobotModel
 
 void add_replay_verbs(CLI::App& app) {
   struct Args {
-    std::string episode, out, robot = "configs/robots/panda.yaml", mode = "joint";
+    std::string episode, out, robot = "configs/robots/panda.yaml", mode = "joint", policy,
+                              catalog = "configs/sim/objects.yaml", lexicon = "configs/lexicon.yaml";
     int demo = 0, chunk = 8;
   };
   auto a = std::make_shared<Args>();
@@ -104,6 +108,16 @@ void add_replay_verbs(CLI::App& app) {
       ->capture_default_str()
       ->check(CLI::IsMember({"joint", "cartesian"}));
   replay->add_option("--chunk", a->chunk, "Waypoints per chunk (K)")->capture_default_str()->check(CLI::Range(1, 64));
+#ifdef CAVLA_HAVE_CORE
+  replay
+      ->add_option("--policy", a->policy,
+                   "A checkpoint: replay its open-loop predictions (one per recorded step) instead of the "
+                   "ground-truth waypoints")
+      ->check(CLI::ExistingDirectory);
+  replay->add_option("--catalog", a->catalog, "Object catalog (with --policy: the ROI's detector)")
+      ->capture_default_str();
+  replay->add_option("--lexicon", a->lexicon, "Synonyms of types (with --policy)")->capture_default_str();
+#endif
   replay->callback([a] {
     const EpisodeReader reader(a->episode);
     const Episode e = reader.read(static_cast<std::size_t>(a->demo));
@@ -117,7 +131,13 @@ void add_replay_verbs(CLI::App& app) {
     ReplayOptions options;
     options.chunk_size = a->chunk;
     options.smoothing.mode = smoothing_mode_from_string(a->mode);
-    const ReplayResult r = replay_waypoints(smoother, e.waypoints, options, &truth);
+    RowMatrixXd waypoints = e.waypoints;
+#ifdef CAVLA_HAVE_CORE
+    if (!a->policy.empty()) {
+      waypoints = predict_waypoints(a->policy, reader.info(), e, smoother.robot(), a->catalog, a->lexicon);
+    }
+#endif
+    const ReplayResult r = replay_waypoints(smoother, waypoints, options, &truth);
     fs::create_directories(a->out);
     const ValidationResult valid = validate_trajectory(r.executed, smoother.robot().limits());
     const ReplayMetrics& m = r.metrics;
@@ -126,6 +146,7 @@ void add_replay_verbs(CLI::App& app) {
     const nlohmann::json metrics = {{"episode", a->episode},
                                     {"demo", e.name},
                                     {"mode", a->mode},
+                                    {"source", a->policy.empty() ? std::string("ground_truth") : a->policy},
                                     {"chunk_size", a->chunk},
                                     {"ade_m", m.ade_m},
                                     {"fde_m", m.fde_m},

@@ -23,6 +23,7 @@
 #include "plot.hpp"
 #include "progress.hpp"
 #include "recorded.hpp"
+#include "task_roi.hpp"
 
 namespace cavla::cli {
 namespace {
@@ -34,27 +35,6 @@ std::vector<std::string> split_commas(const std::string& s) {
     item.erase(0, item.find_first_not_of(' '));
     item.erase(item.find_last_not_of(' ') + 1);
     if (!item.empty()) out.push_back(item);
-  }
-  return out;
-}
-
-/// The scene instances an instruction's entities name, objects first (a region such as
-/// "basket_1_contain_region" stands for its instance).
-std::vector<std::string> entity_instances(const Entities& e, const TaskSpec& task) {
-  std::vector<std::string> out;
-  for (const auto* list : {&e.objects, &e.locations}) {
-    for (const Entity& x : *list) {
-      std::string name = x.instance;
-      if (task.find_object(name) == nullptr && task.find_fixture(name) == nullptr) {
-        for (const auto& i : task.objects) {
-          if (name.rfind(i.name + "_", 0) == 0) name = i.name;
-        }
-        for (const auto& i : task.fixtures) {
-          if (name.rfind(i.name + "_", 0) == 0) name = i.name;
-        }
-      }
-      if (std::find(out.begin(), out.end(), name) == out.end()) out.push_back(name);
-    }
   }
   return out;
 }
@@ -85,31 +65,15 @@ std::vector<TrackedStep> track_sequence(const std::vector<SequenceFrame>& frames
                                         const RoiOptions& roi_options, const std::vector<std::string>* truth_names,
                                         ProgressBar* progress) {
   std::vector<TrackedStep> out;
-  PointCloudDetector detector(catalog);
-  detector.set_scene(types);
-  EntityTracker tracker(catalog);
+  TaskRoi task_roi(catalog, robot, names, types, roi_options);
   for (std::size_t t = 0; t < frames.size(); ++t) {
     const SequenceFrame& f = frames[t];
     TrackedStep step;
     const auto t0 = std::chrono::steady_clock::now();
-    if (t == 0) {
-      detector.set_robot(&robot, f.q);
-      step.detections = detector.detect(f.frame, f.camera, names);
-      tracker.start(f.frame, f.camera, step.detections);
-      for (const auto& w : tracker.warnings()) step.detections.warnings.push_back(w);
-    } else {
-      tracker.set_robot(&robot, f.q);
-      step.detections = tracker.update(f.frame, f.camera);
-    }
+    TaskRoi::Step s = task_roi.step(f.frame, f.camera, f.q);
     step.update_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    std::vector<const Mask*> parts;
-    for (const Detection& d : step.detections.found) parts.push_back(&d.mask);
-    Mask gripper;
-    if (f.q) {
-      gripper = gripper_mask(robot, *f.q, f.camera);
-      parts.push_back(&gripper);
-    }
-    step.roi = make_roi_mask(f.camera.width, f.camera.height, parts, roi_options);
+    step.detections = std::move(s.detections);
+    step.roi = std::move(s.roi);
     if (truth_names != nullptr && f.frame.segmentation) {
       const Detections truth = SegmentationDetector(*truth_names).detect(f.frame, f.camera, names);
       for (const Detection& d : truth.found) {

@@ -20,6 +20,9 @@
 
 #include "cli.hpp"
 #include "plot.hpp"
+#ifdef CAVLA_HAVE_CORE
+#include "learned_policy.hpp"
+#endif
 #include "progress.hpp"
 
 namespace fs = std::filesystem;
@@ -105,14 +108,21 @@ std::vector<std::string> split_list(const std::string& s) {
   return out;
 }
 
-PolicyFactory policy_factory(const std::string& policy) {
+PolicyFactory policy_factory(const std::string& policy, const Suite& suite, const std::string& lexicon) {
   if (policy == "expert") {
     return [](const BenchSetup& setup) -> std::unique_ptr<Policy> {
       return std::make_unique<ScriptedExpert>(setup.robot);
     };
   }
+#ifdef CAVLA_HAVE_CORE
+  if (fs::is_directory(policy)) return learned_policy_factory(policy, suite.catalog_path, lexicon);
+  throw InvalidArgument("unknown policy '" + policy + "': give 'expert' or a checkpoint directory");
+#else
+  (void)suite;
+  (void)lexicon;
   throw InvalidArgument("unknown policy '" + policy +
-                        "': this build offers 'expert' (learned checkpoints arrive with cavla_core)");
+                        "': this build offers 'expert' (it was built without cavla_core, so no checkpoints)");
+#endif
 }
 
 }  // namespace
@@ -247,8 +257,8 @@ void add_sim_verbs(CLI::App& app) {
 
   // --- sim eval
   struct EvalArgs {
-    std::string suite, out, policy = "expert", split = "all", tasks;
-    int trials = 10, split_index = 0, video = 0;
+    std::string suite, out, policy = "expert", split = "all", tasks, lexicon = "configs/lexicon.yaml";
+    int trials = 10, split_index = 0, video = 0, max_steps = 0;
     std::uint64_t seed = 0;
   };
   auto e = std::make_shared<EvalArgs>();
@@ -258,7 +268,10 @@ void add_sim_verbs(CLI::App& app) {
                           "DIR/results.json (per split and per task: trials, successes, rate, Wilson 95% interval,\n"
                           "mean episode length) and DIR/results.md (a table per split); --video K records the first K\n"
                           "episodes as MP4 (all cameras side by side) in DIR/videos/.");
-  eval->add_option("--policy", e->policy, "expert (checkpoints: with cavla_core)")->capture_default_str();
+  eval->add_option("--policy", e->policy, "expert, or a checkpoint directory (cavla train)")->capture_default_str();
+  eval->add_option("--lexicon", e->lexicon, "Synonyms of types (a checkpoint's entities)")->capture_default_str();
+  eval->add_option("--max-steps", e->max_steps, "Step budget per episode (default: the suite's)")
+      ->check(CLI::Range(1, 100000));
   eval->add_option("--suite", e->suite, "Suite config")->required()->check(CLI::ExistingFile);
   eval->add_option("--split", e->split, "seen, similar, unseen or all")
       ->capture_default_str()
@@ -281,6 +294,7 @@ void add_sim_verbs(CLI::App& app) {
     options.trials = e->trials;
     options.seed = e->seed;
     options.video_episodes = e->video;
+    if (e->max_steps > 0) options.max_steps = e->max_steps;
     std::unique_ptr<VideoRecorder> videos;
     if (e->video > 0) {
       fs::create_directories(e->out + "/videos");
@@ -295,7 +309,7 @@ void add_sim_verbs(CLI::App& app) {
       if (!started) bar = ProgressBar("sim eval", total), started = true;
       bar.update(done, task);
     };
-    const EvalResult r = evaluate(suite, policy_factory(e->policy), options);
+    const EvalResult r = evaluate(suite, policy_factory(e->policy, suite, e->lexicon), options);
     bar.finish();
     nlohmann::json j = to_json(r);
     if (videos) j["videos"] = videos->finish();

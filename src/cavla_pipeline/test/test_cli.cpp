@@ -465,6 +465,23 @@ TEST(CavlaCli, TrainWritesACheckpointMetricsAndACurveThatBenchPolicyLoads) {
   EXPECT_EQ(bj["bench"], "policy");
   EXPECT_EQ(bj["metrics"]["policy_step_ms"]["n"], 3);
   EXPECT_GT(bj["metrics"]["policy_params_count"]["value"].get<double>(), 1000.0);
+  // The checkpoint drives the bench (closed loop: ROI tracking, the chunk, smoothing).
+  const CliRun eval = cavla("sim eval --policy " + dir + "/checkpoint --suite " + std::string(CAVLA_CONFIG_DIR) +
+                            "/suites/tabletop10.yaml --tasks pick_soda_can_green --trials 1 --max-steps 8 --lexicon " +
+                            std::string(CAVLA_CONFIG_DIR) + "/lexicon.yaml --out " + dir + "/eval");
+  ASSERT_EQ(eval.exit_code, 0) << eval.err;
+  const auto ej = nlohmann::json::parse(std::ifstream(dir + "/eval/results.json"));
+  EXPECT_EQ(ej["tasks"][0]["trials"], 1);
+  EXPECT_EQ(ej["tasks"][0]["mean_steps"], 8.0);  // an untrained policy does not succeed in 8 steps
+  // Open-loop predictions along the recorded demo, through the replay metrics.
+  const CliRun replay =
+      cavla("replay --policy " + dir + "/checkpoint --episode " + episode + " --robot " +
+            std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --catalog " + std::string(CAVLA_CONFIG_DIR) +
+            "/sim/objects.yaml --lexicon " + std::string(CAVLA_CONFIG_DIR) + "/lexicon.yaml --out " + dir + "/replay");
+  ASSERT_EQ(replay.exit_code, 0) << replay.err;
+  const auto rj = nlohmann::json::parse(std::ifstream(dir + "/replay/metrics.json"));
+  EXPECT_EQ(rj["source"], dir + "/checkpoint");
+  EXPECT_GE(rj["ade_m"].get<double>(), 0.0);
   // Bad input: an unknown ablation, a missing checkpoint.
   const CliRun bad = cavla("train --config " + kData + "/configs/train_tiny.yaml --data " + episode + " --out " + dir +
                            " --ablate wings");

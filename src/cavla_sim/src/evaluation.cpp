@@ -90,7 +90,7 @@ EvalResult evaluate(const Suite& suite, const PolicyFactory& make_policy, const 
       const bool video = videos < options.video_episodes && options.on_video;
       auto sim = make_simulation(setup, task, seed, policy->needs_images() || video);
       RolloutOptions ro;
-      ro.max_steps = sel.task->max_steps;
+      ro.max_steps = options.max_steps.value_or(sel.task->max_steps);
       FrameCallback frames;
       if (video) {
         ++videos;

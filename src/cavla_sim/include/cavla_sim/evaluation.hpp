@@ -15,6 +15,7 @@
 #include <functional>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -56,7 +57,8 @@ struct EvalOptions {
   std::vector<std::string> only_tasks;  ///< restrict to these ids
   int trials = 10;
   std::uint64_t seed = 0;
-  int video_episodes = 0;  ///< the first K episodes go to on_video
+  std::optional<int> max_steps;  ///< control steps per episode; default: the suite task's
+  int video_episodes = 0;        ///< the first K episodes go to on_video
   VideoCallback on_video;
   ProgressCallback on_progress;
 };

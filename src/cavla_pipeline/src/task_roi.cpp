@@ -1,0 +1,57 @@
+#include "task_roi.hpp"
+
+namespace cavla::cli {
+
+std::vector<std::string> entity_instances(const Entities& e, const TaskSpec& task) {
+  std::vector<std::string> out;
+  for (const auto* list : {&e.objects, &e.locations}) {
+    for (const Entity& x : *list) {
+      std::string name = x.instance;
+      if (task.find_object(name) == nullptr && task.find_fixture(name) == nullptr) {
+        for (const auto* instances : {&task.objects, &task.fixtures}) {
+          for (const auto& i : *instances) {
+            if (name.rfind(i.name + "_", 0) == 0) name = i.name;
+          }
+        }
+      }
+      if (std::find(out.begin(), out.end(), name) == out.end()) out.push_back(name);
+    }
+  }
+  return out;
+}
+
+TaskRoi::TaskRoi(const AppearanceCatalog& catalog, const RobotModel& robot, std::vector<std::string> names,
+                 std::map<std::string, std::string> types, RoiOptions options)
+    : catalog_(catalog),
+      robot_(robot),
+      names_(std::move(names)),
+      types_(std::move(types)),
+      options_(options),
+      tracker_(catalog) {}
+
+TaskRoi::Step TaskRoi::step(const RgbdFrame& frame, const CameraModel& camera,
+                            const std::optional<Eigen::VectorXd>& q) {
+  Step s;
+  if (!started_) {
+    PointCloudDetector detector(catalog_);
+    detector.set_scene(types_);
+    detector.set_robot(&robot_, q);
+    s.detections = detector.detect(frame, camera, names_);
+    started_ = tracker_.start(frame, camera, s.detections);
+    for (const auto& w : tracker_.warnings()) s.detections.warnings.push_back(w);
+  } else {
+    tracker_.set_robot(&robot_, q);
+    s.detections = tracker_.update(frame, camera);
+  }
+  std::vector<const Mask*> parts;
+  for (const Detection& d : s.detections.found) parts.push_back(&d.mask);
+  Mask gripper;
+  if (q) {
+    gripper = gripper_mask(robot_, *q, camera);
+    parts.push_back(&gripper);
+  }
+  s.roi = make_roi_mask(camera.width, camera.height, parts, options_);
+  return s;
+}
+
+}  // namespace cavla::cli

@@ -1,0 +1,46 @@
+#pragma once
+// Private to `cavla`: the task-aware ROI of one camera through an episode, as the deployed loop
+// computes it: the entities detected in the first frame by the point-cloud detector, tracked
+// after; the gripper from kinematics; their union as the patch grid's weights.
+
+#include <cavla_common/task.hpp>
+#include <cavla_roi/cloud_detector.hpp>
+#include <cavla_roi/entities.hpp>
+#include <cavla_roi/masks.hpp>
+#include <cavla_roi/tracker.hpp>
+#include <cavla_waypoints/robot_model.hpp>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace cavla::cli {
+
+/// The scene instances an instruction's entities name, objects first (a region such as
+/// "basket_1_contain_region" stands for its instance).
+std::vector<std::string> entity_instances(const Entities& e, const TaskSpec& task);
+
+class TaskRoi {
+ public:
+  TaskRoi(const AppearanceCatalog& catalog, const RobotModel& robot, std::vector<std::string> names,
+          std::map<std::string, std::string> types, RoiOptions options);
+  /// One frame: the detections (found by detection the first time, by tracking after) and the ROI.
+  /// `q`, when known, cuts the arm from the cloud and adds the gripper's mask.
+  struct Step {
+    Detections detections;
+    RoiMask roi;
+  };
+  Step step(const RgbdFrame& frame, const CameraModel& camera, const std::optional<Eigen::VectorXd>& q);
+  const std::vector<std::string>& names() const { return names_; }
+
+ private:
+  const AppearanceCatalog& catalog_;
+  const RobotModel& robot_;
+  std::vector<std::string> names_;
+  std::map<std::string, std::string> types_;
+  RoiOptions options_;
+  EntityTracker tracker_;
+  bool started_ = false;
+};
+
+}  // namespace cavla::cli
