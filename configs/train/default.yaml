@@ -16,7 +16,7 @@ model:
   static_grid: 8             # = cavla_roi's patch grid
   wrist_grid: 4
   vision_channels: [16, 32, 64, 96]
-  depth_points: 256          # per camera (the depth bench's 1024 costs 10 ms of encoders)
+  depth_points: 128          # per camera: see ARCHITECTURE.md ("128 points per camera")
   use_cot: true
   use_depth: true
   use_roi: true

@@ -214,6 +214,35 @@ TEST(Trainer, IsDeterministicForASeedAndDisablesRoiForItsShareOfSamples) {
   EXPECT_TRUE(wa == wb) << "the same seed gave different weights";
 }
 
+TEST(Trainer, FineTunesWithLoraIntoASmallAdapterFileAndLeavesTheBaseUntouched) {
+  const std::string base = temp_dir("lora_base"), tuned = temp_dir("lora_tuned");
+  cavla::Decomposer narrator;
+  {
+    cavla::Trainer trainer(tiny_config(10), base);
+    trainer.load_data({kEpisode}, narrator, {}, kDepthConfig, 16);
+    trainer.run();
+  }
+  cavla::Trainer trainer(tiny_config(20), tuned);
+  trainer.finetune_from(base + "/checkpoint", 2);
+  trainer.load_data({kEpisode}, narrator, {}, kDepthConfig, 16);
+  trainer.run();
+  const std::string adapters = tuned + "/checkpoint/adapters.pt", weights = tuned + "/checkpoint/weights.pt";
+  ASSERT_TRUE(fs::exists(adapters));
+  EXPECT_LT(fs::file_size(adapters) * 10, fs::file_size(weights));  // the adapters are stored apart, and small
+  // The frozen transformer weights are bit-identical to the base checkpoint's.
+  torch::serialize::InputArchive a, b;
+  a.load_from(base + "/checkpoint/weights.pt");
+  b.load_from(weights);
+  for (const std::string name : {"fusion_block0.qkv.base.weight", "text_block0.ff1.base.weight"}) {
+    torch::Tensor x, y;
+    ASSERT_TRUE(a.try_read(name, x)) << name;
+    ASSERT_TRUE(b.try_read(name, y)) << name;
+    EXPECT_TRUE(torch::equal(x, y)) << name;
+  }
+  // Loaded merged or not, the policy is the same within 1e-5 (checked on the network in the Lora test).
+  EXPECT_EQ(cavla::CavlaPolicy::load(tuned + "/checkpoint", false).info().model, tiny());
+}
+
 TEST(Policy, LoadsACheckpointThatReproducesItsOutputsAndRefusesBadInput) {
   const std::string out = temp_dir("policy");
   cavla::PolicyConfig c = tiny_config(30);

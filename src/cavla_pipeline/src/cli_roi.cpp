@@ -69,9 +69,8 @@ std::vector<TrackedStep> track_sequence(const std::vector<SequenceFrame>& frames
   for (std::size_t t = 0; t < frames.size(); ++t) {
     const SequenceFrame& f = frames[t];
     TrackedStep step;
-    const auto t0 = std::chrono::steady_clock::now();
     TaskRoi::Step s = task_roi.step(f.frame, f.camera, f.q);
-    step.update_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    step.update_ms = s.track_ms;
     step.detections = std::move(s.detections);
     step.roi = std::move(s.roi);
     if (truth_names != nullptr && f.frame.segmentation) {

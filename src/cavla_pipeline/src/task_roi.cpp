@@ -1,5 +1,7 @@
 #include "task_roi.hpp"
 
+#include <chrono>
+
 namespace cavla::cli {
 
 std::vector<std::string> entity_instances(const Entities& e, const TaskSpec& task) {
@@ -32,6 +34,7 @@ TaskRoi::TaskRoi(const AppearanceCatalog& catalog, const RobotModel& robot, std:
 TaskRoi::Step TaskRoi::step(const RgbdFrame& frame, const CameraModel& camera,
                             const std::optional<Eigen::VectorXd>& q) {
   Step s;
+  const auto t0 = std::chrono::steady_clock::now();
   if (!started_) {
     PointCloudDetector detector(catalog_);
     detector.set_scene(types_);
@@ -43,6 +46,7 @@ TaskRoi::Step TaskRoi::step(const RgbdFrame& frame, const CameraModel& camera,
     tracker_.set_robot(&robot_, q);
     s.detections = tracker_.update(frame, camera);
   }
+  s.track_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   std::vector<const Mask*> parts;
   for (const Detection& d : s.detections.found) parts.push_back(&d.mask);
   Mask gripper;

@@ -29,6 +29,7 @@ class TaskRoi {
   struct Step {
     Detections detections;
     RoiMask roi;
+    double track_ms = 0.0;  ///< the detection (first frame) or tracking update alone
   };
   Step step(const RgbdFrame& frame, const CameraModel& camera, const std::optional<Eigen::VectorXd>& q);
   const std::vector<std::string>& names() const { return names_; }

@@ -35,7 +35,7 @@ struct ModelOptions {
   int static_grid = 8;                               ///< patch grid of the static camera (= the ROI grid)
   int wrist_grid = 4;                                ///< other cameras' tokens are pooled to this grid
   std::vector<int> vision_channels{16, 32, 64, 96};  ///< stem and three stride-2 residual stages
-  int depth_points = 256;                            ///< N sampled points per camera for the PointNet
+  int depth_points = 128;                            ///< N sampled points per camera for the PointNet
   // --- The paper's additions (the ablations switch them off).
   bool use_cot = true;    ///< read the narrative (else the plain instruction)
   bool use_depth = true;  ///< one PointNet token per camera
