@@ -24,6 +24,8 @@ target_link_libraries(cavla_core
 target_precompile_headers(cavla_core PRIVATE <torch/torch.h>)
 set_source_files_properties(src/narrative.cpp src/llm.cpp src/policy_config.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
 
+cavla_add_examples(cavla_core 01_narrate_an_instruction)
+
 include(CTest)
 if(BUILD_TESTING)
   cavla_add_tests(cavla_core_narrative_tests LINK cavla_core PkgConfig::HTTPLIB SOURCES test/test_narrative.cpp)
