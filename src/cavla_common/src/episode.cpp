@@ -648,14 +648,20 @@ CameraModel recorded_camera(const EpisodeFileInfo& info, const Episode& e, const
                           std::to_string(e.length()) + " steps)");
   }
   CameraModel cam = *camera;
-  if (cam.X_EC && e.waypoints.rows() > step) {
-    const Eigen::RowVectorXd w = e.waypoints.row(step);
-    Eigen::Isometry3d X_BE = Eigen::Isometry3d::Identity();
-    X_BE.linear() = Eigen::Quaterniond(w(3), w(4), w(5), w(6)).normalized().toRotationMatrix();
-    X_BE.translation() = w.head<3>().transpose();
-    cam.X_BC = X_BE * *cam.X_EC;
-  }
+  if (cam.X_EC && e.waypoints.rows() > step) cam.X_BC = recorded_pose(e, step) * *cam.X_EC;
   return cam;
+}
+
+Eigen::Isometry3d recorded_pose(const Episode& e, int step) {
+  if (step < 0 || step >= e.waypoints.rows()) {
+    throw InvalidArgument(e.name + ": step " + std::to_string(step) + " is out of range (" +
+                          std::to_string(e.waypoints.rows()) + " waypoints)");
+  }
+  const Eigen::RowVectorXd w = e.waypoints.row(step);
+  Eigen::Isometry3d X_BE = Eigen::Isometry3d::Identity();
+  X_BE.linear() = Eigen::Quaterniond(w(3), w(4), w(5), w(6)).normalized().toRotationMatrix();
+  X_BE.translation() = w.head<3>().transpose();
+  return X_BE;
 }
 
 RgbdFrame recorded_frame(const Episode& e, const std::string& camera, int step) {

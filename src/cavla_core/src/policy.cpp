@@ -123,6 +123,20 @@ CavlaNet load_network(const std::string& dir, const Checkpoint& c) {
 
 using namespace core_detail;
 
+PolicyInput recorded_input(const EpisodeFileInfo& info, const Episode& e, const std::vector<std::string>& cameras,
+                           int step) {
+  if (e.joint_states.rows() != e.length()) throw CoreError(e.name + ": no joint states to act from");
+  PolicyInput in;
+  for (const std::string& cam : cameras) {
+    in.frames[cam] = recorded_frame(e, cam, step);
+    in.cameras[cam] = recorded_camera(info, e, cam, step);
+  }
+  in.robot.q = e.joint_states.row(step).transpose();
+  in.robot.X_BE = recorded_pose(e, step);
+  in.robot.gripper_width_m = e.gripper_states.row(step).sum();
+  return in;
+}
+
 struct CavlaPolicy::Impl {
   Checkpoint checkpoint;
   CheckpointInfo info;

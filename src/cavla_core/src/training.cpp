@@ -32,19 +32,11 @@ struct Sample {
   int demo = 0;
 };
 
-Eigen::Isometry3d pose_at(const Episode& e, int t) {
-  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
-  const Eigen::RowVectorXd w = e.waypoints.row(t);
-  X.linear() = Eigen::Quaterniond(w(3), w(4), w(5), w(6)).normalized().toRotationMatrix();
-  X.translation() = w.head<3>().transpose();
-  return X;
-}
-
 /// A step where nothing is asked for (OpenVLA's no-op filter): the whole chunk stays within 1 mm
 /// and 1 degree of the current pose with the gripper command unchanged. Such steps look alike
 /// and are followed by different actions (the wait before a release), which no policy can learn.
 bool is_idle(const Episode& e, int t, const Eigen::Matrix<float, Eigen::Dynamic, kActionDims>& target) {
-  const auto now = encode_waypoint(pose_at(e, t), e.waypoints(t, 7));
+  const auto now = encode_waypoint(recorded_pose(e, t), e.waypoints(t, 7));
   for (Eigen::Index k = 0; k < target.rows(); ++k) {
     const Eigen::Matrix<float, kActionDims, 1> a = target.row(k).transpose();
     if ((a.head<3>() - now.head<3>()).norm() > 1e-3f || (a.segment<6>(3) - now.segment<6>(3)).norm() > 0.0175f ||
@@ -340,11 +332,11 @@ void Trainer::load_data(const std::vector<std::string>& files, NarrativeProvider
         }
         const Eigen::VectorXd q =
             e.joint_states.rows() == T ? Eigen::VectorXd(e.joint_states.row(t).transpose()) : Eigen::VectorXd::Zero(7);
-        s.proprio = encode_proprio(pose_at(e, t), e.gripper_states.row(t).sum(), q);
+        s.proprio = encode_proprio(recorded_pose(e, t), e.gripper_states.row(t).sum(), q);
         s.target.resize(o.chunk, kActionDims);
         for (int k = 0; k < o.chunk; ++k) {
           const int r = std::min(T - 1, t + 1 + k);
-          s.target.row(k) = encode_waypoint(pose_at(e, r), e.waypoints(r, 7)).transpose();
+          s.target.row(k) = encode_waypoint(recorded_pose(e, r), e.waypoints(r, 7)).transpose();
         }
         if (is_idle(e, t, s.target)) {
           ++idle;

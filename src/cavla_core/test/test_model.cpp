@@ -8,6 +8,8 @@
 #include <filesystem>
 #include <fstream>
 
+#include "tiny_model.hpp"
+
 namespace fs = std::filesystem;
 
 namespace {
@@ -15,23 +17,7 @@ namespace {
 const std::string kEpisode = CAVLA_TEST_DATA_DIR "/episodes/bench/pick_soda_can_green.hdf5";
 const std::string kDepthConfig = CAVLA_CONFIG_DIR "/depth/default.yaml";
 
-/// A model small enough to train in seconds.
-cavla::ModelOptions tiny() {
-  cavla::ModelOptions o;
-  o.width = 32;
-  o.heads = 2;
-  o.fusion_layers = 2;
-  o.text_layers = 1;
-  o.ffn = 64;
-  o.max_text_tokens = 40;
-  o.chunk = 4;
-  o.image_size = 64;
-  o.static_grid = 4;
-  o.wrist_grid = 2;
-  o.vision_channels = {8, 16, 16, 32};
-  o.depth_points = 32;
-  return o;
-}
+cavla::ModelOptions tiny() { return cavla::testing::tiny_model(); }
 
 cavla::PolicyBatch random_batch(const cavla::ModelOptions& o, std::int64_t B) {
   cavla::PolicyBatch b;
@@ -172,10 +158,7 @@ TEST(Trainer, LearnsOneEpisodeQuickly) {
   c.training.val_fraction = 0.0;  // one demo: validation is that demo
   c.training.lr = 3e-3;
   c.training.weight_decay = 0.0;
-  c.model.image_size = 32;
-  c.model.static_grid = 2;
-  c.model.wrist_grid = 1;
-  c.model.depth_points = 16;
+  c.model = cavla::testing::tiny_model(32);
   const std::string out = temp_dir("learns");
   cavla::Trainer trainer(c, out);
   cavla::Decomposer narrator;
@@ -255,14 +238,7 @@ TEST(Policy, LoadsACheckpointThatReproducesItsOutputsAndRefusesBadInput) {
   // An observation from the recording itself.
   cavla::EpisodeReader reader(kEpisode);
   const cavla::Episode e = reader.read(0);
-  cavla::PolicyInput in;
-  for (const std::string cam : {"agentview", "eye_in_hand"}) {
-    in.frames[cam] = cavla::recorded_frame(e, cam, 10);
-    in.cameras[cam] = cavla::recorded_camera(reader.info(), e, cam, 10);
-  }
-  in.robot.q = e.joint_states.row(10).transpose();
-  in.robot.X_BE.translation() = e.ee_pos.row(10).transpose();
-  in.robot.gripper_width_m = e.gripper_states.row(10).sum();
+  const cavla::PolicyInput in = cavla::recorded_input(reader.info(), e, tiny().cameras, 10);
   cavla::TaskContext task{reader.info().instruction, narrator.narrate(reader.info().instruction), std::nullopt};
   const cavla::ActionChunk chunk = policy.act(in, task);
   ASSERT_EQ(chunk.waypoints.size(), 4u);

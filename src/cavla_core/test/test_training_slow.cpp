@@ -5,23 +5,13 @@
 #include <cavla_core/training.hpp>
 #include <filesystem>
 
+#include "tiny_model.hpp"
+
 namespace fs = std::filesystem;
 
 TEST(Trainer, OverfitsOneEpisodeToAValidationL1BelowOneHundredth) {
   cavla::PolicyConfig c;
-  cavla::ModelOptions& o = c.model;
-  o.width = 32;
-  o.heads = 2;
-  o.fusion_layers = 2;
-  o.text_layers = 1;
-  o.ffn = 64;
-  o.max_text_tokens = 40;
-  o.chunk = 4;
-  o.image_size = 32;
-  o.static_grid = 2;
-  o.wrist_grid = 1;
-  o.vision_channels = {8, 16, 16, 32};
-  o.depth_points = 16;
+  c.model = cavla::testing::tiny_model(32);
   c.training.steps = 3000;  // the bound
   c.training.batch = 8;
   c.training.lr = 3e-3;

@@ -254,14 +254,7 @@ void add_policy_bench_verb(CLI::App& bench) {
     ProgressBar bar("bench policy", a->steps);
     for (int i = 0; i < a->steps + 5; ++i) {
       const int t = i % e.length();
-      PolicyInput in;
-      for (const std::string& cam : m.cameras) {
-        in.frames[cam] = recorded_frame(e, cam, t);
-        in.cameras[cam] = recorded_camera(reader.info(), e, cam, t);
-      }
-      in.robot.q = e.joint_states.row(t).transpose();
-      in.robot.X_BE.translation() = e.ee_pos.row(t).transpose();
-      in.robot.gripper_width_m = e.gripper_states.row(t).sum();
+      const PolicyInput in = recorded_input(reader.info(), e, m.cameras, t);
       const auto t0 = std::chrono::steady_clock::now();
       const ActionChunk chunk = policy.act(in, task);
       const double dt = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();

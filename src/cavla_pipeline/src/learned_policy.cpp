@@ -110,20 +110,9 @@ RowMatrixXd predict_waypoints(const std::string& checkpoint, const EpisodeFileIn
   RoiOptions options;
   options.grid_rows = options.grid_cols = m.static_grid;
   TaskRoi roi(catalog, robot, entity_instances(entities, task), instance_types(task), options);
-  const int T = e.length();
-  if (e.joint_states.rows() != T) throw InvalidArgument(e.name + ": no joint states to act from");
   RowMatrixXd out = e.waypoints;
-  for (int t = 0; t + 1 < T; ++t) {
-    PolicyInput in;
-    for (const std::string& cam : m.cameras) {
-      in.frames[cam] = recorded_frame(e, cam, t);
-      in.cameras[cam] = recorded_camera(info, e, cam, t);
-    }
-    in.robot.q = e.joint_states.row(t).transpose();
-    const Eigen::RowVectorXd w = e.waypoints.row(t);
-    in.robot.X_BE.linear() = Eigen::Quaterniond(w(3), w(4), w(5), w(6)).normalized().toRotationMatrix();
-    in.robot.X_BE.translation() = w.head<3>().transpose();
-    in.robot.gripper_width_m = e.gripper_states.row(t).sum();
+  for (int t = 0; t + 1 < e.length(); ++t) {
+    const PolicyInput in = recorded_input(info, e, m.cameras, t);
     if (m.use_roi) {
       ctx.roi_weights =
           roi.step(in.frames.at(m.static_camera), in.cameras.at(m.static_camera), in.robot.q).roi.patch_weights;

@@ -96,6 +96,9 @@ struct Episode {
   int length() const { return static_cast<int>(actions.rows()); }
 };
 
+/// The recorded TCP pose X_BE at `step` (the `waypoints` row). Throws InvalidArgument when the
+/// step is out of range.
+Eigen::Isometry3d recorded_pose(const Episode& e, int step);
 /// Camera `name` of a recording at `step`: its model from the file's `cameras`, a wrist
 /// camera's X_BC following the recorded TCP pose (waypoints). Throws InvalidArgument naming
 /// the cameras the file has, or the step range.

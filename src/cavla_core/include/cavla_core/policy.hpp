@@ -13,6 +13,7 @@
 /// @endcode
 
 #include <Eigen/Core>
+#include <cavla_common/episode.hpp>
 #include <cavla_common/types.hpp>
 #include <map>
 #include <memory>
@@ -31,6 +32,12 @@ struct PolicyInput {
   std::map<std::string, CameraModel> cameras;  ///< the frames' camera models (a wrist camera's X_BC now)
   RobotState robot;                            ///< q, X_BE, gripper width
 };
+
+/// Step `step` of a recording as the policy would have seen it: each of `cameras`' frame and
+/// model, the joints, the TCP pose and the gripper width. Throws CoreError when the recording
+/// has no joint states, InvalidArgument on an unknown camera or step.
+PolicyInput recorded_input(const EpisodeFileInfo& info, const Episode& e, const std::vector<std::string>& cameras,
+                           int step);
 
 /// What the policy knows of the task: computed once before the rollout, except the ROI.
 struct TaskContext {
