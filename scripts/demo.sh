@@ -75,4 +75,24 @@ step "The scripted expert in closed loop on the bench: a single, a compound and 
 "$cavla" sim eval --policy expert --suite configs/suites/libero_object.yaml --split all \
   --tasks ketchup --trials 3 --seed 1 --out "$out/sim_eval/libero_object"
 
+model=test_data/models/default
+step "The bundled default policy ($model, trained by scripts/train_default.sh on tabletop10
+    split0's 7 seen tasks): open-loop predictions along a recorded demo against its ground truth
+    -> $out/policy_replay/"
+"$cavla" replay --policy "$model" --episode "$episode" --out "$out/policy_replay" > /dev/null
+/usr/bin/python3 - "$out/policy_replay/metrics.json" <<'PY'
+import json, sys
+m = json.load(open(sys.argv[1]))
+print(f'first predicted waypoint against the recording: ADE {m["ade_m"]*100:.2f} cm, FDE {m["fde_m"]*100:.2f} cm, '
+      f'rotation mean {m["rot_mean_deg"]:.1f} deg, gripper accuracy {m["gripper_accuracy"]:.2f}')
+PY
+
+step "The default policy in closed loop on the bench (ROI tracking, chunks, Ipopt smoothing,
+    validation every step): 2 seen tasks and 1 unseen task of split0, 2 trials each, one video
+    -> $out/policy_eval/"
+"$cavla" sim eval --policy "$model" --suite configs/suites/tabletop10.yaml --split all \
+  --tasks pick_soda_can_green,pick_sugar_box_orange,pick_can_of_peas_green --trials 2 --seed 2000 --video 1 \
+  --out "$out/policy_eval" > /dev/null
+cat "$out/policy_eval/results.md"
+
 printf '\ndemo.sh: done; outputs in %s/\n' "$out"

@@ -21,7 +21,7 @@ model:
   use_depth: true
   use_roi: true
 training:
-  steps: 6000
+  steps: 3200
   batch: 16
   lr: 0.0003
   weight_decay: 0.01

@@ -21,7 +21,7 @@ cavla_add_library(cavla_core
 target_link_libraries(cavla_core
   PUBLIC cavla_common::cavla_common cavla_depth::cavla_depth Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE cavla_depth_encoder::cavla_depth_encoder ${TORCH_LIBRARIES} yaml-cpp PkgConfig::HTTPLIB)
-target_precompile_headers(cavla_core PRIVATE <torch/torch.h>)
+target_precompile_headers(cavla_core PRIVATE <torch/torch.h> <torch/script.h>)
 set_source_files_properties(src/narrative.cpp src/llm.cpp src/policy_config.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
 
 cavla_add_examples(cavla_core 01_narrate_an_instruction)
@@ -32,7 +32,7 @@ if(BUILD_TESTING)
   # The model's tests include libtorch headers: one unit, with its own precompiled header.
   cavla_add_tests(cavla_core_model_tests LINK cavla_core cavla_depth_encoder::cavla_depth_encoder ${TORCH_LIBRARIES}
     SOURCES test/test_model.cpp)
-  target_precompile_headers(cavla_core_model_tests PRIVATE <torch/torch.h>)
+  target_precompile_headers(cavla_core_model_tests PRIVATE <torch/torch.h> <torch/script.h>)
   cavla_add_tests(cavla_core_slow_tests LINK cavla_core SOURCES test/test_training_slow.cpp LABELS slow)
 endif()
 

@@ -366,7 +366,9 @@ ControllerEndpoint::ControllerEndpoint(Participant& participant, ControllerOptio
   i.n = i.o.joint_names.size();
   i.q = initial_q;
   i.dq = i.ddq = Eigen::VectorXd::Zero(initial_q.size());
-  i.state_publisher = std::make_unique<StatePublisher>(participant, i.o.joint_names, topics);
+  std::vector<std::string> published = i.o.joint_names;
+  published.insert(published.end(), i.o.finger_joint_names.begin(), i.o.finger_joint_names.end());
+  i.state_publisher = std::make_unique<StatePublisher>(participant, published, topics);
   i.trajectory_reader =
       i.p->reader(i.p->topic<trajectory_msgs::msg::JointTrajectoryPubSubType>(topics.joint_trajectory), kCommandReader,
                   &i.trajectory_listener);
@@ -413,7 +415,19 @@ Setpoint ControllerEndpoint::update(double now_s) {
   return {i.q, i.dq, i.ddq, i.mode};
 }
 
-void ControllerEndpoint::publish_state(const RobotState& state) { impl_->state_publisher->publish(state); }
+void ControllerEndpoint::publish_state(const RobotState& state) {
+  const auto fingers = static_cast<Eigen::Index>(impl_->o.finger_joint_names.size());
+  if (fingers == 0) return impl_->state_publisher->publish(state);
+  RobotState with_fingers = state;
+  const Eigen::Index n = state.q.size();
+  with_fingers.q.conservativeResize(n + fingers);
+  with_fingers.q.tail(fingers).setConstant(state.gripper_width_m / static_cast<double>(fingers));
+  if (state.dq.size() == n) {
+    with_fingers.dq.conservativeResize(n + fingers);
+    with_fingers.dq.tail(fingers).setZero();
+  }
+  impl_->state_publisher->publish(with_fingers);
+}
 
 ControllerMode ControllerEndpoint::mode() const {
   const std::lock_guard<std::mutex> lock(impl_->state_mutex);

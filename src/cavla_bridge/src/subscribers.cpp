@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <cavla_common/logging.hpp>
 #include <chrono>
 #include <cmath>
@@ -53,6 +54,46 @@ std::optional<RobotState> StateSubscriber::latest() const {
   const std::lock_guard<std::mutex> lock(impl_->mutex);
   return impl_->latest;
 }
+std::optional<RobotState> StateSubscriber::latest_arm(const std::vector<std::string>& joint_names,
+                                                      const std::vector<std::string>& finger_joint_names) const {
+  const std::lock_guard<std::mutex> lock(impl_->mutex);
+  if (!impl_->latest) return std::nullopt;
+  return arm_state(*impl_->latest, impl_->names, joint_names, finger_joint_names);
+}
+
+RobotState arm_state(const RobotState& state, const std::vector<std::string>& names,
+                     const std::vector<std::string>& joint_names, const std::vector<std::string>& finger_joint_names) {
+  auto index = [&](const std::string& n) -> std::optional<Eigen::Index> {
+    const auto it = std::find(names.begin(), names.end(), n);
+    if (it == names.end()) return std::nullopt;
+    return static_cast<Eigen::Index>(it - names.begin());
+  };
+  RobotState arm = state;
+  const auto n = static_cast<Eigen::Index>(joint_names.size());
+  arm.q.resize(n);
+  arm.dq.setZero(n);
+  for (Eigen::Index j = 0; j < n; ++j) {
+    const auto i = index(joint_names[static_cast<std::size_t>(j)]);
+    if (!i || *i >= state.q.size()) {
+      throw BridgeError("joint state: no joint '" + joint_names[static_cast<std::size_t>(j)] + "' among " +
+                        std::to_string(names.size()) + " names");
+    }
+    arm.q(j) = state.q(*i);
+    if (*i < state.dq.size()) arm.dq(j) = state.dq(*i);
+  }
+  double width = 0.0;
+  bool fingers = false;
+  for (const std::string& f : finger_joint_names) {
+    const auto i = index(f);
+    if (i && *i < state.q.size()) {
+      width += state.q(*i);
+      fingers = true;
+    }
+  }
+  if (fingers) arm.gripper_width_m = width;
+  return arm;
+}
+
 std::vector<std::string> StateSubscriber::joint_names() const {
   const std::lock_guard<std::mutex> lock(impl_->mutex);
   return impl_->names;
@@ -183,6 +224,8 @@ const char* to_string(SendStatus s) {
       return "held_no_state";
     case SendStatus::kNoController:
       return "no_controller";
+    case SendStatus::kHeldByCaller:
+      return "held_by_caller";
   }
   return "?";
 }
@@ -245,6 +288,18 @@ SendStatus PolicyLink::send_gripper(double width_m, double max_effort_n) {
   const SendStatus s = impl_->gate();
   if (s == SendStatus::kSent) impl_->gripper.publish(width_m, max_effort_n);
   return s;
+}
+
+SendStatus PolicyLink::hold(const std::vector<std::string>& joint_names, const std::string& reason) {
+  if (impl_->trajectories.matched() == 0) {
+    impl_->reason = "no controller subscribes to the joint trajectory topic";
+    return impl_->last = SendStatus::kNoController;
+  }
+  if (impl_->last != SendStatus::kHeldByCaller || impl_->reason != reason)
+    logger()->warn("policy link: holding: {}", reason);
+  impl_->trajectories.publish_hold(joint_names);
+  impl_->reason = reason;
+  return impl_->last = SendStatus::kHeldByCaller;
 }
 
 const StateSubscriber& PolicyLink::state() const { return impl_->state; }

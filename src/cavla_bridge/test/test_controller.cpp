@@ -155,3 +155,42 @@ TEST(ControllerEndpoint, RefusesABadTrajectoryAndKeepsHolding) {
   EXPECT_TRUE(s.q.isApprox(cavla::test::home()));
   EXPECT_NE(controller.events().back().cause.find("do not match"), std::string::npos);
 }
+
+TEST(ControllerEndpoint, PublishesTheFingersAfterTheArmAndThePolicySideReadsTheGripperWidthFromThem) {
+  cavla::Participant policy_side(cavla::test::bridge_options("policy"));
+  cavla::Participant robot_side(cavla::test::bridge_options("robot"));
+  cavla::ControllerOptions o = cavla::test::panda_options();
+  o.finger_joint_names = {"panda_finger_joint1", "panda_finger_joint2"};
+  cavla::ControllerEndpoint controller(robot_side, o, cavla::test::home());
+  cavla::StateSubscriber states(policy_side);
+  cavla::RobotState s;
+  s.stamp_s = 2.5;
+  s.q = cavla::test::home();
+  s.dq = Eigen::VectorXd::Constant(7, 0.1);
+  s.gripper_width_m = 0.06;
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (states.received() == 0 && std::chrono::steady_clock::now() < until) {
+    controller.publish_state(s);  // until discovery has matched the two
+    states.wait_for_message(0.05);
+  }
+  ASSERT_GT(states.received(), 0u);
+  const std::vector<std::string> names = states.joint_names();
+  ASSERT_EQ(names.size(), 9u);
+  EXPECT_EQ(names[7], "panda_finger_joint1");
+  EXPECT_NEAR(states.latest()->q(8), 0.03, 1e-12);
+  const std::optional<cavla::RobotState> arm = states.latest_arm(o.joint_names, o.finger_joint_names);
+  ASSERT_TRUE(arm.has_value());
+  EXPECT_EQ(arm->q.size(), 7);
+  EXPECT_TRUE(arm->q.isApprox(s.q));
+  EXPECT_TRUE(arm->dq.isApprox(s.dq));
+  EXPECT_NEAR(arm->gripper_width_m, 0.06, 1e-12);
+  // The arm's joints in another order come back in the caller's order; a missing one is named.
+  const std::vector<std::string> reversed(o.joint_names.rbegin(), o.joint_names.rend());
+  EXPECT_NEAR(states.latest_arm(reversed, {})->q(0), s.q(6), 1e-12);
+  try {
+    states.latest_arm({"panda_joint8"}, {});
+    FAIL();
+  } catch (const cavla::BridgeError& e) {
+    EXPECT_NE(std::string(e.what()).find("'panda_joint8'"), std::string::npos) << e.what();
+  }
+}

@@ -665,14 +665,16 @@ Eigen::Isometry3d recorded_pose(const Episode& e, int step) {
 }
 
 RgbdFrame recorded_frame(const Episode& e, const std::string& camera, int step) {
-  if (!e.depth.count(camera)) throw InvalidArgument(e.name + ": no depth of camera '" + camera + "'");
+  if (!e.depth.count(camera) && !e.rgb.count(camera)) {
+    throw InvalidArgument(e.name + ": no image of camera '" + camera + "'");
+  }
   if (step < 0 || step >= e.length()) {
     throw InvalidArgument(e.name + ": step " + std::to_string(step) + " is out of range (" +
                           std::to_string(e.length()) + " steps)");
   }
   RgbdFrame f;
   f.camera = camera;
-  f.depth = stack_slice(e.depth.at(camera), step);
+  if (e.depth.count(camera)) f.depth = stack_slice(e.depth.at(camera), step);  // LIBERO files have none
   if (e.rgb.count(camera)) f.rgb = stack_slice(e.rgb.at(camera), step);
   if (e.segmentation.count(camera)) f.segmentation = stack_slice(e.segmentation.at(camera), step);
   return f;

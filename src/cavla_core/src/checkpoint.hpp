@@ -28,6 +28,13 @@ struct Checkpoint {
 
 /// Writes the directory (creating it). `depth_yaml` is the depth config's text.
 void save_checkpoint(const std::string& dir, CavlaNet& net, const Checkpoint& c, const std::string& depth_yaml);
+/// A whole text file; throws CoreError naming a file it cannot read.
+std::string read_text(const std::string& path);
+/// model.json's content.
+nlohmann::json checkpoint_json(const CavlaNet& net, const Checkpoint& c);
+/// Parses model.json's text (`where` names the checkpoint in errors) and checks format, version
+/// and, when `expected` is given, the architecture.
+Checkpoint parse_checkpoint(const std::string& text, const std::string& where, const ModelOptions* expected = nullptr);
 /// Reads model.json and checks format, version and, when `expected` is given, the architecture.
 Checkpoint read_checkpoint_info(const std::string& dir, const ModelOptions* expected = nullptr);
 /// A network of the checkpoint's shape with its weights (and adapters when it has them).

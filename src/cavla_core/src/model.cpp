@@ -1,5 +1,6 @@
 #include "cavla_core/model.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <numeric>
 
@@ -93,7 +94,34 @@ TORCH_MODULE(ResidualStage);
 
 }  // namespace
 
-VisionEncoderImpl::VisionEncoderImpl(const std::vector<int>& c, std::int64_t width) {
+VisionEncoderImpl::VisionEncoderImpl(const ModelOptions& o) {
+  const std::int64_t width = o.width;
+  if (!o.vision_encoder.empty()) {
+    try {
+      scripted_ = std::make_shared<torch::jit::Module>(torch::jit::load(o.vision_encoder));
+    } catch (const c10::Error& e) {
+      const std::string what = e.what();
+      throw CoreError("vision_encoder '" + o.vision_encoder +
+                      "' is not a TorchScript file: " + what.substr(0, what.find('\n')));
+    }
+    for (const auto& p : scripted_->named_parameters(true)) {
+      std::string name = "scripted_" + p.name;
+      std::replace(name.begin(), name.end(), '.', '_');
+      register_parameter(name, p.value);
+    }
+    torch::NoGradGuard no_grad;
+    scripted_->eval();
+    const torch::jit::IValue probe = scripted_->forward({torch::zeros({1, 3, o.image_size, o.image_size})});
+    if (!probe.isTensor() || probe.toTensor().dim() != 4) {
+      throw CoreError("vision_encoder '" + o.vision_encoder + "' must return one B x C x h x w tensor for " +
+                      std::to_string(o.image_size) + "x" + std::to_string(o.image_size) + " images");
+    }
+    scripted_->train();
+    projection_ =
+        register_module("projection", torch::nn::Conv2d(torch::nn::Conv2dOptions(probe.toTensor().size(1), width, 1)));
+    return;
+  }
+  const std::vector<int>& c = o.vision_channels;
   net_ = register_module(
       "net", torch::nn::Sequential(conv(3, c[0], 3, 2), torch::nn::GroupNorm(groups_for(c[0]), c[0]), torch::nn::ReLU(),
                                    ResidualStage(c[0], c[1]), ResidualStage(c[1], c[2]), ResidualStage(c[2], c[3]),
@@ -101,8 +129,14 @@ VisionEncoderImpl::VisionEncoderImpl(const std::vector<int>& c, std::int64_t wid
 }
 
 torch::Tensor VisionEncoderImpl::forward(const torch::Tensor& images) {
+  if (scripted_) return projection_(scripted_->forward({images}).toTensor());
   // ImageNet-like centring keeps the first layer's inputs near zero.
   return net_->forward((images - 0.5) * 4.0);
+}
+
+void VisionEncoderImpl::train(bool on) {
+  torch::nn::Module::train(on);
+  if (scripted_) scripted_->train(on);
 }
 
 // --- The network ----------------------------------------------------------------------------
@@ -115,7 +149,7 @@ CavlaNetImpl::CavlaNetImpl(const ModelOptions& o, std::int64_t vocabulary) : opt
   o.validate();
   const std::int64_t D = o.width, cams = static_cast<std::int64_t>(o.cameras.size());
   for (const std::string& cam : o.cameras) {
-    vision_.emplace(cam, register_module("vision_" + cam, VisionEncoder(o.vision_channels, D)));
+    vision_.emplace(cam, register_module("vision_" + cam, VisionEncoder(o)));
     if (o.use_depth) {
       PointNetOptions p;
       p.width = D;

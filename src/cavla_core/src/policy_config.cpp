@@ -4,6 +4,7 @@
 #include <cavla_common/config.hpp>
 #include <cctype>
 #include <cmath>
+#include <filesystem>
 #include <map>
 
 #include "cavla_core/narrative.hpp"
@@ -26,6 +27,7 @@ nlohmann::json ModelOptions::to_json() const {
           {"static_grid", static_grid},
           {"wrist_grid", wrist_grid},
           {"vision_channels", vision_channels},
+          {"vision_encoder", vision_encoder.empty() ? "" : kVisionEncoderFile},
           {"depth_points", depth_points},
           {"use_cot", use_cot},
           {"use_depth", use_depth},
@@ -48,6 +50,7 @@ ModelOptions ModelOptions::from_json(const nlohmann::json& j) {
     o.static_grid = j.at("static_grid");
     o.wrist_grid = j.at("wrist_grid");
     o.vision_channels = j.at("vision_channels").get<std::vector<int>>();
+    o.vision_encoder = j.value("vision_encoder", std::string());
     o.depth_points = j.at("depth_points");
     o.use_cot = j.at("use_cot");
     o.use_depth = j.at("use_depth");
@@ -112,6 +115,13 @@ PolicyConfig PolicyConfig::load(const std::string& path) {
     o.static_grid = m.get_in<int>("static_grid", 1, 64, o.static_grid);
     o.wrist_grid = m.get_in<int>("wrist_grid", 1, 64, o.wrist_grid);
     o.vision_channels = m.get<std::vector<int>>("vision_channels", o.vision_channels);
+    o.vision_encoder = m.get<std::string>("vision_encoder", "");
+    if (!o.vision_encoder.empty()) {
+      // Relative to the config file, as every path in a config is.
+      const std::filesystem::path file = std::filesystem::path(path).parent_path() / o.vision_encoder;
+      if (!std::filesystem::is_regular_file(file)) m.fail("vision_encoder", "no file '" + file.string() + "'");
+      o.vision_encoder = file.string();
+    }
     o.depth_points = m.get_in<int>("depth_points", 1, 100000, o.depth_points);
     o.use_cot = m.get<bool>("use_cot", o.use_cot);
     o.use_depth = m.get<bool>("use_depth", o.use_depth);

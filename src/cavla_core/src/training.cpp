@@ -47,14 +47,6 @@ bool is_idle(const Episode& e, int t, const Eigen::Matrix<float, Eigen::Dynamic,
   return true;
 }
 
-std::string slurp(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw Error("cannot read '" + path + "'");
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 }  // namespace
 
 struct Trainer::Impl {
@@ -175,13 +167,14 @@ struct Trainer::Impl {
     return {b, torch::tensor(target_v).view({B, o.chunk, kActionDims})};
   }
 
-  /// Normalized L1, position error (cm) and gripper accuracy on the validation samples.
-  TrainMetrics validate() {
+  /// Normalized L1, position error (cm) and gripper accuracy on the validation samples: at
+  /// most 512 of them, evenly spread over the demos, during training (`all` = false), every one
+  /// at the end.
+  TrainMetrics validate(bool all) {
     torch::NoGradGuard no_grad;
     net->eval();
     std::vector<int> use = val.empty() ? train : val;
-    // At most 512 samples, evenly spread over the demos.
-    if (use.size() > 512) {
+    if (!all && use.size() > 512) {
       std::vector<int> sub;
       for (std::size_t k = 0; k < 512; ++k) sub.push_back(use[k * use.size() / 512]);
       use = sub;
@@ -277,7 +270,7 @@ void Trainer::load_data(const std::vector<std::string>& files, NarrativeProvider
   ModelOptions& o = m.config.model;
   if (files.empty()) throw CoreError("no training files");
   if (frame_stride < 1) throw CoreError("frame_stride must be >= 1, got " + std::to_string(frame_stride));
-  m.depth_yaml = slurp(depth_config_path);
+  m.depth_yaml = read_text(depth_config_path);
   DepthConfig depth = DepthConfig::load(depth_config_path);
   depth.num_points = o.depth_points;
   DepthBranch branch(depth);
@@ -479,7 +472,7 @@ TrainSummary Trainer::run(const std::function<void(const TrainMetrics&, int)>& p
     row.elapsed_s = elapsed();
     const bool last = m.step == t.steps;
     if (m.step % t.validate_every == 0 || last) {
-      const TrainMetrics v = m.validate();
+      const TrainMetrics v = m.validate(last);
       row.val_l1 = v.val_l1;
       row.val_position_cm = v.val_position_cm;
       row.val_gripper_accuracy = v.val_gripper_accuracy;

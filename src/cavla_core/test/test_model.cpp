@@ -1,4 +1,6 @@
 #include <gtest/gtest.h>
+#include <malloc.h>
+#include <torch/script.h>
 #include <torch/torch.h>
 #include <unistd.h>
 
@@ -7,6 +9,7 @@
 #include <cavla_core/training.hpp>
 #include <filesystem>
 #include <fstream>
+#include <thread>
 
 #include "tiny_model.hpp"
 
@@ -289,4 +292,170 @@ TEST(Policy, LoadsACheckpointThatReproducesItsOutputsAndRefusesBadInput) {
   } catch (const cavla::CoreError& err) {
     EXPECT_NE(std::string(err.what()).find("weights.pt"), std::string::npos) << err.what();
   }
+}
+
+namespace {
+
+/// Bytes the process holds from malloc (every arena, and mmapped blocks).
+std::size_t heap_in_use() {
+  const struct mallinfo2 m = ::mallinfo2();
+  return m.uordblks + m.hblkhd;
+}
+
+/// A policy of the tiny shape with untrained weights, the recorded step 10 and its task.
+struct TinyPolicyAtAStep {
+  cavla::CavlaPolicy policy = cavla::CavlaPolicy::untrained(tiny(), kDepthConfig, {"pick up the soda can"}, 3);
+  cavla::EpisodeReader reader{kEpisode};
+  cavla::Episode e = reader.read(0);
+  cavla::PolicyInput in = cavla::recorded_input(reader.info(), e, tiny().cameras, 10);
+  cavla::TaskContext task{reader.info().instruction, cavla::Decomposer().narrate(reader.info().instruction),
+                          std::nullopt};
+};
+
+void expect_same_chunk(const cavla::ActionChunk& a, const cavla::ActionChunk& b, double tolerance) {
+  ASSERT_EQ(a.waypoints.size(), b.waypoints.size());
+  for (std::size_t k = 0; k < a.waypoints.size(); ++k) {
+    EXPECT_LE((a.waypoints[k].X_BE.translation() - b.waypoints[k].X_BE.translation()).norm(), tolerance) << k;
+    EXPECT_LE((a.waypoints[k].X_BE.linear() - b.waypoints[k].X_BE.linear()).norm(), tolerance) << k;
+    EXPECT_EQ(a.waypoints[k].gripper, b.waypoints[k].gripper) << k;
+  }
+}
+
+}  // namespace
+
+TEST(Policy, ExportsToTorchScriptThatLoadsInCppAndActsAsTheCheckpointDoes) {
+  TinyPolicyAtAStep s;
+  const std::string file = temp_dir("export") + ".pt";
+  s.policy.export_torchscript(file);
+  // Through the policy API, with and without ROI.
+  cavla::CavlaPolicy scripted = cavla::CavlaPolicy::load(file);
+  EXPECT_TRUE(scripted.is_torchscript());
+  EXPECT_FALSE(s.policy.is_torchscript());
+  EXPECT_EQ(scripted.info().model, tiny());
+  EXPECT_EQ(scripted.info().parameters, s.policy.info().parameters);
+  expect_same_chunk(scripted.act(s.in, s.task), s.policy.act(s.in, s.task), 1e-5);
+  cavla::TaskContext with_roi = s.task;
+  with_roi.roi_weights = Eigen::MatrixXf::Zero(tiny().static_grid, tiny().static_grid);
+  (*with_roi.roi_weights)(1, 2) = 1.0f;
+  const cavla::ActionChunk roi_chunk = s.policy.act(s.in, with_roi);
+  expect_same_chunk(scripted.act(s.in, with_roi), roi_chunk, 1e-5);
+  // The ROI reaches the traced graph: the same step without it acts differently.
+  EXPECT_GT(
+      (roi_chunk.waypoints[0].X_BE.translation() - scripted.act(s.in, s.task).waypoints[0].X_BE.translation()).norm(),
+      1e-7);
+  // Plain libtorch reads it, with the documented arguments.
+  torch::jit::Module raw = torch::jit::load(file);
+  std::vector<std::string> names;
+  for (const auto& arg : raw.get_method("forward").function().getSchema().arguments()) names.push_back(arg.name());
+  EXPECT_EQ(names, (std::vector<std::string>{"self", "image_agentview", "image_eye_in_hand", "points_agentview",
+                                             "points_eye_in_hand", "has_depth", "proprio", "text", "roi_weights",
+                                             "roi_enabled"}));
+  torch::Tensor text = torch::full({1, 40}, cavla::Tokenizer::kPad, torch::kInt64);
+  text.index_put_({0, 0}, cavla::Tokenizer::kCls);  // as the tokenizer starts every text
+  const torch::Tensor out =
+      raw.forward({torch::rand({1, 3, 64, 64}), torch::rand({1, 3, 64, 64}), torch::rand({1, 32, 3}),
+                   torch::rand({1, 32, 3}), torch::ones({1, 2}, torch::kBool), torch::zeros({1, 17}), text,
+                   torch::ones({1, 4, 4}), torch::zeros({1}, torch::kBool)})
+          .toTensor();
+  EXPECT_EQ(out.sizes(), (std::vector<std::int64_t>{1, 4, cavla::kActionDims}));
+  EXPECT_TRUE(torch::isfinite(out).all().item<bool>());
+  // An export is not exported again; a file that is not TorchScript is named.
+  EXPECT_THROW(scripted.export_torchscript(file + ".again"), cavla::CoreError);
+  const std::string junk = temp_dir("junk") + ".pt";
+  std::ofstream(junk) << "not a zip archive";
+  try {
+    cavla::CavlaPolicy::load(junk);
+    FAIL();
+  } catch (const cavla::CoreError& err) {
+    EXPECT_NE(std::string(err.what()).find("neither a checkpoint directory nor a TorchScript file"), std::string::npos)
+        << err.what();
+  }
+}
+
+TEST(Policy, ActsFromAnotherThreadAlikeWithoutGrowingItsHeap) {
+  TinyPolicyAtAStep s;
+  const cavla::ActionChunk here = s.policy.act(s.in, s.task);
+  std::size_t after_warmup = 0, after_calls = 0;
+  cavla::ActionChunk there;
+  std::thread caller([&] {
+    for (int i = 0; i < 10; ++i) s.policy.act(s.in, s.task);  // the thread's own arena and caches
+    after_warmup = heap_in_use();
+    for (int i = 0; i < 100; ++i) there = s.policy.act(s.in, s.task);
+    after_calls = heap_in_use();
+  });
+  caller.join();
+  expect_same_chunk(there, here, 0.0);
+  // A leak of one small tensor per call would be 100 of them.
+  EXPECT_LT(static_cast<double>(after_calls) - static_cast<double>(after_warmup), 64.0 * 1024.0)
+      << "heap " << after_warmup << " -> " << after_calls << " bytes over 100 calls";
+}
+
+TEST(VisionEncoder, TrainsSavesAndReloadsATorchScriptEncoderInPlaceOfTheBuiltInCnn) {
+  // A user's encoder, written in TorchScript: one strided convolution (64 px -> 8 x 8 x 12).
+  torch::jit::Module user("__torch__.UserEncoder");
+  const torch::Tensor initial = torch::randn({12, 3, 8, 8}) * 0.05;
+  user.register_parameter("weight", initial.clone(), false);
+  user.define("def forward(self, x):\n    return torch.relu(torch.conv2d(x, self.weight, None, [8, 8]))\n");
+  const std::string file = temp_dir("user_encoder") + ".pt";
+  user.save(file);
+  const std::string out = temp_dir("scripted_encoder");
+  cavla::PolicyConfig c = tiny_config(10);
+  c.model.vision_encoder = file;
+  cavla::Trainer trainer(c, out);
+  cavla::Decomposer narrator;
+  trainer.load_data({kEpisode}, narrator, {}, kDepthConfig, 16);
+  trainer.run();
+  // The checkpoint keeps its own copy of the module, and its trained weights.
+  const fs::path dir = fs::path(out) / "checkpoint";
+  EXPECT_TRUE(fs::is_regular_file(dir / cavla::kVisionEncoderFile));
+  EXPECT_EQ(nlohmann::json::parse(std::ifstream(dir / "model.json"))["model"]["vision_encoder"], "vision_encoder.pt");
+  torch::serialize::InputArchive weights;
+  weights.load_from((dir / "weights.pt").string());
+  torch::Tensor trained;
+  ASSERT_TRUE(weights.try_read("vision_agentview.scripted_weight", trained));
+  EXPECT_GT((trained - initial).abs().max().item<double>(), 0.0) << "the encoder's weights did not train";
+  fs::remove(file);  // the checkpoint no longer needs the user's file
+  cavla::CavlaPolicy policy = cavla::CavlaPolicy::load(dir.string());
+  cavla::CavlaPolicy again = cavla::CavlaPolicy::load(dir.string());
+  cavla::EpisodeReader reader(kEpisode);
+  const cavla::Episode e = reader.read(0);
+  const cavla::PolicyInput in = cavla::recorded_input(reader.info(), e, tiny().cameras, 10);
+  const cavla::TaskContext task{reader.info().instruction, narrator.narrate(reader.info().instruction), std::nullopt};
+  const cavla::ActionChunk chunk = policy.act(in, task);
+  expect_same_chunk(again.act(in, task), chunk, 0.0);
+  // It traces into the TorchScript export too.
+  policy.export_torchscript(out + "/policy.pt");
+  expect_same_chunk(cavla::CavlaPolicy::load(out + "/policy.pt").act(in, task), chunk, 1e-5);
+  // A file that is not TorchScript is named.
+  cavla::ModelOptions bad = tiny();
+  bad.vision_encoder = kEpisode;
+  try {
+    cavla::CavlaNet net(bad, 10);
+    FAIL();
+  } catch (const cavla::CoreError& err) {
+    EXPECT_NE(std::string(err.what()).find("is not a TorchScript file"), std::string::npos) << err.what();
+  }
+}
+
+TEST(Trainer, TrainsAFileWithoutDepthWithTheDepthBranchOffAndAWarning) {
+  // Genuine LIBERO files have RGB only: a copy of the bundled episode without depth.
+  const std::string file = temp_dir("no_depth") + ".hdf5";
+  {
+    cavla::EpisodeReader reader(kEpisode);
+    cavla::Episode e = reader.read(0);
+    e.depth.clear();
+    cavla::EpisodeWriter writer(file, reader.info());
+    writer.write(e);
+  }
+  const std::string out = temp_dir("no_depth_run");
+  cavla::Trainer trainer(tiny_config(5), out);
+  cavla::Decomposer narrator;
+  trainer.load_data({file}, narrator, {}, kDepthConfig, 16);
+  const cavla::TrainSummary s = trainer.run();
+  ASSERT_FALSE(s.warnings.empty());
+  EXPECT_NE(s.warnings.front().find("no depth in the recording: the depth branch is off"), std::string::npos)
+      << s.warnings.front();
+  const cavla::CavlaPolicy policy = cavla::CavlaPolicy::load(out + "/checkpoint");
+  EXPECT_FALSE(policy.info().model.use_depth);
+  EXPECT_LT(policy.info().parameters, cavla::CavlaPolicy::untrained(tiny(), kDepthConfig).info().parameters);
 }

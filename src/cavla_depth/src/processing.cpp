@@ -147,8 +147,13 @@ SampledCloud sample_points(const PointCloud& cloud, int n, SamplingMethod method
   return out;
 }
 
-DepthConfig DepthConfig::load(const std::string& path) {
-  const ConfigNode root = ConfigNode::load_file(path);
+DepthConfig DepthConfig::load(const std::string& path) { return from_config(ConfigNode::load_file(path)); }
+
+DepthConfig DepthConfig::parse(const std::string& yaml, const std::string& source) {
+  return from_config(ConfigNode::parse(yaml, source));
+}
+
+DepthConfig DepthConfig::from_config(const ConfigNode& root) {
   DepthConfig c;
   auto vec3 = [](const ConfigNode& n, const std::string& key) {
     const auto v = n.get<std::vector<double>>(key);

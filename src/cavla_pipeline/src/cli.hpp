@@ -4,7 +4,11 @@
 // turns that into "cavla: error: ..." and exit code 1.
 
 #include <CLI/CLI.hpp>
+#include <cavla_bridge/controller.hpp>
+#include <cavla_bridge/participant.hpp>
+#include <cavla_common/config.hpp>
 #include <cavla_common/types.hpp>
+#include <cavla_waypoints/robot_model.hpp>
 #include <nlohmann/json.hpp>
 #include <vector>
 
@@ -24,11 +28,20 @@ void add_bridge_bench_verb(CLI::App& bench);
 void add_roi_verbs(CLI::App& app);  // cli_roi.cpp (and bench roi)
 void add_roi_bench_verb(CLI::App& bench);
 #ifdef CAVLA_HAVE_CORE
-void add_policy_verbs(CLI::App& app);         // cli_policy.cpp: train
-void add_policy_bench_verb(CLI::App& bench);  // cli_policy.cpp: bench policy
+void add_policy_verbs(CLI::App& app);           // cli_policy.cpp: train
+void add_export_verb(CLI::App& app);            // cli_policy.cpp: export (TorchScript)
+void add_run_verb(CLI::App& app);               // cli_run.cpp: run (the deployed loop)
+void add_policy_bench_verb(CLI::App& bench);    // cli_policy.cpp: bench policy
+void add_pipeline_bench_verb(CLI::App& bench);  // cli_bench_pipeline.cpp: bench pipeline
 #endif
 /// bench depth: cli_bench_depth.cpp when the PointNet encoder was built, else an error (cli_depth.cpp).
 void add_depth_bench_verb(CLI::App& bench);
+
+// The deploy config's shared parts (cli_serve.cpp), for `sim serve`, `run` and `bench pipeline`.
+/// The `dds:` block (domain, transport, profiles), every key checked.
+BridgeOptions bridge_options(const ConfigNode& dds);
+/// A controller of `robot`'s joints and limits (no fingers, default timing).
+ControllerOptions controller_options(const RobotModel& robot);
 
 // Shared by the bench verbs (cli_waypoints.cpp).
 /// Percentile statistics of `v` in the design brief's metric shape (p50, p99, min, max, mean, n).

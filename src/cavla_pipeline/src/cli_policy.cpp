@@ -213,6 +213,33 @@ void add_policy_verbs(CLI::App& app) {
   });
 }
 
+void add_export_verb(CLI::App& app) {
+  struct Args {
+    std::string checkpoint, out;
+  };
+  auto a = std::make_shared<Args>();
+  CLI::App* x = app.add_subcommand(
+      "export",
+      "Export a checkpoint as one self-contained TorchScript file: the network traced at batch 1,\n"
+      "with the tokenizer, normalizers (model.json) and depth.yaml inside. Every --policy and\n"
+      "--checkpoint option takes the file in place of the directory; any libtorch program loads it\n"
+      "with torch::jit::load (arguments: see CavlaPolicy::export_torchscript). Prints a JSON summary.");
+  x->add_option("--checkpoint", a->checkpoint, "Checkpoint directory")->required()->check(CLI::ExistingDirectory);
+  x->add_option("--out", a->out, "TorchScript file to write (e.g. policy.pt)")->required();
+  x->callback([a] {
+    CavlaPolicy policy = CavlaPolicy::load(a->checkpoint);
+    policy.export_torchscript(a->out);
+    // Loaded back, so that a file that does not load is never reported as written.
+    const CavlaPolicy loaded = CavlaPolicy::load(a->out);
+    const nlohmann::json j = {{"checkpoint", a->checkpoint},
+                              {"out", a->out},
+                              {"bytes", fs::file_size(a->out)},
+                              {"parameters", loaded.info().parameters},
+                              {"model", loaded.info().model.to_json()}};
+    std::cout << j.dump(2) << "\n";
+  });
+}
+
 void add_policy_bench_verb(CLI::App& bench) {
   struct Args {
     std::string config = "configs/train/default.yaml", checkpoint, out = "bench_policy.json",
@@ -229,7 +256,7 @@ void add_policy_bench_verb(CLI::App& bench) {
   b->add_option("--config", a->config, "Model config (without --checkpoint)")
       ->capture_default_str()
       ->check(CLI::ExistingFile);
-  b->add_option("--checkpoint", a->checkpoint, "Checkpoint directory")->check(CLI::ExistingDirectory);
+  b->add_option("--checkpoint", a->checkpoint, "Checkpoint directory or TorchScript export")->check(CLI::ExistingPath);
   b->add_option("--episode", a->episode, "Recorded frames to act on")->capture_default_str()->check(CLI::ExistingFile);
   b->add_option("--depth-config", a->depth, "Depth config (without --checkpoint)")
       ->capture_default_str()

@@ -111,9 +111,10 @@ void add_replay_verbs(CLI::App& app) {
 #ifdef CAVLA_HAVE_CORE
   replay
       ->add_option("--policy", a->policy,
-                   "A checkpoint: replay its open-loop predictions (one per recorded step) instead of the "
+                   "A checkpoint (directory or TorchScript export): replay its open-loop predictions (one per recorded "
+                   "step) instead of the "
                    "ground-truth waypoints")
-      ->check(CLI::ExistingDirectory);
+      ->check(CLI::ExistingPath);
   replay->add_option("--catalog", a->catalog, "Object catalog (with --policy: the ROI's detector)")
       ->capture_default_str();
   replay->add_option("--lexicon", a->lexicon, "Synonyms of types (with --policy)")->capture_default_str();

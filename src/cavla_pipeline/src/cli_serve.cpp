@@ -26,6 +26,7 @@ struct ServeConfig {
   std::uint64_t seed = 0;
   BridgeOptions bridge;
   double deadline_s = 0.1, start_tolerance_rad = 0.1, state_hz = 100.0, camera_hz = 20.0;
+  std::vector<std::string> finger_joints{"panda_finger_joint1", "panda_finger_joint2"};
 
   static ServeConfig load(const std::string& path) {
     const ConfigNode root = ConfigNode::load_file(path);
@@ -33,25 +34,43 @@ struct ServeConfig {
     c.suite = root.get<std::string>("suite");
     c.task = root.get<std::string>("task");
     c.seed = static_cast<std::uint64_t>(root.get_in<int>("seed", 0, std::numeric_limits<int>::max(), 0));
-    const ConfigNode dds = root.child("dds");
-    c.bridge.domain_id = dds.get_in<int>("domain", 0, 232, 0);
-    c.bridge.transport = transport_from_string(dds.get<std::string>("transport", "profile"));
-    c.bridge.profiles_path = dds.get<std::string>("profiles", "configs/dds/profiles.xml");
-    dds.finish();
+    c.bridge = bridge_options(root.child("dds"));
     const ConfigNode ctl = root.child("controller");
     c.deadline_s = ctl.get_in<double>("deadline_s", 0.0, 10.0, 0.1);
     c.start_tolerance_rad = ctl.get_in<double>("start_tolerance_rad", 0.0, 3.0, 0.1);
+    c.finger_joints = ctl.get<std::vector<std::string>>("finger_joints", c.finger_joints);
     ctl.finish();
     const ConfigNode rates = root.child("rates");
     c.state_hz = rates.get_in<double>("joint_states_hz", 1.0, 1000.0, 100.0);
     c.camera_hz = rates.get_in<double>("cameras_hz", 0.0, 60.0, 20.0);
     rates.finish();
+    if (root.has("policy")) (void)root.child("policy");  // cavla run's block
     root.finish();
     return c;
   }
 };
 
 }  // namespace
+
+BridgeOptions bridge_options(const ConfigNode& dds) {
+  BridgeOptions b;
+  b.domain_id = dds.get_in<int>("domain", 0, 232, 0);
+  b.transport = transport_from_string(dds.get<std::string>("transport", "profile"));
+  b.profiles_path = dds.get<std::string>("profiles", "configs/dds/profiles.xml");
+  dds.finish();
+  return b;
+}
+
+ControllerOptions controller_options(const RobotModel& robot) {
+  ControllerOptions o;
+  const Limits& limits = robot.limits();
+  o.joint_names = robot.joint_names();
+  o.q_min_rad = limits.position_min_rad;
+  o.q_max_rad = limits.position_max_rad;
+  o.dq_max_rad_s = limits.velocity_rad_s;
+  o.ddq_max_rad_s2 = limits.acceleration_rad_s2;
+  return o;
+}
 
 void add_sim_serve_verb(CLI::App& sim) {
   struct Args {
@@ -89,13 +108,8 @@ void add_sim_serve_verb(CLI::App& sim) {
     auto simulation = make_simulation(setup, task, c.seed, c.camera_hz > 0.0);
 
     Participant participant(c.bridge);
-    ControllerOptions o;
-    const Limits& limits = setup.robot.limits();
-    o.joint_names = setup.robot.joint_names();
-    o.q_min_rad = limits.position_min_rad;
-    o.q_max_rad = limits.position_max_rad;
-    o.dq_max_rad_s = limits.velocity_rad_s;
-    o.ddq_max_rad_s2 = limits.acceleration_rad_s2;
+    ControllerOptions o = controller_options(setup.robot);
+    o.finger_joint_names = c.finger_joints;
     o.rate_hz = 1.0 / simulation->timestep_s();
     o.deadline_s = c.deadline_s;
     o.start_tolerance_rad = c.start_tolerance_rad;

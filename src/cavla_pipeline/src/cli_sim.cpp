@@ -115,8 +115,10 @@ PolicyFactory policy_factory(const std::string& policy, const Suite& suite, cons
     };
   }
 #ifdef CAVLA_HAVE_CORE
-  if (fs::is_directory(policy)) return learned_policy_factory(policy, suite.catalog_path, lexicon);
-  throw InvalidArgument("unknown policy '" + policy + "': give 'expert' or a checkpoint directory");
+  if (fs::is_directory(policy) || fs::is_regular_file(policy))
+    return learned_policy_factory(policy, suite.catalog_path, lexicon);
+  throw InvalidArgument("unknown policy '" + policy +
+                        "': give 'expert' or a checkpoint directory or its TorchScript export");
 #else
   (void)suite;
   (void)lexicon;
@@ -268,7 +270,9 @@ void add_sim_verbs(CLI::App& app) {
                           "DIR/results.json (per split and per task: trials, successes, rate, Wilson 95% interval,\n"
                           "mean episode length) and DIR/results.md (a table per split); --video K records the first K\n"
                           "episodes as MP4 (all cameras side by side) in DIR/videos/.");
-  eval->add_option("--policy", e->policy, "expert, or a checkpoint directory (cavla train)")->capture_default_str();
+  eval->add_option("--policy", e->policy,
+                   "expert, or a checkpoint directory (cavla train) or its TorchScript export (cavla export)")
+      ->capture_default_str();
   eval->add_option("--lexicon", e->lexicon, "Synonyms of types (a checkpoint's entities)")->capture_default_str();
   eval->add_option("--max-steps", e->max_steps, "Step budget per episode (default: the suite's)")
       ->check(CLI::Range(1, 100000));

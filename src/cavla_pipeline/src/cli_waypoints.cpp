@@ -418,6 +418,7 @@ void add_bench_verbs(CLI::App& app) {
   add_roi_bench_verb(*bench);
 #ifdef CAVLA_HAVE_CORE
   add_policy_bench_verb(*bench);
+  add_pipeline_bench_verb(*bench);
 #endif
 }
 

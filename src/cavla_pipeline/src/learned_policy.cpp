@@ -1,16 +1,105 @@
 #include "learned_policy.hpp"
 
-#include "task_roi.hpp"
-
-#include <cavla_common/task.hpp>
-#include <cavla_core/policy.hpp>
 #include <cavla_roi/cloud_detector.hpp>
 #include <cavla_roi/entities.hpp>
 #include <cavla_roi/tracker.hpp>
 #include <cavla_sim/simulation.hpp>
 #include <cavla_waypoints/smoother.hpp>
+#include <cavla_waypoints/validator.hpp>
+#include <chrono>
+
+#include "task_roi.hpp"
 
 namespace cavla::cli {
+
+namespace {
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+}  // namespace
+
+struct PolicyStep::Impl {
+  Impl(const RobotModel& r, const std::string& checkpoint, const std::string& catalog, const std::string& lexicon)
+      : robot(r),
+        policy(CavlaPolicy::load(checkpoint)),
+        catalog(AppearanceCatalog::load(catalog)),
+        extractor(Lexicon::load(lexicon)),
+        smoother(r) {}
+  const RobotModel& robot;
+  CavlaPolicy policy;
+  AppearanceCatalog catalog;
+  EntityExtractor extractor;
+  Decomposer narrator;
+  WaypointSmoother smoother;
+  TaskContext task;
+  std::unique_ptr<TaskRoi> roi;
+};
+
+PolicyStep::PolicyStep(const RobotModel& robot, const std::string& checkpoint, const std::string& catalog_path,
+                       const std::string& lexicon_path)
+    : impl_(std::make_unique<Impl>(robot, checkpoint, catalog_path, lexicon_path)) {}
+PolicyStep::~PolicyStep() = default;
+
+const CavlaPolicy& PolicyStep::policy() const { return impl_->policy; }
+const TaskContext& PolicyStep::task() const { return impl_->task; }
+
+void PolicyStep::reset(const TaskSpec& task) {
+  Impl& m = *impl_;
+  const Entities e = m.extractor.extract(task.language, Vocabulary::from_task(task));
+  NarrativeContext context;
+  for (const auto& x : e.objects) context.objects.push_back(x.span.text);
+  for (const auto& x : e.locations) context.locations.push_back(x.span.text);
+  m.task = TaskContext{task.language, m.narrator.narrate(task.language, context), std::nullopt};
+  RoiOptions options;
+  options.grid_rows = options.grid_cols = m.policy.info().model.static_grid;
+  m.roi = std::make_unique<TaskRoi>(m.catalog, m.robot, entity_instances(e, task), instance_types(task), options);
+  m.policy.set_task(m.task);
+}
+
+StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
+  Impl& m = *impl_;
+  if (!m.roi) throw InvalidArgument("PolicyStep::step before reset(task)");
+  const ModelOptions& model = m.policy.info().model;
+  StepCommand out;
+  auto t0 = std::chrono::steady_clock::now();
+  const auto frame = in.frames.find(model.static_camera);
+  const auto camera = in.cameras.find(model.static_camera);
+  if (model.use_roi && frame != in.frames.end() && camera != in.cameras.end()) {
+    m.task.roi_weights = m.roi->step(frame->second, camera->second, in.robot.q).roi.patch_weights;
+  }
+  out.times.roi_ms = ms_since(t0);
+  out.chunk = m.policy.act(in, m.task);
+  out.times.depth_ms = m.policy.last_times().depth_ms;
+  out.times.network_ms = m.policy.last_times().network_ms;
+  out.gripper_width_m = out.chunk.waypoints.front().gripper >= 0.5 ? 0.0 : m.robot.gripper_max_width_m();
+  if (!smooth) return out;
+  // Closed loop: each step's chunk replaces the running trajectory, from the measured state.
+  t0 = std::chrono::steady_clock::now();
+  SmoothingRequest request;
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(in.robot.q.size());
+  request.current = SmoothingRequest::joint_state(in.robot.q, in.robot.dq, zero, out.chunk.waypoints.front().gripper);
+  request.chunk = out.chunk;
+  request.options.max_time_scale = 4.0;
+  const SmoothingResult r = m.smoother.smooth(request);
+  out.times.smooth_ms = ms_since(t0);
+  if (!r.ok()) {
+    out.refusal = "smoothing: " + r.message;
+    return out;
+  }
+  // The last gate: limits, and continuity with the state the trajectory starts from.
+  t0 = std::chrono::steady_clock::now();
+  const ValidationResult v =
+      validate_trajectory(r.trajectory, m.robot.limits(), JointStart{in.robot.q, in.robot.dq, zero});
+  out.times.validate_ms = ms_since(t0);
+  if (!v.valid) {
+    out.refusal = "validation: " + v.message();
+    return out;
+  }
+  out.trajectory = r.trajectory;
+  return out;
+}
 
 namespace {
 
@@ -18,31 +107,12 @@ class LearnedPolicy : public Policy {
  public:
   LearnedPolicy(const BenchSetup& setup, const std::string& checkpoint, const std::string& catalog,
                 const std::string& lexicon)
-      : robot_(setup.robot),
-        policy_(CavlaPolicy::load(checkpoint)),
-        catalog_(AppearanceCatalog::load(catalog)),
-        extractor_(Lexicon::load(lexicon)),
-        smoother_(setup.robot),
-        name_("checkpoint:" + checkpoint) {}
+      : step_(setup.robot, checkpoint, catalog, lexicon), name_("checkpoint:" + checkpoint) {}
 
   std::string name() const override { return name_; }
-
-  void reset(const TaskSpec& task, const Simulation&) override {
-    // Once per task: entities, narrative, and a fresh ROI tracker.
-    const Entities e = extractor_.extract(task.language, Vocabulary::from_task(task));
-    NarrativeContext context;
-    for (const auto& x : e.objects) context.objects.push_back(x.span.text);
-    for (const auto& x : e.locations) context.locations.push_back(x.span.text);
-    task_ = TaskContext{task.language, narrator_.narrate(task.language, context), std::nullopt};
-    const ModelOptions& m = policy_.info().model;
-    RoiOptions options;
-    options.grid_rows = options.grid_cols = m.static_grid;
-    roi_ = std::make_unique<TaskRoi>(catalog_, robot_, entity_instances(e, task), instance_types(task), options);
-    policy_.set_task(task_);
-  }
+  void reset(const TaskSpec& task, const Simulation&) override { step_.reset(task); }
 
   PolicyCommand act(const Observation& obs, const Simulation& sim) override {
-    const ModelOptions& m = policy_.info().model;
     PolicyInput in;
     in.robot = obs.robot;
     for (const auto& [name, frame] : obs.frames) {
@@ -50,37 +120,16 @@ class LearnedPolicy : public Policy {
       // The bench's calibration: a real robot has its cameras' models too.
       in.cameras[name] = sim.camera_model(name, frame.rgb.width, frame.rgb.height);
     }
-    const auto frame = in.frames.find(m.static_camera);
-    if (m.use_roi && frame != in.frames.end()) {
-      task_.roi_weights = roi_->step(frame->second, in.cameras.at(m.static_camera), obs.robot.q).roi.patch_weights;
-    }
-    const ActionChunk chunk = policy_.act(in, task_);
-    // Closed loop: each step's chunk replaces the running trajectory, from the measured state.
-    SmoothingRequest request;
-    const Eigen::VectorXd zero = Eigen::VectorXd::Zero(obs.robot.q.size());
-    request.current = SmoothingRequest::joint_state(obs.robot.q, obs.robot.dq, zero, chunk.waypoints.front().gripper);
-    request.chunk = chunk;
-    request.options.max_time_scale = 4.0;
-    const SmoothingResult r = smoother_.smooth(request);
+    StepCommand s = step_.step(in);
     PolicyCommand cmd;
-    if (r.ok()) cmd.trajectory = r.trajectory;  // else the controller keeps what it has (and holds at its end)
-    cmd.gripper_width_m = chunk.waypoints.front().gripper >= 0.5 ? 0.0 : robot_.gripper_max_width_m();
+    if (s.trajectory) cmd.trajectory = std::move(*s.trajectory);  // else the controller keeps what it has
+    cmd.gripper_width_m = s.gripper_width_m;
     return cmd;
   }
 
-  bool finished() const override { return false; }
-  std::string failure() const override { return ""; }
-
  private:
-  const RobotModel& robot_;
-  CavlaPolicy policy_;
-  AppearanceCatalog catalog_;
-  EntityExtractor extractor_;
-  Decomposer narrator_;
-  WaypointSmoother smoother_;
+  PolicyStep step_;
   std::string name_;
-  TaskContext task_;
-  std::unique_ptr<TaskRoi> roi_;
 };
 
 }  // namespace
@@ -96,28 +145,13 @@ PolicyFactory learned_policy_factory(const std::string& checkpoint, const std::s
 RowMatrixXd predict_waypoints(const std::string& checkpoint, const EpisodeFileInfo& info, const Episode& e,
                               const RobotModel& robot, const std::string& catalog_path,
                               const std::string& lexicon_path) {
-  CavlaPolicy policy = CavlaPolicy::load(checkpoint);
-  const ModelOptions& m = policy.info().model;
   if (info.bddl_file_content.empty()) throw InvalidArgument("the episode has no BDDL task (its entities name the ROI)");
-  const TaskSpec task = parse_bddl(info.bddl_file_content, info.bddl_file_name);
-  const Entities entities =
-      EntityExtractor(Lexicon::load(lexicon_path)).extract(task.language, Vocabulary::from_task(task));
-  NarrativeContext context;
-  for (const auto& x : entities.objects) context.objects.push_back(x.span.text);
-  for (const auto& x : entities.locations) context.locations.push_back(x.span.text);
-  TaskContext ctx{task.language, Decomposer().narrate(task.language, context), std::nullopt};
-  const AppearanceCatalog catalog = AppearanceCatalog::load(catalog_path);
-  RoiOptions options;
-  options.grid_rows = options.grid_cols = m.static_grid;
-  TaskRoi roi(catalog, robot, entity_instances(entities, task), instance_types(task), options);
+  PolicyStep step(robot, checkpoint, catalog_path, lexicon_path);
+  step.reset(parse_bddl(info.bddl_file_content, info.bddl_file_name));
+  const ModelOptions& m = step.policy().info().model;
   RowMatrixXd out = e.waypoints;
   for (int t = 0; t + 1 < e.length(); ++t) {
-    const PolicyInput in = recorded_input(info, e, m.cameras, t);
-    if (m.use_roi) {
-      ctx.roi_weights =
-          roi.step(in.frames.at(m.static_camera), in.cameras.at(m.static_camera), in.robot.q).roi.patch_weights;
-    }
-    const Waypoint p = policy.act(in, ctx).waypoints.front();
+    const Waypoint p = step.step(recorded_input(info, e, m.cameras, t), false).chunk.waypoints.front();
     const Eigen::Quaterniond q(p.X_BE.linear());
     out.row(t + 1) << p.X_BE.translation().x(), p.X_BE.translation().y(), p.X_BE.translation().z(), q.w(), q.x(), q.y(),
         q.z(), p.gripper;

@@ -1,17 +1,59 @@
 #pragma once
-// Private to `cavla` (with cavla_core): a trained CavlaPolicy driving the bench, as the paper's
+// Private to `cavla` (with cavla_core): a trained CavlaPolicy driving a robot, as the paper's
 // loop runs it: the narrative and entities once per task; every step the tracked ROI, the
-// policy's chunk, and the chunk smoothed from the measured state into a joint trajectory.
+// policy's chunk, the chunk smoothed from the measured state into a joint trajectory, and its
+// validation. One PolicyStep serves the bench (`sim eval --policy`), the open-loop replay and
+// the latency benchmark, so that all three run the same loop.
 
 #include <cavla_common/episode.hpp>
+#include <cavla_common/task.hpp>
+#include <cavla_core/policy.hpp>
 #include <cavla_sim/evaluation.hpp>
 #include <cavla_sim/policy.hpp>
+#include <cavla_waypoints/robot_model.hpp>
 #include <memory>
+#include <optional>
 #include <string>
 
 namespace cavla::cli {
 
-/// A factory of bench policies for `checkpoint` (a CavlaPolicy directory).
+/// Wall time of each stage of one step, in milliseconds.
+struct StageTimes {
+  double roi_ms = 0.0;       ///< the ROI tracker's update and the patch weights
+  double depth_ms = 0.0;     ///< the depth branch of every camera (inside the policy)
+  double network_ms = 0.0;   ///< the network's forward pass (inside the policy)
+  double smooth_ms = 0.0;    ///< Ipopt smoothing from the measured state
+  double validate_ms = 0.0;  ///< the limits and continuity check
+};
+
+/// What one step decided.
+struct StepCommand {
+  ActionChunk chunk;                     ///< the policy's K waypoints
+  std::optional<Trajectory> trajectory;  ///< none: hold, for the reason in `refusal`
+  std::string refusal;                   ///< why there is no trajectory (smoothing or validation)
+  double gripper_width_m = 0.0;          ///< from the chunk's first waypoint
+  StageTimes times;
+};
+
+class PolicyStep {
+ public:
+  /// `checkpoint`: a checkpoint directory or its TorchScript export.
+  PolicyStep(const RobotModel& robot, const std::string& checkpoint, const std::string& catalog_path,
+             const std::string& lexicon_path);
+  ~PolicyStep();
+  /// Once per task: entities, the narrative, and a fresh ROI tracker.
+  void reset(const TaskSpec& task);
+  /// `smooth` = false stops after the policy (open-loop prediction needs no trajectory).
+  StepCommand step(const PolicyInput& input, bool smooth = true);
+  const CavlaPolicy& policy() const;
+  const TaskContext& task() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// A factory of bench policies for `checkpoint` (a CavlaPolicy directory or its export).
 PolicyFactory learned_policy_factory(const std::string& checkpoint, const std::string& catalog_path,
                                      const std::string& lexicon_path);
 

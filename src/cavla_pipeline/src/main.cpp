@@ -25,6 +25,8 @@ int main(int argc, char** argv) {
   cavla::cli::add_depth_verbs(app);
 #ifdef CAVLA_HAVE_CORE
   cavla::cli::add_policy_verbs(app);
+  cavla::cli::add_export_verb(app);
+  cavla::cli::add_run_verb(app);
 #endif
   app.parse_complete_callback([&] { cavla::set_log_level(log_level); });
   try {

@@ -3,12 +3,16 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
+#include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <thread>
 
 namespace fs = std::filesystem;
 
@@ -36,6 +40,13 @@ CliRun cavla(const std::string& args) {
   if (e) std::fclose(e);
   return r;
 }
+
+// The verbs of the policy exist only where cavla_core (libtorch) was built.
+#ifdef CAVLA_HAVE_CORE
+#define REQUIRE_CORE() (void)0
+#else
+#define REQUIRE_CORE() GTEST_SKIP() << "this build has no cavla_core"
+#endif
 
 const std::string kData = CAVLA_TEST_DATA_DIR;
 const std::string kKetchup = kData + "/tasks/libero_object/pick_up_the_ketchup_and_place_it_in_the_basket.bddl";
@@ -144,6 +155,13 @@ TEST(CavlaCli, EveryVerbHasHelp) {
     EXPECT_EQ(r.exit_code, 0) << verb;
     EXPECT_NE(r.out.find("Usage"), std::string::npos) << verb << ": " << r.out;
   }
+#ifdef CAVLA_HAVE_CORE
+  for (const std::string verb : {"train", "export", "run", "bench policy", "bench pipeline"}) {
+    const CliRun r = cavla(verb + " --help");
+    EXPECT_EQ(r.exit_code, 0) << verb;
+    EXPECT_NE(r.out.find("Usage"), std::string::npos) << verb << ": " << r.out;
+  }
+#endif
 }
 
 TEST(CavlaCli, WaypointsSmoothWritesAValidTrajectoryCsv) {
@@ -349,8 +367,11 @@ TEST(CavlaCli, SimServeFollowsATrajectoryFromSendTrajectoryAndEchoShowsTheJointS
   ASSERT_EQ(echo.exit_code, 0) << echo.err;
   const auto state = nlohmann::json::parse(echo.out);
   EXPECT_EQ(state["type"], "sensor_msgs::msg::dds_::JointState_");
-  const std::vector<double> q = state["message"]["position"];
-  ASSERT_EQ(q.size(), 7u);
+  // The arm's 7 joints, then the two fingers (as franka_ros2 publishes them).
+  std::vector<double> q = state["message"]["position"];
+  ASSERT_EQ(q.size(), 9u);
+  EXPECT_EQ(state["message"]["name"][7], "panda_finger_joint1");
+  q.resize(7);
 
   // A 1 s minimum-jerk move of joint 1 by 0.2 rad from where the arm is, in the CSV of
   // `cavla waypoints smooth`.
@@ -440,6 +461,7 @@ TEST(CavlaCli, RoiShowTracksTheTaskThroughAnEpisodeAndDrawsIt) {
 }
 
 TEST(CavlaCli, TrainWritesACheckpointMetricsAndACurveThatBenchPolicyLoads) {
+  REQUIRE_CORE();
   const std::string dir = (fs::path(::testing::TempDir()) / "train_cli").string();
   fs::remove_all(dir);
   const std::string episode = kData + "/episodes/bench/pick_soda_can_green.hdf5";
@@ -489,4 +511,132 @@ TEST(CavlaCli, TrainWritesACheckpointMetricsAndACurveThatBenchPolicyLoads) {
   EXPECT_NE(bad.err.find("unknown 'wings'"), std::string::npos) << bad.err;
   const CliRun missing = cavla("bench policy --checkpoint " + dir + "/nothing --episode " + episode);
   EXPECT_NE(missing.exit_code, 0);
+}
+
+namespace {
+
+/// A child process whose stdout is read at the end and which can be killed.
+struct Child {
+  pid_t pid = -1;
+  int out_fd = -1;
+  static Child start(const std::string& args) {
+    int fds[2];
+    if (::pipe(fds) != 0) return {};
+    Child c;
+    c.pid = ::fork();
+    if (c.pid == 0) {
+      ::dup2(fds[1], 1);
+      ::close(fds[0]);
+      ::close(fds[1]);
+      ::execl("/bin/sh", "sh", "-c", (std::string("exec ") + CAVLA_EXE + " " + args).c_str(), nullptr);
+      ::_exit(127);
+    }
+    ::close(fds[1]);
+    c.out_fd = fds[0];
+    return c;
+  }
+  /// Waits for the exit; the stdout and the exit code (-signal when killed).
+  std::pair<std::string, int> finish() {
+    std::string out;
+    std::array<char, 4096> buf{};
+    ssize_t n;
+    while ((n = ::read(out_fd, buf.data(), buf.size())) > 0) out.append(buf.data(), static_cast<std::size_t>(n));
+    ::close(out_fd);
+    int status = 0;
+    ::waitpid(pid, &status, 0);
+    return {out, WIFEXITED(status) ? WEXITSTATUS(status) : -WTERMSIG(status)};
+  }
+};
+
+/// A deploy config for `sim serve` and `run` on a domain of this test's own.
+std::string deploy_config(const fs::path& dir, int domain, double cameras_hz, const std::string& checkpoint,
+                          const std::string& task = "pick_soda_can_green") {
+  const std::string c = CAVLA_CONFIG_DIR;
+  const std::string path = (dir / "deploy.yaml").string();
+  std::ofstream(path) << "suite: " << c << "/suites/tabletop10.yaml\ntask: " << task << "\nseed: 0\n"
+                      << "dds: {domain: " << domain << ", transport: profile, profiles: " << c << "/dds/profiles.xml}\n"
+                      << "controller: {deadline_s: 0.1, start_tolerance_rad: 0.1}\n"
+                      << "rates: {joint_states_hz: 100, cameras_hz: " << cameras_hz << "}\n"
+                      << "policy: {checkpoint: " << checkpoint << ", rate_hz: 10, startup_timeout_s: 1.5, "
+                      << "lexicon: " << c << "/lexicon.yaml, log: " << (dir / "log.jsonl").string() << "}\n";
+  return path;
+}
+
+std::vector<nlohmann::json> json_lines(const fs::path& file) {
+  std::vector<nlohmann::json> out;
+  std::ifstream in(file);
+  for (std::string line; std::getline(in, line);) {
+    auto j = nlohmann::json::parse(line, nullptr, false);  // the writer may be mid-line
+    if (!j.is_discarded()) out.push_back(std::move(j));
+  }
+  return out;
+}
+
+const std::string kDefaultModel = kData + "/models/default";
+
+}  // namespace
+
+TEST(CavlaCli, RunClosesTheLoopWithSimServeOverDdsAndHoldsWhenTheControllerIsKilled) {
+  REQUIRE_CORE();
+  const fs::path dir = fs::path(::testing::TempDir()) / ("cavla_run_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const int domain = 30 + static_cast<int>((::getpid() + 7) % 150);
+  const std::string config = deploy_config(dir, domain, 20, kDefaultModel);
+  Child serve = Child::start("sim serve --config " + config + " --seconds 60 2>/dev/null");
+  Child run = Child::start("run --config " + config + " --seconds 12 2>/dev/null");
+  // Kill the controller once the policy has sent trajectories for a while.
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  for (;;) {
+    const auto lines = json_lines(dir / "log.jsonl");
+    const auto sent = std::count_if(lines.begin(), lines.end(),
+                                    [](const nlohmann::json& l) { return l.value("status", "") == "sent"; });
+    if (sent >= 5 || std::chrono::steady_clock::now() > until) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  }
+  ::kill(serve.pid, SIGKILL);
+  EXPECT_EQ(serve.finish().second, -SIGKILL);
+  const auto [out, code] = run.finish();
+  ASSERT_EQ(code, 0) << out;
+  const auto summary = nlohmann::json::parse(out);
+  EXPECT_GE(summary["sent"].get<int>(), 5) << summary.dump(2);
+  EXPECT_GT(summary["holds"].get<int>(), 0) << summary.dump(2);
+  EXPECT_TRUE(summary["holds_by_reason"].contains("stale state")) << summary.dump(2);
+  EXPECT_GT(summary["latency"]["loop_step_ms"]["n"].get<int>(), 0);
+  // The log ends in holds that name the silent topic.
+  const auto lines = json_lines(dir / "log.jsonl");
+  ASSERT_FALSE(lines.empty());
+  EXPECT_NE(lines.back()["status"], "sent");
+  EXPECT_NE(lines.back().value("reason", "").find("rt/joint_states"), std::string::npos) << lines.back().dump();
+}
+
+TEST(CavlaCli, RunHoldsAndNamesTheTopicOfACameraThatNeverPublishes) {
+  REQUIRE_CORE();
+  const fs::path dir = fs::path(::testing::TempDir()) / ("cavla_run_silent_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const int domain = 30 + static_cast<int>((::getpid() + 61) % 150);
+  const std::string config = deploy_config(dir, domain, 0, kDefaultModel);  // the bench sends no images
+  Child serve = Child::start("sim serve --config " + config + " --seconds 8 2>/dev/null");
+  Child run = Child::start("run --config " + config + " --seconds 4 2>/dev/null");
+  const auto [out, code] = run.finish();
+  serve.finish();
+  ASSERT_EQ(code, 0) << out;
+  const auto summary = nlohmann::json::parse(out);
+  EXPECT_EQ(summary["sent"], 0);
+  EXPECT_TRUE(summary["holds_by_reason"].contains("no frames")) << summary.dump(2);
+  const auto lines = json_lines(dir / "log.jsonl");
+  ASSERT_FALSE(lines.empty());
+  EXPECT_NE(lines.back().value("reason", "").find("rt/agentview/color/image_raw"), std::string::npos)
+      << lines.back().dump();
+}
+
+TEST(CavlaCli, RunRefusesAMissingCheckpointAndAnUnknownTask) {
+  REQUIRE_CORE();
+  const fs::path dir = fs::path(::testing::TempDir()) / ("cavla_run_bad_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const CliRun missing = cavla("run --seconds 1 --config " + deploy_config(dir, 5, 0, (dir / "no_model").string()));
+  EXPECT_EQ(missing.exit_code, 1);
+  EXPECT_NE(missing.err.find("no_model' does not exist"), std::string::npos) << missing.err;
+  const CliRun unknown = cavla("run --seconds 1 --config " + deploy_config(dir, 5, 0, kDefaultModel, "pick_the_moon"));
+  EXPECT_EQ(unknown.exit_code, 1);
+  EXPECT_NE(unknown.err.find("pick_the_moon"), std::string::npos) << unknown.err;
 }

@@ -30,6 +30,10 @@ namespace cavla {
 struct ControllerOptions {
   // Robot.
   std::vector<std::string> joint_names;
+  /// Published after the arm's joints in joint_states, each at half the gripper width, as
+  /// franka_ros2's joint_state_broadcaster does (e.g. panda_finger_joint1, panda_finger_joint2);
+  /// empty: the state has the arm's joints only.
+  std::vector<std::string> finger_joint_names;
   Eigen::VectorXd q_min_rad, q_max_rad;  ///< position limits
   Eigen::VectorXd dq_max_rad_s;          ///< velocity limits
   Eigen::VectorXd ddq_max_rad_s2;        ///< acceleration limits
@@ -84,7 +88,8 @@ class ControllerEndpoint {
 
   /// Advances to controller time `now_s` (s, monotonic) and returns the setpoint to send.
   Setpoint update(double now_s);
-  /// Publishes the measured state on joint_states.
+  /// Publishes the measured state on joint_states: the arm's joints, then the fingers (each
+  /// at half of state.gripper_width_m) when the options name them.
   void publish_state(const RobotState& state);
 
   ControllerMode mode() const;

@@ -82,6 +82,9 @@ class StateSubscriber {
   explicit StateSubscriber(Participant& participant, const Topics& topics = {});
   ~StateSubscriber();
   std::optional<RobotState> latest() const;
+  /// The latest message as the arm's state (see arm_state()), names and values from one message.
+  std::optional<RobotState> latest_arm(const std::vector<std::string>& joint_names,
+                                       const std::vector<std::string>& finger_joint_names) const;
   std::vector<std::string> joint_names() const;  ///< of the latest message
   /// Seconds since the latest message arrived (steady clock); infinity before the first.
   double age_s() const;
@@ -94,6 +97,13 @@ class StateSubscriber {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+/// The arm's state from a joint-state message's (`state`, with the message's `names`): the
+/// positions and velocities of `joint_names` in that order, and the gripper width as the sum
+/// of the `finger_joint_names`' positions when the message has them (else state's own width).
+/// Throws BridgeError naming an arm joint the message lacks.
+RobotState arm_state(const RobotState& state, const std::vector<std::string>& names,
+                     const std::vector<std::string>& joint_names, const std::vector<std::string>& finger_joint_names);
 
 /// One camera's sensor_msgs/Image streams (colour and depth) and CameraInfo.
 class CameraPublisher {
@@ -130,6 +140,7 @@ enum class SendStatus {
   kHeldStaleState,  ///< robot state older than the deadline: a hold went out instead
   kHeldNoState,     ///< no robot state yet: a hold went out instead
   kNoController,    ///< no trajectory subscriber matched: nothing was sent
+  kHeldByCaller,    ///< the caller asked for a hold (hold()): one went out
 };
 const char* to_string(SendStatus s);
 
@@ -141,6 +152,9 @@ class PolicyLink {
   ~PolicyLink();
   SendStatus send(const Trajectory& trajectory, int stride = 10);
   SendStatus send_gripper(double width_m, double max_effort_n = 40.0);
+  /// Publishes a hold (a trajectory without points) for `joint_names`, for `reason` (the
+  /// caller's: a stale camera, a refused trajectory, shutdown); kNoController when none matched.
+  SendStatus hold(const std::vector<std::string>& joint_names, const std::string& reason);
   const StateSubscriber& state() const;
   const std::string& last_reason() const;  ///< why the last command was held, or empty
   double deadline_s() const;

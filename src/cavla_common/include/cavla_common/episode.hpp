@@ -103,8 +103,9 @@ Eigen::Isometry3d recorded_pose(const Episode& e, int step);
 /// camera's X_BC following the recorded TCP pose (waypoints). Throws InvalidArgument naming
 /// the cameras the file has, or the step range.
 CameraModel recorded_camera(const EpisodeFileInfo& info, const Episode& e, const std::string& name, int step);
-/// The RGB-D frame (and segmentation when recorded) of `camera` at `step`. Throws
-/// InvalidArgument when the recording has no depth of that camera or the step is out of range.
+/// The RGB-D frame (and segmentation when recorded) of `camera` at `step`; the depth image is
+/// empty when the recording has none (genuine LIBERO files). Throws InvalidArgument when the
+/// recording has no image of that camera or the step is out of range.
 RgbdFrame recorded_frame(const Episode& e, const std::string& camera, int step);
 
 /// A dataset under `data/demo_<i>` as listed by EpisodeReader::keys.

@@ -16,6 +16,7 @@
 /// A bidirectional transformer over all of them decodes the whole chunk in one pass; an MLP
 /// head maps each query to (xyz, 6-D rotation, gripper) in normalized units.
 
+#include <torch/script.h>
 #include <torch/torch.h>
 
 #include <map>
@@ -62,16 +63,23 @@ class TransformerBlockImpl : public torch::nn::Module {
 };
 TORCH_MODULE(TransformerBlock);
 
-/// The ResNet-style image encoder: a stride-2 stem and three stride-2 residual stages
-/// (GroupNorm), then a 1x1 projection to D: an (S/16) x (S/16) feature grid.
+/// The image encoder. Built in: a ResNet-style CNN, a stride-2 stem and three stride-2
+/// residual stages (GroupNorm), then a 1x1 projection to D: an (S/16) x (S/16) feature grid.
+/// Or a TorchScript module (ModelOptions::vision_encoder) and a learned 1x1 projection of its
+/// C feature channels to D; the module's parameters are registered here, so that they train,
+/// save and load as the built-in ones do.
 class VisionEncoderImpl : public torch::nn::Module {
  public:
-  VisionEncoderImpl(const std::vector<int>& channels, std::int64_t width);
-  /// images: B x 3 x S x S in [0, 1] -> B x D x S/16 x S/16.
+  VisionEncoderImpl(const ModelOptions& options);
+  /// images: B x 3 x S x S in [0, 1] -> B x D x h x w.
   torch::Tensor forward(const torch::Tensor& images);
+  /// Also switches the TorchScript module's mode (its batch norms, dropout).
+  void train(bool on = true) override;
 
  private:
   torch::nn::Sequential net_{nullptr};
+  std::shared_ptr<torch::jit::Module> scripted_;
+  torch::nn::Conv2d projection_{nullptr};
 };
 TORCH_MODULE(VisionEncoder);
 

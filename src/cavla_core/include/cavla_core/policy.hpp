@@ -55,12 +55,21 @@ struct CheckpointInfo {
   nlohmann::json training;  ///< steps, data, final validation figures
 };
 
+/// Wall time of the last act(), in milliseconds.
+struct ActTimes {
+  double depth_ms = 0.0;    ///< the depth branch of every camera (filtering, sampling)
+  double network_ms = 0.0;  ///< the network's forward pass and the chunk's decoding
+};
+
 class CavlaPolicy {
  public:
   /// Loads a checkpoint directory (model.json, weights.pt, depth.yaml; adapters.pt when trained
-  /// with LoRA, merged on load when `merge_lora`). Throws CoreError when files are missing, or
-  /// when the format, version or architecture differ, naming both.
-  static CavlaPolicy load(const std::string& dir, bool merge_lora = true);
+  /// with LoRA, merged on load when `merge_lora`), or a TorchScript file that
+  /// export_torchscript() wrote. Throws CoreError when files are missing, or when the format,
+  /// version or architecture differ, naming both.
+  static CavlaPolicy load(const std::string& path, bool merge_lora = true);
+  /// Loads a TorchScript export (what load() does for a file).
+  static CavlaPolicy load_torchscript(const std::string& file);
   /// A policy of shape `model` with initial weights (seeded), unit normalization and the
   /// vocabulary of `texts`: what `cavla bench policy` times when no checkpoint is given.
   static CavlaPolicy untrained(const ModelOptions& model, const std::string& depth_config_path,
@@ -72,16 +81,30 @@ class CavlaPolicy {
   /// Encodes the task's text (the narrative, or the instruction without CoT) for the next acts.
   void set_task(const TaskContext& task);
   /// One chunk of K absolute waypoints at the model's control period. Calls set_task when the
-  /// task's text changed. Throws CoreError naming a missing camera, a frame of the wrong size,
-  /// NaN in the proprioception or an ROI grid of the wrong shape.
+  /// task's text changed. Callers may come from any thread; concurrent calls take turns. After
+  /// the first calls, a call allocates and frees the same memory each time (a test holds it). Throws CoreError naming a
+  /// missing camera, a frame of the wrong size, NaN in the proprioception or an ROI grid of the wrong shape.
   ActionChunk act(const PolicyInput& input, const TaskContext& task);
 
+  /// Writes the policy as one self-contained TorchScript file: the network traced at batch 1,
+  /// forward(image_<camera>..., points_<camera>..., has_depth, proprio, text, roi_weights,
+  /// roi_enabled) -> 1 x K x 10 normalized actions, with model.json (tokenizer, normalizers)
+  /// and depth.yaml stored as the archive's extra files. It loads with load() here, or with
+  /// torch::jit::load in any libtorch program. Throws CoreError for a policy that was itself
+  /// loaded from TorchScript.
+  void export_torchscript(const std::string& file);
+  /// True when the network runs as a TorchScript module.
+  bool is_torchscript() const;
+
   const CheckpointInfo& info() const;
+  ActTimes last_times() const;
   /// libtorch's intra-op threads (process-wide).
   static void set_threads(int threads);
 
  private:
   CavlaPolicy();
+  void finish_loading(const std::string& depth_source, std::int64_t parameters);
+  void encode_task(const TaskContext& task);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

@@ -18,6 +18,9 @@
 
 namespace cavla {
 
+/// The name a checkpoint gives its copy of ModelOptions::vision_encoder.
+inline constexpr const char* kVisionEncoderFile = "vision_encoder.pt";
+
 /// The network's shape. Part of a checkpoint: a checkpoint loads only into the same shape.
 struct ModelOptions {
   // --- Tokens.
@@ -35,7 +38,12 @@ struct ModelOptions {
   int static_grid = 8;                               ///< patch grid of the static camera (= the ROI grid)
   int wrist_grid = 4;                                ///< other cameras' tokens are pooled to this grid
   std::vector<int> vision_channels{16, 32, 64, 96};  ///< stem and three stride-2 residual stages
-  int depth_points = 128;                            ///< N sampled points per camera for the PointNet
+  /// A TorchScript image encoder in place of the built-in CNN (empty: the built-in one): a
+  /// module whose forward maps B x 3 x S x S images in [0, 1] to a B x C x h x w feature map.
+  /// Each camera gets its own copy, followed by a learned 1x1 projection to D; its weights train
+  /// and are saved with the rest. A checkpoint keeps the file as vision_encoder.pt.
+  std::string vision_encoder;
+  int depth_points = 128;  ///< N sampled points per camera for the PointNet
   // --- The paper's additions (the ablations switch them off).
   bool use_cot = true;    ///< read the narrative (else the plain instruction)
   bool use_depth = true;  ///< one PointNet token per camera

@@ -32,7 +32,7 @@ struct TrainMetrics {
   int step = 0;
   double lr = 0.0;
   double train_l1 = 0.0;                  ///< mean over the steps since the last row
-  std::optional<double> val_l1;           ///< normalized L1 on the held-out demos
+  std::optional<double> val_l1;           ///< normalized L1 on the held-out demos (512 samples; all at the end)
   std::optional<double> val_position_cm;  ///< mean waypoint position error
   std::optional<double> val_gripper_accuracy;
   double elapsed_s = 0.0;

@@ -20,6 +20,8 @@
 
 namespace cavla {
 
+class ConfigNode;
+
 struct FilterConfig {
   // Workspace crop box in the cloud's frame (m); off when empty.
   std::optional<Eigen::Vector3f> crop_min_m, crop_max_m;
@@ -73,6 +75,10 @@ struct DepthConfig {
 
   /// Loads and validates a config (every key checked). Throws ConfigError.
   static DepthConfig load(const std::string& path);
+  /// The same from YAML text (a checkpoint's depth.yaml); `source` names it in errors.
+  static DepthConfig parse(const std::string& yaml, const std::string& source);
+  /// The same from a parsed node.
+  static DepthConfig from_config(const ConfigNode& root);
 };
 
 /// Wall time of each step of DepthBranch::process, in milliseconds.

@@ -1,0 +1,167 @@
+// cavla bench pipeline [--checkpoint DIR|FILE] [--episode F] [--steps N] --out F.json
+// The deployed loop's step, end to end and stage by stage, on a recorded episode: the frames and
+// joint states go over DDS (a robot-side participant publishes them, the policy side receives
+// them), then the ROI, depth, network, smoothing and validation of PolicyStep, then the
+// trajectory and gripper command are published to a matched controller.
+#include <unistd.h>
+
+#include <cavla_bridge/controller.hpp>
+#include <cavla_bridge/endpoints.hpp>
+#include <cavla_common/episode.hpp>
+#include <cavla_common/task.hpp>
+#include <cavla_sim/evaluation.hpp>
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <iostream>
+#include <thread>
+
+#include "cli.hpp"
+#include "learned_policy.hpp"
+#include "progress.hpp"
+
+namespace cavla::cli {
+
+void add_pipeline_bench_verb(CLI::App& bench) {
+  struct Args {
+    std::string checkpoint = "test_data/models/default", episode = "test_data/episodes/bench/pick_soda_can_green.hdf5",
+                suite = "configs/suites/tabletop10.yaml", lexicon = "configs/lexicon.yaml",
+                profiles = "configs/dds/profiles.xml", out = "bench_pipeline.json";
+    int steps = 150, threads = 2, domain = -1;
+  };
+  auto a = std::make_shared<Args>();
+  CLI::App* b =
+      bench.add_subcommand("pipeline",
+                           "Time the deployed loop's step end to end (loop_step_ms) and by stage (stage_<name>_ms):\n"
+                           "frames_in (a recorded episode's RGB-D frames and joint states published over DDS by a\n"
+                           "robot-side participant and received by the policy side), roi, depth, network, smooth,\n"
+                           "validate and publish (the trajectory and gripper command to a matched controller). Both\n"
+                           "participants live in this process, on a domain of their own.");
+  b->add_option("--checkpoint", a->checkpoint, "Checkpoint directory or TorchScript export")
+      ->capture_default_str()
+      ->check(CLI::ExistingPath);
+  b->add_option("--episode", a->episode, "Recorded frames and states")->capture_default_str()->check(CLI::ExistingFile);
+  b->add_option("--suite", a->suite, "Suite (robot, catalog)")->capture_default_str()->check(CLI::ExistingFile);
+  b->add_option("--lexicon", a->lexicon, "Synonyms of types")->capture_default_str()->check(CLI::ExistingFile);
+  b->add_option("--steps", a->steps, "Timed steps")->capture_default_str()->check(CLI::Range(1, 100000));
+  b->add_option("--threads", a->threads, "libtorch threads")->capture_default_str()->check(CLI::Range(1, 256));
+  b->add_option("--domain", a->domain, "DDS domain (default: one from the process id)")->check(CLI::Range(0, 232));
+  b->add_option("--out", a->out, "Output JSON")->capture_default_str();
+  b->callback([a] {
+    using clock = std::chrono::steady_clock;
+    auto ms = [](clock::time_point t0) { return std::chrono::duration<double, std::milli>(clock::now() - t0).count(); };
+    CavlaPolicy::set_threads(a->threads);
+    const Suite suite = Suite::load(a->suite);
+    const BenchSetup setup = BenchSetup::load(suite);
+    EpisodeReader reader(a->episode);
+    const EpisodeFileInfo& info = reader.info();
+    const Episode e = reader.read(0);
+    if (info.bddl_file_content.empty()) throw InvalidArgument(a->episode + ": no BDDL task in the file");
+    PolicyStep step(setup.robot, a->checkpoint, suite.catalog_path, a->lexicon);
+    step.reset(parse_bddl(info.bddl_file_content, info.bddl_file_name));
+    const ModelOptions& model = step.policy().info().model;
+
+    BridgeOptions o;
+    o.domain_id = a->domain >= 0 ? a->domain : 100 + static_cast<int>(::getpid() % 100);
+    o.profiles_path = a->profiles;
+    o.participant_name = "bench_pipeline_robot";
+    Participant robot_side(o);
+    o.participant_name = "bench_pipeline_policy";
+    Participant policy_side(o);
+    std::map<std::string, std::unique_ptr<CameraPublisher>> cam_out;
+    std::map<std::string, std::unique_ptr<CameraSubscriber>> cam_in;
+    for (const std::string& cam : model.cameras) {
+      cam_out[cam] = std::make_unique<CameraPublisher>(robot_side, cam);
+      cam_in[cam] = std::make_unique<CameraSubscriber>(policy_side, cam);
+    }
+    ControllerEndpoint controller(robot_side, controller_options(setup.robot), e.joint_states.row(0).transpose());
+    StateSubscriber state_in(policy_side);
+    TrajectoryPublisher trajectories(policy_side);
+    GripperPublisher gripper(policy_side);
+    if (!trajectories.wait_for_subscribers(1, 5.0)) throw Error("bench pipeline: the controller never matched");
+    // Discovery of the camera readers: the first frames are published until one arrives.
+    std::map<std::string, std::vector<double>> stage;
+    std::vector<double> loop;
+    int holds = 0;
+    ProgressBar bar("bench pipeline", a->steps);
+    const int warmup = 5;
+    for (int i = 0; i < a->steps + warmup; ++i) {
+      const int t = i % e.length();
+      const double stamp = 1.0 + i * 0.05;
+      PolicyInput recorded = recorded_input(info, e, model.cameras, t);
+      recorded.robot.stamp_s = stamp;
+      const auto t_frames = clock::now();
+      controller.publish_state(recorded.robot);
+      for (const std::string& cam : model.cameras) {
+        RgbdFrame f = recorded.frames.at(cam);
+        f.stamp_s = stamp;
+        cam_out.at(cam)->publish(f, recorded.cameras.at(cam));
+      }
+      // The policy side: the frames of this stamp, their camera models, the joint state.
+      PolicyInput in;
+      const auto deadline = clock::now() + std::chrono::seconds(i < warmup ? 10 : 2);
+      for (const std::string& cam : model.cameras) {
+        for (;;) {
+          std::optional<RgbdFrame> f = cam_in.at(cam)->latest();
+          const std::optional<CameraModel> m = cam_in.at(cam)->camera_model();
+          if (f && m && std::abs(f->stamp_s - stamp) < 1e-6) {  // stamps travel as sec + nanosec
+            in.frames[cam] = std::move(*f);
+            in.cameras[cam] = *m;
+            break;
+          }
+          if (clock::now() > deadline) throw Error("bench pipeline: no frame of camera '" + cam + "' arrived");
+          if (i < warmup && clock::now() - t_frames > std::chrono::milliseconds(200)) {
+            RgbdFrame again = recorded.frames.at(cam);  // early frames may precede discovery
+            again.stamp_s = stamp;
+            cam_out.at(cam)->publish(again, recorded.cameras.at(cam));
+          }
+          std::this_thread::yield();
+        }
+      }
+      for (;;) {
+        const std::optional<RobotState> s = state_in.latest();
+        if (s && std::abs(s->stamp_s - stamp) < 1e-6) {
+          in.robot = *s;
+          break;
+        }
+        if (clock::now() > deadline) throw Error("bench pipeline: no joint state arrived");
+        std::this_thread::yield();
+      }
+      // The pose and gripper as the deployed loop has them: kinematics and the gripper's reading.
+      in.robot.X_BE = setup.robot.forward_kinematics(in.robot.q);
+      in.robot.gripper_width_m = recorded.robot.gripper_width_m;
+      const double frames_ms = ms(t_frames);
+      const StepCommand cmd = step.step(in);
+      const auto t_publish = clock::now();
+      if (cmd.trajectory) {
+        trajectories.publish(*cmd.trajectory);
+      } else {
+        trajectories.publish_hold(setup.robot.joint_names());
+        ++holds;
+      }
+      gripper.publish(cmd.gripper_width_m);
+      const double publish_ms = ms(t_publish);
+      if (i < warmup) continue;  // the first steps warm caches, allocators and discovery
+      stage["frames_in"].push_back(frames_ms);
+      stage["roi"].push_back(cmd.times.roi_ms);
+      stage["depth"].push_back(cmd.times.depth_ms);
+      stage["network"].push_back(cmd.times.network_ms);
+      stage["smooth"].push_back(cmd.times.smooth_ms);
+      stage["validate"].push_back(cmd.times.validate_ms);
+      stage["publish"].push_back(publish_ms);
+      loop.push_back(ms(t_frames));
+      bar.update(i - warmup + 1);
+    }
+    bar.finish();
+    nlohmann::json metrics;
+    metrics["loop_step_ms"] = stats(loop);
+    metrics["loop_step_ms"]["holds"] = holds;
+    metrics["loop_step_ms"]["checkpoint"] = a->checkpoint;
+    for (const auto& [name, v] : stage) metrics["stage_" + name + "_ms"] = stats(v);
+    const nlohmann::json out = {{"bench", "pipeline"}, {"machine", machine_json()}, {"metrics", metrics}};
+    std::ofstream(a->out) << out.dump(2) << "\n";
+    std::cout << out.dump(2) << "\n";
+  });
+}
+
+}  // namespace cavla::cli
