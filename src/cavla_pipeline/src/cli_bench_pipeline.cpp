@@ -81,7 +81,7 @@ void add_pipeline_bench_verb(CLI::App& bench) {
     if (!trajectories.wait_for_subscribers(1, 5.0)) throw Error("bench pipeline: the controller never matched");
     // Discovery of the camera readers: the first frames are published until one arrives.
     std::map<std::string, std::vector<double>> stage;
-    std::vector<double> loop;
+    std::vector<double> loop, iterations, scales;
     int holds = 0;
     ProgressBar bar("bench pipeline", a->steps);
     const int warmup = 5;
@@ -137,6 +137,7 @@ void add_pipeline_bench_verb(CLI::App& bench) {
         trajectories.publish(*cmd.trajectory);
       } else {
         trajectories.publish_hold(setup.robot.joint_names());
+        step.held();
         ++holds;
       }
       gripper.publish(cmd.gripper_width_m);
@@ -149,6 +150,8 @@ void add_pipeline_bench_verb(CLI::App& bench) {
       stage["smooth"].push_back(cmd.times.smooth_ms);
       stage["validate"].push_back(cmd.times.validate_ms);
       stage["publish"].push_back(publish_ms);
+      iterations.push_back(cmd.solver_iterations);
+      scales.push_back(cmd.time_scale);
       loop.push_back(ms(t_frames));
       bar.update(i - warmup + 1);
     }
@@ -158,6 +161,8 @@ void add_pipeline_bench_verb(CLI::App& bench) {
     metrics["loop_step_ms"]["holds"] = holds;
     metrics["loop_step_ms"]["checkpoint"] = a->checkpoint;
     for (const auto& [name, v] : stage) metrics["stage_" + name + "_ms"] = stats(v);
+    metrics["smooth_iterations_count"] = stats(iterations);
+    metrics["smooth_time_scale_x"] = stats(scales);
     const nlohmann::json out = {{"bench", "pipeline"}, {"machine", machine_json()}, {"metrics", metrics}};
     std::ofstream(a->out) << out.dump(2) << "\n";
     std::cout << out.dump(2) << "\n";

@@ -155,6 +155,7 @@ void add_run_verb(CLI::App& app) {
       const double t = since(start);
       nlohmann::json line = {{"t_s", t}, {"step", steps++}};
       auto hold = [&](const std::string& reason) {
+        step.held();
         const SendStatus s = link.hold(robot.joint_names(), reason);
         line["status"] = to_string(s);
         line["reason"] = reason;
@@ -215,6 +216,7 @@ void add_run_verb(CLI::App& app) {
           ++sent;
           busy_until_s = t + cmd.trajectory->samples.back().t_s;
         } else {
+          step.held();
           line["reason"] = link.last_reason();
           ++holds;
           ++held_for[to_string(s)];
@@ -237,6 +239,8 @@ void add_run_verb(CLI::App& app) {
         stage_ms[name].push_back(ms);
       }
       line["gripper_width_m"] = cmd.gripper_width_m;
+      line["time_scale"] = cmd.time_scale;
+      line["solver_iterations"] = cmd.solver_iterations;
       log << line.dump() << std::endl;  // flushed: a crash loses no step
     }
     // A clean end: the arm holds where it is.

@@ -14,6 +14,10 @@ namespace cavla::cli {
 
 namespace {
 
+/// How far the arm may be from the running trajectory for the next to start from that
+/// trajectory (rad, any joint): beyond, the measured state is the start.
+constexpr double kHandoffToleranceRad = 0.02;
+
 double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -35,6 +39,11 @@ struct PolicyStep::Impl {
   WaypointSmoother smoother;
   TaskContext task;
   std::unique_ptr<TaskRoi> roi;
+  // The trajectory sent last and the state stamp it started from: the next one starts from its
+  // state at the next stamp, so that overlapping chunks join with continuous velocity and
+  // acceleration (and Ipopt starts warm).
+  std::optional<SmoothingResult> last;
+  double last_stamp_s = 0.0;
 };
 
 PolicyStep::PolicyStep(const RobotModel& robot, const std::string& checkpoint, const std::string& catalog_path,
@@ -44,6 +53,7 @@ PolicyStep::~PolicyStep() = default;
 
 const CavlaPolicy& PolicyStep::policy() const { return impl_->policy; }
 const TaskContext& PolicyStep::task() const { return impl_->task; }
+void PolicyStep::held() { impl_->last.reset(); }
 
 void PolicyStep::reset(const TaskSpec& task) {
   Impl& m = *impl_;
@@ -56,6 +66,7 @@ void PolicyStep::reset(const TaskSpec& task) {
   options.grid_rows = options.grid_cols = m.policy.info().model.static_grid;
   m.roi = std::make_unique<TaskRoi>(m.catalog, m.robot, entity_instances(e, task), instance_types(task), options);
   m.policy.set_task(m.task);
+  m.last.reset();
 }
 
 StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
@@ -75,29 +86,51 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
   out.times.network_ms = m.policy.last_times().network_ms;
   out.gripper_width_m = out.chunk.waypoints.front().gripper >= 0.5 ? 0.0 : m.robot.gripper_max_width_m();
   if (!smooth) return out;
-  // Closed loop: each step's chunk replaces the running trajectory, from the measured state.
+  // Closed loop: each step's chunk replaces the running trajectory.
   t0 = std::chrono::steady_clock::now();
   SmoothingRequest request;
+  const double gripper = out.chunk.waypoints.front().gripper;
   const Eigen::VectorXd zero = Eigen::VectorXd::Zero(in.robot.q.size());
-  request.current = SmoothingRequest::joint_state(in.robot.q, in.robot.dq, zero, out.chunk.waypoints.front().gripper);
+  const Eigen::VectorXd dq = in.robot.dq.size() == in.robot.q.size() ? in.robot.dq : zero;
+  request.current = SmoothingRequest::joint_state(in.robot.q, dq, zero, gripper);
+  if (m.last) {
+    // Hand-off from the running trajectory where the controller is now, unless the arm is not
+    // where that trajectory says (a stop, a hold, a collision): then from the measured state.
+    const double dt = in.robot.stamp_s - m.last_stamp_s;
+    if (dt > 0.0 && dt < m.last->trajectory.duration_s()) {
+      const SmoothingStart planned = m.last->state_at(dt, gripper);
+      if ((planned.position - in.robot.q).cwiseAbs().maxCoeff() < kHandoffToleranceRad) {
+        request.current = planned;
+        request.warm_start = m.last->spline;
+        request.warm_start_offset_s = dt;
+      }
+    }
+  }
   request.chunk = out.chunk;
   request.options.max_time_scale = 4.0;
   const SmoothingResult r = m.smoother.smooth(request);
   out.times.smooth_ms = ms_since(t0);
+  out.time_scale = r.time_scale;
+  out.solver_iterations = r.iterations;
   if (!r.ok()) {
+    m.last.reset();  // the controller stops at the end of what it has: start afresh
     out.refusal = "smoothing: " + r.message;
     return out;
   }
   // The last gate: limits, and continuity with the state the trajectory starts from.
   t0 = std::chrono::steady_clock::now();
   const ValidationResult v =
-      validate_trajectory(r.trajectory, m.robot.limits(), JointStart{in.robot.q, in.robot.dq, zero});
+      validate_trajectory(r.trajectory, m.robot.limits(),
+                          JointStart{request.current.position, request.current.velocity, request.current.acceleration});
   out.times.validate_ms = ms_since(t0);
   if (!v.valid) {
+    m.last.reset();
     out.refusal = "validation: " + v.message();
     return out;
   }
   out.trajectory = r.trajectory;
+  m.last = r;
+  m.last_stamp_s = in.robot.stamp_s;
   return out;
 }
 

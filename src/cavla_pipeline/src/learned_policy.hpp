@@ -32,6 +32,8 @@ struct StepCommand {
   std::optional<Trajectory> trajectory;  ///< none: hold, for the reason in `refusal`
   std::string refusal;                   ///< why there is no trajectory (smoothing or validation)
   double gripper_width_m = 0.0;          ///< from the chunk's first waypoint
+  double time_scale = 1.0;               ///< > 1 when the smoother slowed the chunk down
+  int solver_iterations = 0;             ///< Ipopt's, over every attempt
   StageTimes times;
 };
 
@@ -44,7 +46,12 @@ class PolicyStep {
   /// Once per task: entities, the narrative, and a fresh ROI tracker.
   void reset(const TaskSpec& task);
   /// `smooth` = false stops after the policy (open-loop prediction needs no trajectory).
+  /// Each trajectory starts from the previous one's state at the input's stamp (continuous
+  /// velocity and acceleration, warm-started), or from the measured state after a hold, a
+  /// refusal, or when the arm is more than 0.02 rad from where that trajectory says.
   StepCommand step(const PolicyInput& input, bool smooth = true);
+  /// The caller held instead of sending the last trajectory: the next starts from the measured state.
+  void held();
   const CavlaPolicy& policy() const;
   const TaskContext& task() const;
 
