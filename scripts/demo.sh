@@ -88,10 +88,11 @@ print(f'first predicted waypoint against the recording: ADE {m["ade_m"]*100:.2f}
 PY
 
 step "The default policy in closed loop on the bench (ROI tracking, chunks, Ipopt smoothing,
-    validation every step): 2 seen tasks and 1 unseen task of split0, 2 trials each, one video
-    -> $out/policy_eval/"
+    validation every step): one seen and one unseen task of split0, 1 trial of at most 150
+    steps each, with a video -> $out/policy_eval/ (the loop is not yet able to finish a task:
+    see issue 9; the table says what happened)"
 "$cavla" sim eval --policy "$model" --suite configs/suites/tabletop10.yaml --split all \
-  --tasks pick_soda_can_green,pick_sugar_box_orange,pick_can_of_peas_green --trials 2 --seed 2000 --video 1 \
+  --tasks pick_soda_can_green,pick_can_of_peas_green --trials 1 --seed 2000 --video 1 --max-steps 150 \
   --out "$out/policy_eval" > /dev/null
 cat "$out/policy_eval/results.md"
 
