@@ -83,8 +83,11 @@ step "The bundled default policy ($model, trained by scripts/train_default.sh on
 /usr/bin/python3 - "$out/policy_replay/metrics.json" <<'PY'
 import json, sys
 m = json.load(open(sys.argv[1]))
-print(f'first predicted waypoint against the recording: ADE {m["ade_m"]*100:.2f} cm, FDE {m["fde_m"]*100:.2f} cm, '
-      f'rotation mean {m["rot_mean_deg"]:.1f} deg, gripper accuracy {m["gripper_accuracy"]:.2f}')
+print(f'each step\'s first predicted waypoint against the recorded one: position error mean '
+      f'{m["prediction_position_mean_m"]*100:.2f} cm, max {m["prediction_position_max_m"]*100:.2f} cm, '
+      f'gripper agreement {m["prediction_gripper_accuracy"]:.2f}')
+print(f'those waypoints replayed through the smoother: {m["chunks"]} chunks, {m["refused"]} refused '
+      f'({m["refusal"] or "none"}); ADE {m["ade_m"]*100:.2f} cm over {m["duration_ratio"]*100:.0f}% of the demo\'s duration')
 PY
 
 step "The default policy in closed loop on the bench (ROI tracking, chunks, Ipopt smoothing,

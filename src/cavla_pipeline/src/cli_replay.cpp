@@ -133,9 +133,21 @@ void add_replay_verbs(CLI::App& app) {
     options.chunk_size = a->chunk;
     options.smoothing.mode = smoothing_mode_from_string(a->mode);
     RowMatrixXd waypoints = e.waypoints;
+    nlohmann::json prediction;  // the policy's first waypoints against the recorded ones, before any smoothing
 #ifdef CAVLA_HAVE_CORE
     if (!a->policy.empty()) {
       waypoints = predict_waypoints(a->policy, reader.info(), e, smoother.robot(), a->catalog, a->lexicon);
+      double position = 0.0, worst = 0.0, gripper = 0.0;
+      const Eigen::Index n = waypoints.rows() - 1;
+      for (Eigen::Index t = 1; t <= n; ++t) {
+        const double d = (waypoints.row(t).head<3>() - e.waypoints.row(t).head<3>()).norm();
+        position += d;
+        worst = std::max(worst, d);
+        gripper += (waypoints(t, 7) >= 0.5) == (e.waypoints(t, 7) >= 0.5) ? 1.0 : 0.0;
+      }
+      prediction = {{"prediction_position_mean_m", n > 0 ? position / static_cast<double>(n) : 0.0},
+                    {"prediction_position_max_m", worst},
+                    {"prediction_gripper_accuracy", n > 0 ? gripper / static_cast<double>(n) : 0.0}};
     }
 #endif
     const ReplayResult r = replay_waypoints(smoother, waypoints, options, &truth);
@@ -144,29 +156,30 @@ void add_replay_verbs(CLI::App& app) {
     const ReplayMetrics& m = r.metrics;
     std::vector<double> ms = r.chunk_solve_ms;
     std::sort(ms.begin(), ms.end());
-    const nlohmann::json metrics = {{"episode", a->episode},
-                                    {"demo", e.name},
-                                    {"mode", a->mode},
-                                    {"source", a->policy.empty() ? std::string("ground_truth") : a->policy},
-                                    {"chunk_size", a->chunk},
-                                    {"ade_m", m.ade_m},
-                                    {"fde_m", m.fde_m},
-                                    {"rot_mean_deg", m.rot_mean_deg},
-                                    {"rot_max_deg", m.rot_max_deg},
-                                    {"dtw_m", m.dtw_m},
-                                    {"frechet_m", m.frechet_m},
-                                    {"gripper_accuracy", m.gripper_accuracy},
-                                    {"duration_ratio", m.duration_ratio},
-                                    {"steps", r.recorded.size()},
-                                    {"chunks", r.chunks},
-                                    {"slowed_down", r.slowed_down},
-                                    {"refused", r.refused},
-                                    {"refusal", r.refusal},
-                                    {"executed_samples", r.executed.samples.size()},
-                                    {"executed_valid", valid.valid},
-                                    {"validation", valid.message()},
-                                    {"chunk_solve_ms_p50", ms.empty() ? 0.0 : ms[ms.size() / 2]},
-                                    {"chunk_solve_ms_max", ms.empty() ? 0.0 : ms.back()}};
+    nlohmann::json metrics = {{"episode", a->episode},
+                              {"demo", e.name},
+                              {"mode", a->mode},
+                              {"source", a->policy.empty() ? std::string("ground_truth") : a->policy},
+                              {"chunk_size", a->chunk},
+                              {"ade_m", m.ade_m},
+                              {"fde_m", m.fde_m},
+                              {"rot_mean_deg", m.rot_mean_deg},
+                              {"rot_max_deg", m.rot_max_deg},
+                              {"dtw_m", m.dtw_m},
+                              {"frechet_m", m.frechet_m},
+                              {"gripper_accuracy", m.gripper_accuracy},
+                              {"duration_ratio", m.duration_ratio},
+                              {"steps", r.recorded.size()},
+                              {"chunks", r.chunks},
+                              {"slowed_down", r.slowed_down},
+                              {"refused", r.refused},
+                              {"refusal", r.refusal},
+                              {"executed_samples", r.executed.samples.size()},
+                              {"executed_valid", valid.valid},
+                              {"validation", valid.message()},
+                              {"chunk_solve_ms_p50", ms.empty() ? 0.0 : ms[ms.size() / 2]},
+                              {"chunk_solve_ms_max", ms.empty() ? 0.0 : ms.back()}};
+    if (prediction.is_object()) metrics.update(prediction);
     std::ofstream(a->out + "/metrics.json") << metrics.dump(2) << "\n";
     write_plots(a->out, r, smoother.robot());
     std::ofstream md(a->out + "/report.md");

@@ -17,6 +17,9 @@ namespace {
 /// How far the arm may be from the running trajectory for the next to start from that
 /// trajectory (rad, any joint): beyond, the measured state is the start.
 constexpr double kHandoffToleranceRad = 0.02;
+/// What the loop's smoothing accepts as meeting a waypoint (m, rad).
+constexpr double kLoopWaypointErrorM = 0.05;
+constexpr double kLoopWaypointErrorRad = 0.35;
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -108,6 +111,11 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
   }
   request.chunk = out.chunk;
   request.options.max_time_scale = 4.0;
+  // The loop replans every step: a trajectory that heads for the chunk within a few centimetres
+  // moves the arm, and the next chunk corrects it; refusing it holds the arm where the policy
+  // asks the same again.
+  request.options.max_waypoint_error_m = kLoopWaypointErrorM;
+  request.options.max_waypoint_error_rad = kLoopWaypointErrorRad;
   const SmoothingResult r = m.smoother.smooth(request);
   out.times.smooth_ms = ms_since(t0);
   out.time_scale = r.time_scale;

@@ -516,6 +516,10 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
   check_finite(req.current.position, "position", dim);
   check_finite(req.current.velocity, "velocity", dim);
   check_finite(req.current.acceleration, "acceleration", dim);
+  if (!(o.max_waypoint_error_m > 0.0) || !(o.max_waypoint_error_rad > 0.0)) {
+    throw WaypointsError("smoothing options: max_waypoint_error_m and max_waypoint_error_rad must be > 0, got " +
+                         std::to_string(o.max_waypoint_error_m) + " and " + std::to_string(o.max_waypoint_error_rad));
+  }
   if (!(o.output_period_s > 0.0) || o.knots_per_waypoint < 1 || !(o.max_time_scale >= 1.0)) {
     throw WaypointsError(
         "smoothing options: output_period_s must be > 0, knots_per_waypoint >= 1, max_time_scale >= 1");
@@ -736,7 +740,7 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
     }
     result.max_position_error_m = max_p;
     result.max_rotation_error_rad = max_r;
-    if (max_p > 0.002 || max_r > 0.0175) {
+    if (max_p > o.max_waypoint_error_m || max_r > o.max_waypoint_error_rad) {
       std::ostringstream s;
       s << "waypoint " << worst << " missed by " << max_p * 1e3 << " mm / " << max_r * 180.0 / M_PI
         << " deg within the limits at time scale " << scale;

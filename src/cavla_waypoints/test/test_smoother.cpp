@@ -92,6 +92,28 @@ TEST(WaypointSmoother, SlowsDownOrRefusesAChunkTooFastForTheLimits) {
   }
 }
 
+TEST(WaypointSmoother, AcceptsAWiderWaypointErrorWhenAskedAndStaysWithinTheLimits) {
+  // 35 cm in 0.2 s from rest, with no slowing down allowed: missed by far under the default
+  // 2 mm acceptance; a closed loop that accepts 40 cm gets the best trajectory the limits allow.
+  const Eigen::Isometry3d X0 = panda().forward_kinematics(panda().rest_posture());
+  SmoothingRequest req;
+  req.current = at_rest(panda().rest_posture());
+  req.chunk = min_jerk_chunk(X0, {0.35, 0.0, 0.0}, 4);
+  req.options.max_time_scale = 1.0;
+  const auto strict = smoother().smooth(req);
+  ASSERT_FALSE(strict.ok());
+  EXPECT_NE(strict.message.find("missed by"), std::string::npos) << strict.message;
+  req.options.max_waypoint_error_m = 0.4;
+  req.options.max_waypoint_error_rad = 1.0;
+  const auto loose = smoother().smooth(req);
+  ASSERT_TRUE(loose.ok()) << loose.message;
+  EXPECT_GT(loose.max_position_error_m, 0.002);
+  EXPECT_LE(loose.max_position_error_m, 0.4);
+  EXPECT_TRUE(cavla::validate_trajectory(loose.trajectory, panda().limits(), joint_start(req.current)).valid);
+  req.options.max_waypoint_error_m = 0.0;
+  EXPECT_THROW(smoother().smooth(req), WaypointsError);
+}
+
 TEST(WaypointSmoother, KeepsGripperEventTimes) {
   SmoothingRequest req;
   req.current = at_rest(panda().rest_posture());

@@ -75,6 +75,11 @@ struct SmoothingOptions {
   int max_iterations = 200;
   double tolerance = 1e-6;
   double max_time_scale = 4.0;  ///< largest stretch tried before Infeasible
+  // Acceptance: a solution farther than this from any waypoint is slowed down, then refused.
+  // A replayed demonstration is met within the defaults; a closed loop that replans every step
+  // can accept more, since the next chunk corrects it.
+  double max_waypoint_error_m = 0.002;
+  double max_waypoint_error_rad = 0.0175;
 };
 
 /// Start state in the mode's coordinates: joint positions (rad) in joint mode; in Cartesian
