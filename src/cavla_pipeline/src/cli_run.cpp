@@ -170,6 +170,8 @@ void add_run_verb(CLI::App& app) {
         continue;
       }
       PolicyInput in;
+      in.robot = *state;
+      in.robot.X_BE = robot.forward_kinematics(in.robot.q);  // once: the pose and the wrist camera's mount
       std::string missing;
       for (const auto& [cam, sub] : cameras) {
         std::optional<RgbdFrame> f = sub->latest();
@@ -191,7 +193,7 @@ void add_run_verb(CLI::App& app) {
           break;
         }
         in.frames[cam] = std::move(*f);
-        in.cameras[cam] = with_extrinsics(*m, calibration(cam), robot.forward_kinematics(state->q));
+        in.cameras[cam] = with_extrinsics(*m, calibration(cam), in.robot.X_BE);
       }
       if (!missing.empty()) {
         hold(missing);
@@ -203,8 +205,6 @@ void add_run_verb(CLI::App& app) {
         log << line.dump() << std::endl;  // flushed: a crash loses no step
         continue;
       }
-      in.robot = *state;
-      in.robot.X_BE = robot.forward_kinematics(in.robot.q);
       const double frames_ms = std::chrono::duration<double, std::milli>(clock::now() - t_step).count();
       const StepCommand cmd = step.step(in);
       const auto t_publish = clock::now();
