@@ -1,14 +1,17 @@
 #!/usr/bin/env bash
-# The README's main-job command. At this stage of the workspace it installs, builds, and runs
-# the `cavla` command on the bundled data: the LIBERO-Object tasks, an episode the bench's
-# scripted expert recorded, a replay of its waypoints through the trajectory smoother, and the
-# expert in closed loop on the MuJoCo bench (success table and a rollout video).
-# Everything printed is computed from the files. Outputs go to runs/demo/.
+# The README's main-job command. It installs, builds, and runs the `cavla` command on the
+# bundled data: the LIBERO-Object tasks, an episode the bench's scripted expert recorded, a
+# replay of its waypoints through the trajectory smoother, the expert in closed loop, then the
+# bundled default policy: open-loop against ground truth, its ROI and depth inputs, and a few
+# episodes deployed over DDS (two processes, real time). runs/demo/report.md gathers the success
+# table, the per-stage latency, the pictures and the video. Everything printed is computed from
+# the files. Expected: under 10 minutes after the build on a 2-core machine.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 ./scripts/setup.sh
 ./scripts/build.sh
+built=$(date +%s)
 cavla=install/cavla_pipeline/bin/cavla
 out=runs/demo
 mkdir -p "$out/replay"
@@ -90,13 +93,22 @@ print(f'those waypoints replayed through the smoother: {m["chunks"]} chunks, {m[
       f'({m["refusal"] or "none"}); ADE {m["ade_m"]*100:.2f} cm over {m["duration_ratio"]*100:.0f}% of the demo\'s duration')
 PY
 
-step "The default policy in closed loop on the bench (ROI tracking, chunks, Ipopt smoothing,
-    validation every step): one seen and one unseen task of split0, 1 trial of at most 150
-    steps each, with a video -> $out/policy_eval/ (the loop is not yet able to finish a task:
-    see issue 9; the table says what happened)"
-"$cavla" sim eval --policy "$model" --suite configs/suites/tabletop10.yaml --split all \
-  --tasks pick_soda_can_green,pick_can_of_peas_green --trials 1 --seed 2000 --video 1 --max-steps 150 \
-  --out "$out/policy_eval" > /dev/null
+step "What the policy attends to: the task-aware ROI tracked through the episode -> $out/roi/strip.png;
+    the depth branch's metric point cloud of one frame -> $out/depth/cloud.png"
+"$cavla" roi show --episode "$episode" --out "$out/roi" --pictures 2 --strip 8 > /dev/null
+mkdir -p "$out/depth"
+"$cavla" depth cloud --episode "$episode" --step 30 --out "$out/depth/cloud.ply" > "$out/depth/cloud.json"
+
+step "The default policy deployed on the bench over DDS: per episode, this process serves the
+    bench as an external controller in real time and \`cavla run\` is the policy side (ROI
+    tracking, chunks, IK and Ipopt smoothing, validation every step) -> $out/policy_eval/"
+# A few episodes per split of split0: seen, unseen and one similar compound; 400 steps (20 s) each.
+"$cavla" sim eval --policy "$model" --transport dds --suite configs/suites/tabletop10.yaml --split all \
+  --tasks pick_soda_can_green,pick_sugar_box_orange,pick_can_of_peas_green,pick_mustard_bottle_green,both_sugar_box_soda_can_green \
+  --trials 1 --seed 2000 --video 1 --max-steps 400 --out "$out/policy_eval" > /dev/null
 cat "$out/policy_eval/results.md"
 
-printf '\ndemo.sh: done; outputs in %s/\n' "$out"
+step "Report -> $out/report.md"
+/usr/bin/python3 scripts/demo_report.py "$out"
+
+printf '\ndemo.sh: done in %s s after the build; outputs in %s/\n' "$(( $(date +%s) - built ))" "$out"

@@ -10,6 +10,7 @@ model:
   ffn: 256
   max_text_tokens: 64
   chunk: 8                   # K waypoints, decoded in parallel
+  relative_actions: true     # each waypoint relative to the current pose (ARCHITECTURE.md)
   cameras: [agentview, eye_in_hand]
   static_camera: agentview   # TA-ROI pools this camera's tokens
   image_size: 128

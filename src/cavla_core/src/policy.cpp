@@ -425,7 +425,10 @@ ActionChunk CavlaPolicy::act(const PolicyInput& input, const TaskContext& task) 
   for (int k = 0; k < o.chunk; ++k) {
     Eigen::VectorXf a(kActionDims);
     std::memcpy(a.data(), out[k].data_ptr<float>(), sizeof(float) * kActionDims);
-    chunk.waypoints.push_back(decode_waypoint(m.checkpoint.actions.denormalize(a), (k + 1) * chunk.period_s));
+    a = m.checkpoint.actions.denormalize(a);
+    const double t_s = (k + 1) * chunk.period_s;
+    chunk.waypoints.push_back(o.relative_actions ? decode_relative_waypoint(input.robot.X_BE, a, t_s)
+                                                 : decode_waypoint(a, t_s));
   }
   m.times.depth_ms = std::chrono::duration<double, std::milli>(depth_time).count();
   m.times.network_ms = std::chrono::duration<double, std::milli>(clock::now() - t_network).count();

@@ -21,6 +21,7 @@ nlohmann::json ModelOptions::to_json() const {
           {"ffn", ffn},
           {"max_text_tokens", max_text_tokens},
           {"chunk", chunk},
+          {"relative_actions", relative_actions},
           {"cameras", cameras},
           {"static_camera", static_camera},
           {"image_size", image_size},
@@ -44,6 +45,7 @@ ModelOptions ModelOptions::from_json(const nlohmann::json& j) {
     o.ffn = j.at("ffn");
     o.max_text_tokens = j.at("max_text_tokens");
     o.chunk = j.at("chunk");
+    o.relative_actions = j.value("relative_actions", false);  // absent before it existed: absolute
     o.cameras = j.at("cameras").get<std::vector<std::string>>();
     o.static_camera = j.at("static_camera");
     o.image_size = j.at("image_size");
@@ -126,6 +128,7 @@ PolicyConfig PolicyConfig::load(const std::string& path) {
     o.use_cot = m.get<bool>("use_cot", o.use_cot);
     o.use_depth = m.get<bool>("use_depth", o.use_depth);
     o.use_roi = m.get<bool>("use_roi", o.use_roi);
+    o.relative_actions = m.get<bool>("relative_actions", o.relative_actions);
     try {
       o.validate();
     } catch (const CoreError& e) {
@@ -262,6 +265,23 @@ Waypoint decode_waypoint(const Eigen::Matrix<float, kActionDims, 1>& a, double t
   w.X_BE.linear() = R;
   w.X_BE.translation() = a.head<3>().cast<double>();
   w.gripper = a(9) >= 0.5f ? 1.0 : 0.0;
+  return w;
+}
+
+Eigen::Matrix<float, kActionDims, 1> encode_relative_waypoint(const Eigen::Isometry3d& X_BE,
+                                                              const Eigen::Isometry3d& X_BW, double gripper) {
+  Eigen::Isometry3d X_rel = Eigen::Isometry3d::Identity();
+  X_rel.linear() = X_BE.rotation().transpose() * X_BW.rotation();
+  X_rel.translation() = X_BW.translation() - X_BE.translation();  // in the base frame
+  return encode_waypoint(X_rel, gripper);
+}
+
+Waypoint decode_relative_waypoint(const Eigen::Isometry3d& X_BE, const Eigen::Matrix<float, kActionDims, 1>& a,
+                                  double time_from_start_s) {
+  Waypoint w = decode_waypoint(a, time_from_start_s);
+  const Eigen::Matrix3d R = X_BE.rotation() * w.X_BE.rotation();
+  w.X_BE.translation() += X_BE.translation();
+  w.X_BE.linear() = R;
   return w;
 }
 

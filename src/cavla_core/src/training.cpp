@@ -335,6 +335,13 @@ void Trainer::load_data(const std::vector<std::string>& files, NarrativeProvider
           ++idle;
           continue;
         }
+        if (o.relative_actions) {
+          for (int k = 0; k < o.chunk; ++k) {
+            const int r = std::min(T - 1, t + 1 + k);
+            s.target.row(k) =
+                encode_relative_waypoint(recorded_pose(e, t), recorded_pose(e, r), e.waypoints(r, 7)).transpose();
+          }
+        }
         if (roi && o.use_roi) s.roi = roi(file, e, t);
         if (s.roi && (s.roi->rows() != o.static_grid || s.roi->cols() != o.static_grid)) {
           throw CoreError(file + " " + e.name + " step " + std::to_string(t) + ": ROI weights are " +

@@ -67,6 +67,16 @@ TEST(ActionEncoding, RoundTripsWaypointsThroughTheNormalizer) {
   const cavla::Waypoint w = cavla::decode_waypoint(a, 0.05);
   EXPECT_TRUE(w.X_BE.isApprox(X, 1e-6));
   EXPECT_EQ(w.gripper, 1.0);
+  // Relative to a current pose: a few millimetres and degrees away, and back.
+  Eigen::Isometry3d X_now = Eigen::Isometry3d::Identity();
+  X_now.linear() = Eigen::AngleAxisd(-1.2, Eigen::Vector3d(0, 1, 1).normalized()).toRotationMatrix();
+  X_now.translation() = Eigen::Vector3d(0.5, 0.2, 0.25);
+  const auto r = cavla::encode_relative_waypoint(X_now, X, 0.0);
+  EXPECT_NEAR(r.head<3>().cast<double>().norm(), (X.translation() - X_now.translation()).norm(), 1e-6);
+  const cavla::Waypoint w_back = cavla::decode_relative_waypoint(X_now, r, 0.05);
+  EXPECT_TRUE(w_back.X_BE.isApprox(X, 1e-5));
+  EXPECT_TRUE(cavla::decode_relative_waypoint(X_now, cavla::encode_relative_waypoint(X_now, X_now, 0.0), 0.05)
+                  .X_BE.isApprox(X_now, 1e-6));
   Eigen::MatrixXf rows = Eigen::MatrixXf::Random(200, cavla::kActionDims);
   rows.col(9).setConstant(0.5f);  // a constant dimension keeps a unit range
   const cavla::Normalizer n = cavla::Normalizer::fit(rows);

@@ -8,6 +8,7 @@
 #include <cavla_bridge/participant.hpp>
 #include <cavla_common/config.hpp>
 #include <cavla_common/types.hpp>
+#include <cavla_sim/evaluation.hpp>
 #include <cavla_waypoints/robot_model.hpp>
 #include <nlohmann/json.hpp>
 #include <vector>
@@ -42,6 +43,19 @@ void add_depth_bench_verb(CLI::App& bench);
 BridgeOptions bridge_options(const ConfigNode& dds);
 /// A controller of `robot`'s joints and limits (no fingers, default timing).
 ControllerOptions controller_options(const RobotModel& robot);
+
+/// `cavla sim eval --transport dds`: each episode served over DDS in this process, with
+/// `cavla run` as the policy side in another.
+struct DdsEpisodeOptions {
+  std::string config = "configs/deploy/sim_dds.yaml";  ///< the deploy config both sides read
+  std::string suite;                                   ///< the evaluation's suite (its cameras and robot)
+  std::string checkpoint;                              ///< overrides policy.checkpoint when set
+  std::string executable;                              ///< the cavla binary for the policy side
+  std::string log_dir;              ///< per episode: <task>_trial<k>.jsonl (run's log), .json (its summary), .log
+  int domain = -1;                  ///< overrides dds.domain when >= 0
+  double startup_timeout_s = 60.0;  ///< for the first trajectory (loading the checkpoint, discovery)
+};
+EpisodeRunner dds_episode_runner(const DdsEpisodeOptions& options);  // cli_serve.cpp
 
 // Shared by the bench verbs (cli_waypoints.cpp).
 /// Percentile statistics of `v` in the design brief's metric shape (p50, p99, min, max, mean, n).

@@ -85,7 +85,7 @@ CameraModel with_extrinsics(const CameraModel& info, const CameraModel& calibrat
 
 void add_run_verb(CLI::App& app) {
   struct Args {
-    std::string config = "configs/deploy/sim_dds.yaml", checkpoint, log;
+    std::string config = "configs/deploy/sim_dds.yaml", checkpoint, log, task;
     double seconds = 0.0;
     int domain = -1;
   };
@@ -102,12 +102,14 @@ void add_run_verb(CLI::App& app) {
   run->add_option("--config", a->config, "Deploy config")->capture_default_str()->check(CLI::ExistingFile);
   run->add_option("--checkpoint", a->checkpoint, "Override policy.checkpoint")->check(CLI::ExistingPath);
   run->add_option("--log", a->log, "Override policy.log (JSON lines)");
+  run->add_option("--task", a->task, "Override the config's task id");
   run->add_option("--seconds", a->seconds, "Stop after this long (0: until Ctrl-C)")->capture_default_str();
   run->add_option("--domain", a->domain, "Override the config's DDS domain")->check(CLI::Range(0, 232));
   run->callback([a] {
     RunConfig c = RunConfig::load(a->config);
     if (!a->checkpoint.empty()) c.checkpoint = a->checkpoint;
     if (!a->log.empty()) c.log = a->log;
+    if (!a->task.empty()) c.task = a->task;
     if (a->domain >= 0) c.bridge.domain_id = a->domain;
     c.bridge.participant_name = "cavla_run";
     const Suite suite = Suite::load(c.suite);

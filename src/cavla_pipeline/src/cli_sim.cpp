@@ -260,16 +260,22 @@ void add_sim_verbs(CLI::App& app) {
   // --- sim eval
   struct EvalArgs {
     std::string suite, out, policy = "expert", split = "all", tasks, lexicon = "configs/lexicon.yaml";
-    int trials = 10, split_index = 0, video = 0, max_steps = 0;
+    std::string transport = "inproc", config = "configs/deploy/sim_dds.yaml";
+    int trials = 10, split_index = 0, video = 0, record = 0, max_steps = 0, domain = -1;
     std::uint64_t seed = 0;
   };
   auto e = std::make_shared<EvalArgs>();
-  CLI::App* eval =
-      sim->add_subcommand("eval",
-                          "Closed-loop success evaluation on the bench: every selected task, N seeded trials. Writes\n"
-                          "DIR/results.json (per split and per task: trials, successes, rate, Wilson 95% interval,\n"
-                          "mean episode length) and DIR/results.md (a table per split); --video K records the first K\n"
-                          "episodes as MP4 (all cameras side by side) in DIR/videos/.");
+  CLI::App* eval = sim->add_subcommand(
+      "eval",
+      "Closed-loop success evaluation on the bench: every selected task, N seeded trials. Writes\n"
+      "DIR/results.json (per split and per task: trials, successes, rate, Wilson 95% interval,\n"
+      "mean episode length) and DIR/results.md (a table per split); --video K records the first K\n"
+      "episodes as MP4 (all cameras side by side) in DIR/videos/; --record K writes them as\n"
+      "demos in DIR/rollouts/<task>.hdf5 (failures too), for cavla replay --policy and cavla train.\n"
+      "--transport dds runs each episode as deployed: this process serves the bench over DDS in\n"
+      "real time (as cavla sim serve) and `cavla run` is the policy side in another process; its\n"
+      "log, summary and stderr per episode go to DIR/dds/. inproc (the default) steps the bench\n"
+      "and the policy in lockstep in this process, the fast path for large evaluations.");
   eval->add_option("--policy", e->policy,
                    "expert, or a checkpoint directory (cavla train) or its TorchScript export (cavla export)")
       ->capture_default_str();
@@ -287,6 +293,17 @@ void add_sim_verbs(CLI::App& app) {
   eval->add_option("--video", e->video, "Record the first K episodes")
       ->capture_default_str()
       ->check(CLI::Range(0, 1000));
+  eval->add_option("--record", e->record, "Record the first K episodes as HDF5 demos")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 100000));
+  eval->add_option("--transport", e->transport, "inproc (lockstep, fast) or dds (two processes, real time)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"inproc", "dds"}));
+  eval->add_option("--config", e->config, "With --transport dds: the deploy config (dds, controller, policy blocks)")
+      ->capture_default_str()
+      ->check(CLI::ExistingFile);
+  eval->add_option("--domain", e->domain, "With --transport dds: override the config's DDS domain")
+      ->check(CLI::Range(0, 232));
   eval->add_option("--out", e->out, "Output directory")->required();
   eval->callback([e] {
     const Suite suite = Suite::load(e->suite);
@@ -298,6 +315,8 @@ void add_sim_verbs(CLI::App& app) {
     options.trials = e->trials;
     options.seed = e->seed;
     options.video_episodes = e->video;
+    options.record_episodes = e->record;
+    options.record_dir = e->out + "/rollouts";
     if (e->max_steps > 0) options.max_steps = e->max_steps;
     std::unique_ptr<VideoRecorder> videos;
     if (e->video > 0) {
@@ -313,7 +332,28 @@ void add_sim_verbs(CLI::App& app) {
       if (!started) bar = ProgressBar("sim eval", total), started = true;
       bar.update(done, task);
     };
-    const EvalResult r = evaluate(suite, policy_factory(e->policy, suite, e->lexicon), options);
+    PolicyFactory factory;
+    if (e->transport == "dds") {
+      if (e->policy == "expert") {
+        throw InvalidArgument(
+            "--transport dds needs --policy CHECKPOINT: the expert reads the bench's ground truth "
+            "and has no DDS side");
+      }
+      if (!fs::exists(e->policy)) throw InvalidArgument("--policy '" + e->policy + "' does not exist");
+      if (e->record > 0) throw InvalidArgument("--record needs --transport inproc");
+      DdsEpisodeOptions dds;
+      dds.config = e->config;
+      dds.suite = e->suite;
+      dds.checkpoint = e->policy;
+      dds.executable = fs::read_symlink("/proc/self/exe").string();
+      dds.log_dir = e->out + "/dds";
+      dds.domain = e->domain;
+      options.runner = dds_episode_runner(dds);
+      options.policy_name = "checkpoint:" + e->policy + " over DDS";
+    } else {
+      factory = policy_factory(e->policy, suite, e->lexicon);
+    }
+    const EvalResult r = evaluate(suite, factory, options);
     bar.finish();
     nlohmann::json j = to_json(r);
     if (videos) j["videos"] = videos->finish();

@@ -20,6 +20,10 @@ constexpr double kHandoffToleranceRad = 0.02;
 /// What the loop's smoothing accepts as meeting a waypoint (m, rad).
 constexpr double kLoopWaypointErrorM = 0.05;
 constexpr double kLoopWaypointErrorRad = 0.35;
+/// The largest slow-down of a chunk the loop accepts (the smoother's default is 4).
+constexpr double kLoopMaxTimeScale = 20.0;
+/// Smoothing's share of the 50 ms step (s): a chunk that Ipopt cannot settle by then is refused.
+constexpr double kLoopSmoothingBudgetS = 0.025;
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -110,7 +114,28 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
     }
   }
   request.chunk = out.chunk;
-  request.options.max_time_scale = 4.0;
+  // Inverse kinematics first, chained from the start: tracking joint targets makes the problem
+  // quadratic, which Ipopt solves in a few iterations instead of tens through forward
+  // kinematics. A waypoint out of reach falls back to tracking the poses themselves.
+  {
+    IkOptions ik;
+    ik.restarts = 0;  // a restart could jump to another redundancy branch
+    Eigen::VectorXd seed = request.current.position;
+    for (const Waypoint& w : out.chunk.waypoints) {
+      const IkResult r = m.robot.inverse_kinematics(w.X_BE, seed, ik);
+      if (r.status != IkStatus::kSolved) {
+        request.joint_targets.clear();
+        break;
+      }
+      request.joint_targets.push_back(r.q);
+      seed = r.q;
+    }
+  }
+  // A chunk that starts far from the arm (after a hold, or when the policy jumps ahead) is
+  // reached slowly rather than refused: only its first period runs before the next replan.
+  request.options.max_time_scale = kLoopMaxTimeScale;
+  request.options.time_budget_s = kLoopSmoothingBudgetS;
+  request.options.monotone_barrier = true;
   // The loop replans every step: a trajectory that heads for the chunk within a few centimetres
   // moves the arm, and the next chunk corrects it; refusing it holds the arm where the policy
   // asks the same again.

@@ -256,8 +256,13 @@ TEST(CavlaCli, SimEvalWritesResultsInTheDesignBriefsShape) {
   const std::string dir = (fs::path(::testing::TempDir()) / "sim_eval").string();
   fs::remove_all(dir);
   const CliRun r = cavla("sim eval --policy expert --suite " + kTabletop10 +
-                         " --split seen --tasks pick_soda_can_green --trials 2 --seed 3 --out " + dir);
+                         " --split seen --tasks pick_soda_can_green --trials 2 --seed 3 --record 1 --out " + dir);
   ASSERT_EQ(r.exit_code, 0) << r.err;
+  // --record 1: the first episode as a demo that `episode info` reads.
+  const std::string rollouts = dir + "/rollouts/pick_soda_can_green.hdf5";
+  const CliRun info = cavla("episode info " + rollouts);
+  ASSERT_EQ(info.exit_code, 0) << info.err;
+  EXPECT_EQ(nlohmann::json::parse(info.out)["num_demos"], 1);
   std::ifstream in(dir + "/results.json");
   const auto j = nlohmann::json::parse(in);
   EXPECT_EQ(j["suite"], "tabletop10");
@@ -273,6 +278,7 @@ TEST(CavlaCli, SimEvalWritesResultsInTheDesignBriefsShape) {
     EXPECT_TRUE(j["tasks"][0].contains(key)) << key;
   }
   EXPECT_TRUE(fs::exists(dir + "/results.md"));
+  EXPECT_EQ(j["recordings"][0], rollouts);
   EXPECT_NE(r.out.find("| pick_soda_can_green | 2 | 2 | 100.0 |"), std::string::npos) << r.out;
 }
 
@@ -639,4 +645,33 @@ TEST(CavlaCli, RunRefusesAMissingCheckpointAndAnUnknownTask) {
   const CliRun unknown = cavla("run --seconds 1 --config " + deploy_config(dir, 5, 0, kDefaultModel, "pick_the_moon"));
   EXPECT_EQ(unknown.exit_code, 1);
   EXPECT_NE(unknown.err.find("pick_the_moon"), std::string::npos) << unknown.err;
+}
+
+TEST(CavlaCli, SimEvalOverDdsRunsEachEpisodeWithRunAsThePolicySideAndEndsInAHold) {
+  REQUIRE_CORE();
+  const fs::path dir = fs::path(::testing::TempDir()) / ("cavla_eval_dds_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const int domain = 30 + static_cast<int>((::getpid() + 113) % 150);
+  const std::string config = deploy_config(dir, domain, 20, kDefaultModel);
+  const CliRun r =
+      cavla("sim eval --policy " + kDefaultModel + " --transport dds --config " + config + " --suite " + kTabletop10 +
+            " --tasks pick_soda_can_green --trials 1 --max-steps 20 --seed 5 --out " + (dir / "eval").string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto results = nlohmann::json::parse(std::ifstream(dir / "eval/results.json"));
+  EXPECT_EQ(results["splits"]["seen"]["trials"], 1);
+  EXPECT_NE(results["policy"].get<std::string>().find("over DDS"), std::string::npos) << results["policy"];
+  // The policy side ran as its own process, sent trajectories, and ended with a hold that the
+  // bench's controller received.
+  const auto summary = nlohmann::json::parse(std::ifstream(dir / "eval/dds/pick_soda_can_green_trial0.json"));
+  EXPECT_GT(summary["sent"].get<int>(), 0) << summary.dump(2);
+  EXPECT_EQ(summary["final"], "held_by_caller") << summary.dump(2);  // the hold reached a controller
+  const auto lines = json_lines(dir / "eval/dds/pick_soda_can_green_trial0.jsonl");
+  EXPECT_TRUE(
+      std::any_of(lines.begin(), lines.end(), [](const nlohmann::json& l) { return l.value("status", "") == "sent"; }));
+  // The expert has no DDS side.
+  const CliRun expert = cavla("sim eval --policy expert --transport dds --config " + config + " --suite " +
+                              kTabletop10 + " --tasks pick_soda_can_green --trials 1 --out " + (dir / "x").string());
+  EXPECT_EQ(expert.exit_code, 1);
+  EXPECT_NE(expert.err.find("--transport dds needs --policy CHECKPOINT"), std::string::npos) << expert.err;
 }

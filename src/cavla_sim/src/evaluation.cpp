@@ -4,6 +4,7 @@
 #include <cavla_common/json.hpp>
 #include <chrono>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <sstream>
@@ -12,6 +13,7 @@
 #include "cavla_sim/expert.hpp"
 
 namespace cavla {
+namespace fs = std::filesystem;
 namespace {
 
 std::uint64_t splitmix64(std::uint64_t x) {
@@ -64,21 +66,48 @@ int EvalResult::episodes() const {
   return n;
 }
 
+namespace {
+/// The file attributes of a suite task's demos and rollouts (LIBERO's plus the cameras).
+EpisodeFileInfo episode_file_info(const Suite& suite, const SuiteTask& st, const TaskSpec& task,
+                                  const BenchSetup& setup) {
+  EpisodeFileInfo info;
+  info.env_name = "cavla_sim/" + suite.name;
+  info.problem_info = nlohmann::json{
+      {"problem_name", task.problem_name},
+      {"domain_name", "robosuite"},
+      {"language_instruction",
+       task.language}}.dump();
+  info.bddl_file_name = st.bddl_path;
+  info.bddl_file_content = read_text(st.bddl_path);
+  nlohmann::json cameras = nlohmann::json::array();
+  for (const auto& c : setup.cameras) cameras.push_back(c.name);
+  info.env_args =
+      nlohmann::json{{"suite", suite.name}, {"task", st.id}, {"control_freq", 20}, {"camera_names", cameras}}.dump();
+  info.cameras = setup.cameras;
+  info.instruction = task.language;
+  info.task_id = st.id;
+  info.depth_decimals = 4;  // 0.1 mm: a third of the file, far below the 2 mm depth accuracy
+  return info;
+}
+}  // namespace
+
 EvalResult evaluate(const Suite& suite, const PolicyFactory& make_policy, const EvalOptions& options) {
   if (options.trials < 1) throw SimError("trials must be >= 1, got " + std::to_string(options.trials));
   const auto t0 = std::chrono::steady_clock::now();
   const std::vector<SelectedTask> selected = suite.select(options.split, options.split_index, options.only_tasks);
   const BenchSetup setup = BenchSetup::load(suite);
-  std::unique_ptr<Policy> policy = make_policy(setup);
+  std::unique_ptr<Policy> policy = options.runner ? nullptr : make_policy(setup);
   EvalResult result;
   result.suite = suite.name;
-  result.policy = policy->name();
+  result.policy = options.runner ? options.policy_name : policy->name();
   result.seed = options.seed;
   const int total = static_cast<int>(selected.size()) * options.trials;
-  int done = 0, videos = 0;
+  int done = 0, videos = 0, recorded = 0;
+  if (options.record_episodes > 0) fs::create_directories(options.record_dir);
   for (const SelectedTask& sel : selected) {
     const std::size_t task_index = static_cast<std::size_t>(sel.task - suite.tasks.data());
     const TaskSpec task = load_bddl(sel.task->bddl_path);
+    std::unique_ptr<EpisodeWriter> rollouts;  // opened at the task's first recorded trial
     TaskResult tr;
     tr.task = sel.task->id;
     tr.split = sel.split;
@@ -88,7 +117,8 @@ EvalResult evaluate(const Suite& suite, const PolicyFactory& make_policy, const 
       if (options.on_progress) options.on_progress(done, total, tr.task);
       const std::uint64_t seed = episode_seed(options.seed, task_index, trial);
       const bool video = videos < options.video_episodes && options.on_video;
-      auto sim = make_simulation(setup, task, seed, policy->needs_images() || video);
+      const bool record = !options.runner && recorded < options.record_episodes;
+      auto sim = make_simulation(setup, task, seed, !policy || policy->needs_images() || video || record);
       RolloutOptions ro;
       ro.max_steps = options.max_steps.value_or(sel.task->max_steps);
       FrameCallback frames;
@@ -99,7 +129,20 @@ EvalResult evaluate(const Suite& suite, const PolicyFactory& make_policy, const 
           options.on_video(tr.task, trial, step, f);
         };
       }
-      const RolloutResult r = run_rollout(*sim, task, *policy, ro, frames);
+      ro.record = record;
+      RolloutResult r = options.runner ? options.runner(*sim, task, tr.task, trial, ro, frames)
+                                       : run_rollout(*sim, task, *policy, ro, frames);
+      if (ro.record) {
+        ++recorded;
+        if (!rollouts) {
+          const std::string path = (fs::path(options.record_dir) / (tr.task + ".hdf5")).string();
+          rollouts = std::make_unique<EpisodeWriter>(path, episode_file_info(suite, *sel.task, task, setup));
+          result.recordings.push_back(path);
+        }
+        r.episode.name = "demo_" + std::to_string(trial);
+        r.episode.seed = seed;
+        rollouts->write(r.episode);
+      }
       ++tr.trials;
       steps += r.steps;
       if (r.success) {
@@ -109,6 +152,7 @@ EvalResult evaluate(const Suite& suite, const PolicyFactory& make_policy, const 
       }
       ++done;
     }
+    if (rollouts) rollouts->close();
     tr.rate = static_cast<double>(tr.successes) / tr.trials;
     tr.ci95 = wilson_interval(tr.successes, tr.trials);
     tr.mean_steps = steps / tr.trials;
@@ -147,6 +191,7 @@ nlohmann::json to_json(const EvalResult& r) {
   }
   j["splits"] = s;
   j["tasks"] = tasks;
+  if (!r.recordings.empty()) j["recordings"] = r.recordings;
   j["wall_s"] = r.wall_s;
   return j;
 }
@@ -191,23 +236,7 @@ GenerateResult generate_demos(const Suite& suite, std::size_t task_index, const 
   const auto t0 = std::chrono::steady_clock::now();
   const SuiteTask& st = suite.tasks[task_index];
   const TaskSpec task = load_bddl(st.bddl_path);
-  EpisodeFileInfo info;
-  info.env_name = "cavla_sim/" + suite.name;
-  info.problem_info = nlohmann::json{
-      {"problem_name", task.problem_name},
-      {"domain_name", "robosuite"},
-      {"language_instruction",
-       task.language}}.dump();
-  info.bddl_file_name = st.bddl_path;
-  info.bddl_file_content = read_text(st.bddl_path);
-  nlohmann::json cameras = nlohmann::json::array();
-  for (const auto& c : setup.cameras) cameras.push_back(c.name);
-  info.env_args =
-      nlohmann::json{{"suite", suite.name}, {"task", st.id}, {"control_freq", 20}, {"camera_names", cameras}}.dump();
-  info.cameras = setup.cameras;
-  info.instruction = task.language;
-  info.task_id = st.id;
-  info.depth_decimals = 4;  // 0.1 mm: a third of the file, far below the 2 mm depth accuracy
+  const EpisodeFileInfo info = episode_file_info(suite, st, task, setup);
   EpisodeWriter writer(path, info);
   ScriptedExpert expert(setup.robot);
   GenerateResult result;

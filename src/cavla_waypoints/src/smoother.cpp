@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <optional>
 #include <sstream>
 
 #include "cavla_waypoints/errors.hpp"
@@ -325,8 +326,17 @@ class SplineNlp : public Ipopt::TNLP {
   }
 
   const Eigen::MatrixXd& solution() const { return solution_; }
+  /// Ipopt stops (User_Requested_Stop) at the first iteration past it.
+  void set_deadline(std::optional<std::chrono::steady_clock::time_point> d) { deadline_ = d; }
+
+  bool intermediate_callback(Ipopt::AlgorithmMode, Ipopt::Index, Ipopt::Number, Ipopt::Number, Ipopt::Number,
+                             Ipopt::Number, Ipopt::Number, Ipopt::Number, Ipopt::Number, Ipopt::Number, Ipopt::Index,
+                             const Ipopt::IpoptData*, Ipopt::IpoptCalculatedQuantities*) override {
+    return !deadline_ || std::chrono::steady_clock::now() < *deadline_;
+  }
 
  private:
+  std::optional<std::chrono::steady_clock::time_point> deadline_;
   // Objective, gradient and Gauss-Newton Hessian at x, computed once per new point.
   // Ipopt's new_x flag refers to any evaluation (eval_g included), so compare x itself.
   void update(Ipopt::Index n, const Ipopt::Number* x, bool) {
@@ -465,6 +475,7 @@ struct WaypointSmoother::Impl {
   bool app_ok = false;
   int max_iterations = -1;
   double tolerance = -1.0;
+  bool monotone = false;
 
   Ipopt::IpoptApplication* ipopt(const SmoothingOptions& o) {
     if (!IsValid(app)) {
@@ -481,11 +492,14 @@ struct WaypointSmoother::Impl {
       if (std::getenv("CAVLA_IPOPT_DERIVATIVE_TEST")) app->Options()->SetStringValue("derivative_test", "first-order");
       app_ok = app->Initialize() == Ipopt::Solve_Succeeded;
     }
-    if (o.max_iterations != max_iterations || o.tolerance != tolerance) {
+    if (o.max_iterations != max_iterations || o.tolerance != tolerance || o.monotone_barrier != monotone) {
       app->Options()->SetNumericValue("tol", o.tolerance);
       app->Options()->SetIntegerValue("max_iter", o.max_iterations);
+      app->Options()->SetStringValue("mu_strategy", o.monotone_barrier ? "monotone" : "adaptive");
+      app->Options()->SetNumericValue("mu_init", o.monotone_barrier ? 1e-3 : 0.1);  // 0.1: Ipopt's default
       max_iterations = o.max_iterations;
       tolerance = o.tolerance;
+      monotone = o.monotone_barrier;
     }
     return app_ok ? GetRawPtr(app) : nullptr;
   }
@@ -599,15 +613,28 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
   SmoothingResult result;
   result.mode = o.mode;
   result.reference = req.current.reference.normalized();
-  const std::vector<double> scales = {1.0, 1.25, 1.5, 2.0, 3.0, 4.0};
+  std::vector<double> scales = {1.0, 1.25, 1.5, 2.0, 3.0, 4.0};
+  while (scales.back() * 1.5 <= o.max_time_scale) scales.push_back(scales.back() * 1.5);  // a larger max_time_scale
+  if (o.max_time_scale > scales.back()) scales.push_back(o.max_time_scale);
   std::string last_reason;  // why the last attempt did not meet limits and tracking
   std::string failure;      // why the solver itself failed
   // The time stretch that the unconstrained (pass 0) solution of the first attempt would need:
   // velocity scales with 1/s, acceleration with 1/s^2, jerk with 1/s^3. Attempts below it are
   // skipped, and a need beyond max_time_scale is refused at once.
   double needed_scale = 1.0;
+  using clock = std::chrono::steady_clock;
+  auto budget_left_s = [&] { return *o.time_budget_s - std::chrono::duration<double>(clock::now() - t0).count(); };
+  // Ipopt's own max_cpu_time counts process CPU time across solves; a wall-clock deadline
+  // checked at every iteration is what a loop's period needs.
+  std::optional<clock::time_point> deadline;
+  if (o.time_budget_s)
+    deadline = t0 + std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(*o.time_budget_s));
   for (double scale : scales) {
     if (scale > o.max_time_scale + 1e-12) break;
+    if (o.time_budget_s && budget_left_s() <= 0.0) {
+      failure = "over the time budget of " + std::to_string(*o.time_budget_s * 1e3) + " ms";
+      break;
+    }
     if (scale < needed_scale * 0.999 && scale != scales.back()) continue;
     const double duration = req.chunk.waypoints.back().time_from_start_s * scale;
     pb.segments = std::max(1, static_cast<int>(std::ceil(duration / pb.h - 1e-9)));
@@ -670,9 +697,11 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
       Ipopt::SmartPtr<SplineNlp>& nlp = impl_->last_nlp;
       if (IsValid(nlp) && nlp->same_structure(pb, rows, bounds)) {
         nlp->reset(pb, x0);
+        nlp->set_deadline(deadline);
         status = app->ReOptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(GetRawPtr(nlp)));
       } else {
         nlp = new SplineNlp(pb, rows, bounds, x0);
+        nlp->set_deadline(deadline);
         status = app->OptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(GetRawPtr(nlp)));
       }
       if (IsValid(app->Statistics())) result.iterations += app->Statistics()->IterationCount();
@@ -713,6 +742,10 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
       continue;
     }
     if (status != Ipopt::Solve_Succeeded && status != Ipopt::Solved_To_Acceptable_Level) {
+      if (status == Ipopt::User_Requested_Stop) {
+        failure = "over the time budget of " + std::to_string(*o.time_budget_s * 1e3) + " ms";
+        break;  // no time left for another attempt
+      }
       failure = status == Ipopt::Maximum_Iterations_Exceeded
                     ? "Ipopt reached the iteration limit"
                     : "Ipopt returned status " + std::to_string(static_cast<int>(status));

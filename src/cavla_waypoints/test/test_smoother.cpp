@@ -114,6 +114,30 @@ TEST(WaypointSmoother, AcceptsAWiderWaypointErrorWhenAskedAndStaysWithinTheLimit
   EXPECT_THROW(smoother().smooth(req), WaypointsError);
 }
 
+TEST(WaypointSmoother, StretchesPastFourWhenAllowedAndStopsAtItsTimeBudget) {
+  // 35 cm in 0.2 s from rest needs far more than x4 of its timing.
+  const Eigen::Isometry3d X0 = panda().forward_kinematics(panda().rest_posture());
+  SmoothingRequest req;
+  req.current = at_rest(panda().rest_posture());
+  req.chunk = min_jerk_chunk(X0, {0.35, 0.0, 0.0}, 4);
+  const auto x4 = smoother().smooth(req);
+  ASSERT_FALSE(x4.ok());
+  req.options.max_time_scale = 20.0;
+  const auto x20 = smoother().smooth(req);
+  ASSERT_TRUE(x20.ok()) << x20.message;
+  EXPECT_EQ(x20.status, SmoothingStatus::kSlowedDown);
+  EXPECT_GT(x20.time_scale, 4.0);
+  EXPECT_LE(x20.time_scale, 20.0);
+  EXPECT_LE(x20.max_position_error_m, 0.002);
+  EXPECT_TRUE(cavla::validate_trajectory(x20.trajectory, panda().limits(), joint_start(req.current)).valid);
+  // A budget already spent by the set-up: Failed, saying why, with no trajectory.
+  req.options.time_budget_s = 1e-9;
+  const auto late = smoother().smooth(req);
+  EXPECT_EQ(late.status, SmoothingStatus::kFailed);
+  EXPECT_NE(late.message.find("time budget"), std::string::npos) << late.message;
+  EXPECT_TRUE(late.trajectory.samples.empty());
+}
+
 TEST(WaypointSmoother, KeepsGripperEventTimes) {
   SmoothingRequest req;
   req.current = at_rest(panda().rest_posture());

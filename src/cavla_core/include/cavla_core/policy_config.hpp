@@ -31,6 +31,11 @@ struct ModelOptions {
   int ffn = 256;             ///< hidden size of the transformers' MLPs
   int max_text_tokens = 64;  ///< narratives are cut to this many words
   int chunk = 8;             ///< K: waypoints decoded in parallel
+  /// The network predicts each waypoint relative to the current end-effector pose (translation
+  /// in the base frame, rotation R_now^T R): targets of millimetres to centimetres that the
+  /// normalizer spreads over [-1, 1], instead of absolute poses where a step is a thousandth of
+  /// the range. The chunk it returns is absolute either way.
+  bool relative_actions = false;
   // --- Cameras.
   std::vector<std::string> cameras{"agentview", "eye_in_hand"};
   std::string static_camera = "agentview";           ///< the camera whose tokens TA-ROI pools
@@ -115,6 +120,13 @@ inline constexpr int kProprioDims = 17;
 /// One waypoint as its 10 numbers, and back (the rotation re-orthonormalized, the gripper binarized at 0.5).
 Eigen::Matrix<float, kActionDims, 1> encode_waypoint(const Eigen::Isometry3d& X_BE, double gripper);
 Waypoint decode_waypoint(const Eigen::Matrix<float, kActionDims, 1>& a, double time_from_start_s);
+/// The action of waypoint `X_BW` relative to the current pose `X_BE` (ModelOptions::relative_actions):
+/// [p_W - p_E; the first two columns of R_E^T R_W; gripper].
+Eigen::Matrix<float, kActionDims, 1> encode_relative_waypoint(const Eigen::Isometry3d& X_BE,
+                                                              const Eigen::Isometry3d& X_BW, double gripper);
+/// The inverse: the absolute waypoint of a relative action taken at pose `X_BE`.
+Waypoint decode_relative_waypoint(const Eigen::Isometry3d& X_BE, const Eigen::Matrix<float, kActionDims, 1>& a,
+                                  double time_from_start_s);
 /// The policy's proprioception vector. Throws CoreError naming the element when one is NaN or
 /// infinite, and on a joint count other than 7.
 Eigen::Matrix<float, kProprioDims, 1> encode_proprio(const Eigen::Isometry3d& X_BE, double gripper_width_m,

@@ -51,6 +51,12 @@ using ProgressCallback = std::function<void(int done, int total, const std::stri
 using VideoCallback =
     std::function<void(const std::string& task, int trial, int step, const std::map<std::string, RgbdFrame>& frames)>;
 
+/// One episode run some other way than an in-process rollout: over DDS with the policy in
+/// another process (`cavla sim eval --transport dds`). It drives `sim` and reports like run_rollout.
+using EpisodeRunner =
+    std::function<RolloutResult(Simulation& sim, const TaskSpec& task, const std::string& task_id, int trial,
+                                const RolloutOptions& options, const FrameCallback& on_frames)>;
+
 struct EvalOptions {
   std::string split = "all";  ///< seen, similar, unseen or all
   int split_index = 0;
@@ -60,6 +66,14 @@ struct EvalOptions {
   std::optional<int> max_steps;  ///< control steps per episode; default: the suite task's
   int video_episodes = 0;        ///< the first K episodes go to on_video
   VideoCallback on_video;
+  /// The first K episodes are also written as demos (LIBERO layout, failures too) to
+  /// record_dir/<task>.hdf5, demo_<trial>, for `cavla replay` and `cavla train`.
+  int record_episodes = 0;
+  std::string record_dir;
+  /// Set: every episode runs through it (no recording), and `policy_name` names the policy in
+  /// the results in place of the factory's policy, which is then not made.
+  EpisodeRunner runner;
+  std::string policy_name;
   ProgressCallback on_progress;
 };
 
@@ -76,6 +90,7 @@ struct EvalResult {
   std::string suite, policy;
   std::uint64_t seed = 0;
   std::vector<TaskResult> tasks;
+  std::vector<std::string> recordings;  ///< the files of EvalOptions::record_episodes
   double wall_s = 0.0;
   int episodes() const;
 };

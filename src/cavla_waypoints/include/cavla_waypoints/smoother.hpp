@@ -24,8 +24,9 @@
 /// to a reference orientation (by default the current one), so that no rotation crosses the
 /// branch cut at pi. Cartesian limits bound each axis by limit / sqrt(3), which bounds the norm.
 ///
-/// When the limits cannot be met on the policy's timing, time is stretched (x1.25, 1.5, 2, 3, 4)
-/// and the result is SlowedDown with the factor reported. Gripper events keep their (scaled)
+/// When the limits cannot be met on the policy's timing, time is stretched (x1.25, 1.5, 2, 3, 4,
+/// then by x1.5 up to max_time_scale; attempts below the stretch that the unconstrained solution
+/// needs are skipped) and the result is SlowedDown with the factor reported. Gripper events keep their (scaled)
 /// times: the gripper command at t is that of the last waypoint at or before t.
 
 #include <Eigen/Core>
@@ -74,7 +75,14 @@ struct SmoothingOptions {
   // Solver.
   int max_iterations = 200;
   double tolerance = 1e-6;
+  /// Ipopt's monotone barrier from mu = 1e-3 instead of its adaptive one: fewer, steadier
+  /// iterations on the loop's quadratic problems (joint targets, warm start); `cavla bench
+  /// pipeline` measured smoothing p99 20 ms against 27 ms. Slightly slower on replays.
+  bool monotone_barrier = false;
   double max_time_scale = 4.0;  ///< largest stretch tried before Infeasible
+  /// Wall time for the whole request, every attempt included (s); none: no limit. Over it the
+  /// result is Failed ("over the time budget"): a loop that replans every period cannot wait.
+  std::optional<double> time_budget_s;
   // Acceptance: a solution farther than this from any waypoint is slowed down, then refused.
   // A replayed demonstration is met within the defaults; a closed loop that replans every step
   // can accept more, since the next chunk corrects it.

@@ -1,0 +1,287 @@
+#!/usr/bin/env bash
+# The paper's evaluation reproduced on the bench; writes docs/results.md and docs/results.json.
+# Never edit those two by hand: every number in them comes from the runs below.
+#
+# Protocol (the paper's real-robot one, on tabletop10): 5 objects x 2 areas, each split 7 seen /
+# 3 unseen single tasks plus the similar compounds of its seen motions; 50 expert demos per seen
+# task; N closed-loop trials per task. Per split, five models are trained on the same demos:
+#   full      3D-CAVLA (configs/train/default.yaml: CoT, depth tokens, TA-ROI)
+#   baseline  OpenVLA-OFT-like: the same backbone on RGB + instruction + proprio (--ablate cot,depth,roi)
+#   no_cot    --ablate cot      no_depth  --ablate depth      no_roi  --ablate roi
+# Also: libero_object success of full and baseline (trained on the bench's libero_object
+# demos), convergence (the first validation step at which val L1 <= --l1-threshold, and at
+# which the validation position error <= --position-threshold-cm, full against no_roi) and the
+# policy rate of the whole loop (cavla bench pipeline).
+#
+# Seeds: demos 1001 (as train_default.sh), training seed in the config, evaluation episodes 3000.
+# None of them is tuned on; demo.sh's episodes use 2000.
+#
+# Everything is resumable: a model whose checkpoint exists is not trained again, an evaluation
+# whose results.json exists is not run again (delete runs/evaluate/... to redo one). Split 0's
+# full model is the bundled default (test_data/models/default, from train_default.sh) unless
+# --steps is given.
+#
+# Expected time on this 2-core machine, per split at the full protocol: demos 15 min (once for
+# all splits' tasks: 30 min), 5 trainings x 35 min, and 5 models x 19 tasks x 10 trials of
+# closed-loop episodes at 15 to 45 s each: about 3 h of training and 8 h of evaluation. The
+# options below scale it down; docs/results.md states the protocol that produced it.
+#
+#   ./scripts/evaluate.sh [--splits N] [--trials N] [--models LIST] [--steps N] [--demos N]
+#                         [--tasks-per-split N] [--libero-trials N] [--l1-threshold X]
+#     --splits N          how many of the 5 splits, from split0 (default 5)
+#     --trials N          closed-loop trials per task (default 10)
+#     --models LIST       comma-separated among full,baseline,no_cot,no_depth,no_roi (default all)
+#     --steps N           optimizer steps per training (default: the config's)
+#     --demos N           demos per seen task (default 50)
+#     --max-steps N       step budget per episode (default: the suite's, 500 single / 900 compound)
+#     --libero-trials N   libero_object trials per task, 0 to skip (default 10)
+#     --l1-threshold X    the convergence threshold on validation L1 (default 0.1)
+#     --position-threshold-cm X   and on the validation position error (default 2.0)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+splits=5 trials=10 models=full,baseline,no_cot,no_depth,no_roi steps="" demos=50 libero_trials=10
+threshold=0.1 pos_threshold=2.0 max_steps=""
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --splits) splits=$2; shift ;;
+    --trials) trials=$2; shift ;;
+    --models) models=$2; shift ;;
+    --steps) steps=$2; shift ;;
+    --demos) demos=$2; shift ;;
+    --max-steps) max_steps=$2; shift ;;
+    --libero-trials) libero_trials=$2; shift ;;
+    --l1-threshold) threshold=$2; shift ;;
+    --position-threshold-cm) pos_threshold=$2; shift ;;
+    -h|--help) sed -n '2,40p' "$0"; exit 0 ;;
+    *) echo "evaluate.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
+  esac
+  shift
+done
+for m in ${models//,/ }; do
+  case "$m" in full|baseline|no_cot|no_depth|no_roi) ;; *) echo "evaluate.sh: unknown model '$m'" >&2; exit 2 ;; esac
+done
+[ "$splits" -ge 1 ] && [ "$splits" -le 5 ] || { echo "evaluate.sh: --splits must be 1..5" >&2; exit 2; }
+
+./scripts/build.sh >/dev/null
+cavla=install/cavla_pipeline/bin/cavla
+suite=configs/suites/tabletop10.yaml
+out=runs/evaluate
+mkdir -p "$out"
+start=$(date +%s)
+log() { printf '[evaluate %s] %s\n' "$(date +%H:%M:%S)" "$*"; }
+
+ablation() {
+  case "$1" in
+    full) echo "" ;; baseline) echo "--ablate cot,depth,roi" ;; no_cot) echo "--ablate cot" ;;
+    no_depth) echo "--ablate depth" ;; no_roi) echo "--ablate roi" ;;
+  esac
+}
+step_args=(); [ -n "$steps" ] && step_args=(--steps "$steps")
+budget_args=(); [ -n "$max_steps" ] && budget_args=(--max-steps "$max_steps")
+
+# Demos per single task, shared by every split (a task's demo seeds do not depend on the split).
+demo_dir=$out/demos_$demos
+tasks_needed=$(/usr/bin/python3 - "$suite" "$splits" <<'PY'
+import sys, yaml
+s = yaml.safe_load(open(sys.argv[1]))
+print(" ".join(sorted({t for sp in s["splits"][: int(sys.argv[2])] for t in sp["seen"]})))
+PY
+)
+mkdir -p "$demo_dir"
+for task in $tasks_needed; do
+  if [ -f "$demo_dir/$task.hdf5" ]; then continue; fi
+  if [ "$demos" = 50 ] && [ -f "runs/train_default/demos/part0/$task.hdf5" ]; then
+    ln -sf "$(realpath runs/train_default/demos/part0/$task.hdf5)" "$demo_dir/$task.hdf5"; continue
+  fi
+  if [ "$demos" = 50 ] && [ -f "runs/train_default/demos/part1/$task.hdf5" ]; then
+    ln -sf "$(realpath runs/train_default/demos/part1/$task.hdf5)" "$demo_dir/$task.hdf5"; continue
+  fi
+  log "demos: $task x $demos"
+  "$cavla" sim generate --suite "$suite" --episodes-per-task "$demos" --seed 1001 --tasks "$task" \
+    --out "$demo_dir/gen_$task" >/dev/null
+  mv "$demo_dir/gen_$task/$task.hdf5" "$demo_dir/$task.hdf5"
+  rm -rf "$demo_dir/gen_$task"
+done
+
+for ((s = 0; s < splits; s++)); do
+  seen=$(/usr/bin/python3 -c "import yaml,sys; print(' '.join(yaml.safe_load(open('$suite'))['splits'][$s]['seen']))")
+  files=(); for t in $seen; do files+=("$demo_dir/$t.hdf5"); done
+  for m in ${models//,/ }; do
+    dir=$out/split$s/$m
+    ckpt=$dir/model/checkpoint
+    if [ "$m" = full ] && [ "$s" = 0 ] && [ -z "$steps" ] && [ "$demos" = 50 ]; then
+      ckpt=test_data/models/default  # the same demos, config and seed: train_default.sh made it
+    elif [ ! -f "$ckpt/weights.pt" ]; then
+      log "split$s $m: training on ${#files[@]} tasks"
+      # shellcheck disable=SC2046
+      "$cavla" train --config configs/train/default.yaml --data "${files[@]}" --out "$dir/model" \
+        $(ablation "$m") "${step_args[@]}" >/dev/null
+    fi
+    mkdir -p "$dir"
+    echo "$ckpt" > "$dir/checkpoint.txt"
+    if [ ! -f "$dir/eval/results.json" ]; then
+      log "split$s $m: evaluating $trials trials per task"
+      "$cavla" sim eval --policy "$ckpt" --suite "$suite" --split all --split-index "$s" --trials "$trials" \
+        --seed 3000 "${budget_args[@]}" --out "$dir/eval" >/dev/null
+    fi
+  done
+done
+
+# LIBERO-Object: full and baseline, trained on the bench's libero_object demos.
+if [ "$libero_trials" -gt 0 ]; then
+  lsuite=configs/suites/libero_object.yaml
+  ldemos=$out/libero_object/demos_$demos
+  if [ ! -f "$ldemos/generate.json" ]; then
+    log "libero_object: demos x $demos per task"
+    "$cavla" sim generate --suite "$lsuite" --episodes-per-task "$demos" --seed 1001 --out "$ldemos" >/dev/null
+  fi
+  for m in full baseline; do
+    case ",$models," in *",$m,"*) ;; *) continue ;; esac
+    dir=$out/libero_object/$m
+    if [ ! -f "$dir/model/checkpoint/weights.pt" ]; then
+      log "libero_object $m: training"
+      # shellcheck disable=SC2046
+      "$cavla" train --config configs/train/default.yaml --suite "$lsuite" --data "$ldemos" --out "$dir/model" \
+        $(ablation "$m") "${step_args[@]}" >/dev/null
+    fi
+    echo "$dir/model/checkpoint" > "$dir/checkpoint.txt"
+    if [ ! -f "$dir/eval/results.json" ]; then
+      log "libero_object $m: evaluating"
+      "$cavla" sim eval --policy "$dir/model/checkpoint" --suite "$lsuite" --split all --trials "$libero_trials" \
+        --seed 3000 "${budget_args[@]}" --out "$dir/eval" >/dev/null
+    fi
+  done
+fi
+
+# The rate of the whole loop (frames in to trajectory published), with the full model.
+if [ ! -f "$out/pipeline.json" ]; then
+  log "policy rate: cavla bench pipeline"
+  "$cavla" bench pipeline --checkpoint test_data/models/default --steps 150 --out "$out/pipeline.json" >/dev/null
+fi
+
+log "writing docs/results.md and docs/results.json"
+/usr/bin/python3 - "$out" "$splits" "$trials" "$models" "${steps:-config}" "$demos" "$libero_trials" "$threshold" "$pos_threshold" \
+  "$(( $(date +%s) - start ))" <<'PY'
+import csv, json, math, os, sys
+out, splits, trials, models, steps, demos, libero_trials, threshold, pos_threshold, wall = sys.argv[1:]
+pos_threshold = float(pos_threshold)
+splits, trials, demos, libero_trials, threshold = int(splits), int(trials), int(demos), int(libero_trials), float(threshold)
+models = models.split(",")
+
+def wilson(k, n, z=1.959964):
+    if n == 0:
+        return [0.0, 1.0]
+    p = k / n
+    c = (p + z * z / (2 * n)) / (1 + z * z / n)
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return [max(0.0, c - h), min(1.0, c + h)]
+
+def load(path):
+    return json.load(open(path)) if os.path.exists(path) else None
+
+def convergence(metrics, column, limit):
+    if not os.path.exists(metrics):
+        return None
+    for row in csv.DictReader(open(metrics)):
+        if row[column] and float(row[column]) <= limit:
+            return int(row["step"])
+    return None
+
+def metrics_of(ckpt_file):
+    ckpt = open(ckpt_file).read().strip()
+    # a run's checkpoint/ sits beside its metrics.csv; the bundled default keeps it inside
+    for m in (os.path.join(os.path.dirname(ckpt), "metrics.csv"), os.path.join(ckpt, "metrics.csv")):
+        if os.path.exists(m):
+            return m
+    return ""
+
+table = {}
+for m in models:
+    agg = {c: [0, 0] for c in ("seen", "similar", "unseen")}
+    for s in range(splits):
+        r = load(f"{out}/split{s}/{m}/eval/results.json")
+        if not r:
+            continue
+        for c, v in r["splits"].items():
+            agg[c][0] += v["successes"]
+            agg[c][1] += v["trials"]
+    table[m] = {c: {"successes": k, "trials": n, "rate": k / n if n else None, "ci95": wilson(k, n)}
+                for c, (k, n) in agg.items()}
+
+libero = {}
+for m in ("full", "baseline"):
+    r = load(f"{out}/libero_object/{m}/eval/results.json")
+    if r:
+        k = sum(v["successes"] for v in r["splits"].values())
+        n = sum(v["trials"] for v in r["splits"].values())
+        libero[m] = {"successes": k, "trials": n, "rate": k / n if n else None, "ci95": wilson(k, n)}
+
+conv = {}
+for m in ("full", "no_roi"):
+    f = f"{out}/split0/{m}/checkpoint.txt"
+    if os.path.exists(f):
+        conv[m] = {"val_l1": convergence(metrics_of(f), "val_l1", threshold),
+                   "val_position_cm": convergence(metrics_of(f), "val_position_cm", pos_threshold)}
+
+pipe = load(f"{out}/pipeline.json")
+rate = None
+if pipe:
+    step = pipe["metrics"]["loop_step_ms"]
+    rate = {"loop_step_ms_p50": step["p50"], "loop_step_ms_p99": step["p99"],
+            "rate_hz_p50": 1000.0 / step["p50"], "rate_hz_p99": 1000.0 / step["p99"]}
+
+paper = {"diffusion_policy": [84.2, 46.0, 21.8], "openvla_oft": [88.6, 54.4, 30.2], "3d_cavla": [90.0, 60.0, 38.0]}
+protocol = {"suite": "tabletop10", "splits": splits, "trials_per_task": trials, "demos_per_task": demos,
+            "training_steps": steps, "evaluation_seed": 3000, "demo_seed": 1001, "libero_trials_per_task": libero_trials,
+            "l1_threshold": threshold, "position_threshold_cm": pos_threshold, "wall_s": int(wall)}
+result = {"protocol": protocol, "tabletop10": table, "paper": paper, "libero_object": libero,
+          "convergence_step": conv, "policy_rate": rate}
+json.dump(result, open("docs/results.json", "w"), indent=2)
+
+names = {"full": "3D-CAVLA (ours, full)", "baseline": "baseline (OFT-like: RGB + instruction + proprio)",
+         "no_cot": "without CoT", "no_depth": "without depth", "no_roi": "without TA-ROI"}
+def cell(v):
+    if not v or not v["trials"]:
+        return "not run"
+    lo, hi = v["ci95"]
+    return f'{100 * v["rate"]:.1f} ({100 * lo:.0f}-{100 * hi:.0f}) [{v["successes"]}/{v["trials"]}]'
+md = ["# Results on the bench", "",
+      "Written by `scripts/evaluate.sh`; do not edit. Success rates in %, with Wilson 95% intervals and",
+      "successes/trials. The paper's rows are its real-robot numbers, for comparison only.", "",
+      f"Protocol of this run: tabletop10, **{splits} of 5 splits**, {trials} closed-loop trials per task, "
+      f"{demos} demos per seen task, training steps: {steps}, evaluation seed 3000 (demos 1001). "
+      f"Wall time {int(wall) // 60} min.", "",
+      "| model | seen | similar | unseen |", "|---|---|---|---|"]
+for m in ("full", "baseline", "no_cot", "no_depth", "no_roi"):
+    md.append(f"| {names[m]} | " + " | ".join(cell(table.get(m, {}).get(c)) for c in ("seen", "similar", "unseen")) + " |")
+for k, label in (("diffusion_policy", "Diffusion Policy (paper)"), ("openvla_oft", "OpenVLA-OFT (paper)"),
+                 ("3d_cavla", "3D-CAVLA (paper)")):
+    md.append(f"| {label} | " + " | ".join(f"{x:.1f}" for x in paper[k]) + " |")
+md += ["", "## LIBERO-Object (bench)", ""]
+if libero:
+    md += ["| model | success |", "|---|---|"] + [f"| {names[m]} | {cell(v)} |" for m, v in libero.items()]
+else:
+    md.append("Not run (--libero-trials 0 or no model).")
+md += ["", "## Convergence", "",
+       f"The first validation step (every 250) at which validation L1 <= {threshold} and at which the validation "
+       f"position error <= {pos_threshold} cm, split0:", "",
+       "| model | val L1 | val position |", "|---|---|---|"]
+def reached(v):
+    return "not run" if v == "not run" else ("not reached" if v is None else str(v))
+for m in ("full", "no_roi"):
+    c = conv.get(m, {"val_l1": "not run", "val_position_cm": "not run"})
+    md.append(f"| {names[m]} | {reached(c['val_l1'])} | {reached(c['val_position_cm'])} |")
+for key in ("val_l1", "val_position_cm"):
+    a, b = conv.get("full", {}).get(key), conv.get("no_roi", {}).get(key)
+    if a and b:
+        md.append(f"\nSteps without / with TA-ROI ({key}): {b / a:.2f} (the paper reports about 3).")
+md += ["", "## Policy rate of the whole loop", ""]
+if rate:
+    md.append(f"`cavla bench pipeline` (frames in over DDS to trajectory published), the full model: step p50 "
+              f"{rate['loop_step_ms_p50']:.1f} ms ({rate['rate_hz_p50']:.1f} Hz), p99 {rate['loop_step_ms_p99']:.1f} ms "
+              f"({rate['rate_hz_p99']:.1f} Hz). The paper rolls out at 4.3 Hz on an A100.")
+open("docs/results.md", "w").write("\n".join(md) + "\n")
+print("\n".join(md))
+PY
+log "done in $(( $(date +%s) - start )) s"
