@@ -82,7 +82,7 @@ void add_pipeline_bench_verb(CLI::App& bench) {
     // Discovery of the camera readers: the first frames are published until one arrives.
     std::map<std::string, std::vector<double>> stage;
     std::vector<double> loop, iterations, scales;
-    int holds = 0;
+    int holds = 0, kept = 0;
     ProgressBar bar("bench pipeline", a->steps);
     const int warmup = 5;
     for (int i = 0; i < a->steps + warmup; ++i) {
@@ -135,6 +135,8 @@ void add_pipeline_bench_verb(CLI::App& bench) {
       const auto t_publish = clock::now();
       if (cmd.trajectory) {
         trajectories.publish(*cmd.trajectory);
+      } else if (cmd.keep_running) {
+        ++kept;
       } else {
         trajectories.publish_hold(setup.robot.joint_names());
         step.held();
@@ -159,6 +161,7 @@ void add_pipeline_bench_verb(CLI::App& bench) {
     nlohmann::json metrics;
     metrics["loop_step_ms"] = stats(loop);
     metrics["loop_step_ms"]["holds"] = holds;
+    metrics["loop_step_ms"]["kept_running"] = kept;
     metrics["loop_step_ms"]["checkpoint"] = a->checkpoint;
     for (const auto& [name, v] : stage) metrics["stage_" + name + "_ms"] = stats(v);
     metrics["smooth_iterations_count"] = stats(iterations);

@@ -147,7 +147,7 @@ void add_run_verb(CLI::App& app) {
     std::map<std::string, clock::time_point> last_new;
     std::map<std::string, long> held_for;
     std::map<std::string, std::vector<double>> stage_ms;
-    long steps = 0, sent = 0, holds = 0;
+    long steps = 0, sent = 0, holds = 0, kept = 0;
     double busy_until_s = 0.0;  // open loop: the running chunk's end
     auto next = start;
     while (!stop_running && (a->seconds <= 0.0 || since(start) < a->seconds)) {
@@ -223,6 +223,10 @@ void add_run_verb(CLI::App& app) {
           ++holds;
           ++held_for[to_string(s)];
         }
+      } else if (cmd.keep_running) {
+        line["status"] = "kept_running";  // the trajectory sent last goes on; not a hold
+        line["reason"] = cmd.refusal;
+        ++kept;
       } else {
         hold("refused: " + cmd.refusal);
       }
@@ -253,6 +257,7 @@ void add_run_verb(CLI::App& app) {
     std::cout << nlohmann::json{{"steps", steps},
                                 {"sent", sent},
                                 {"holds", holds},
+                                {"kept_running", kept},
                                 {"holds_by_reason", held_for},
                                 {"final", to_string(final_hold)},
                                 {"log", c.log},

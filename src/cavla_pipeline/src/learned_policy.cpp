@@ -116,19 +116,15 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
   request.chunk = out.chunk;
   // Inverse kinematics first, chained from the start: tracking joint targets makes the problem
   // quadratic, which Ipopt solves in a few iterations instead of tens through forward
-  // kinematics. A waypoint out of reach falls back to tracking the poses themselves.
+  // kinematics. A pose IK cannot reach exactly (a joint limit, out of reach) keeps IK's nearest
+  // configuration: the acceptance check below measures the poses the trajectory really meets.
   {
     IkOptions ik;
     ik.restarts = 0;  // a restart could jump to another redundancy branch
     Eigen::VectorXd seed = request.current.position;
     for (const Waypoint& w : out.chunk.waypoints) {
-      const IkResult r = m.robot.inverse_kinematics(w.X_BE, seed, ik);
-      if (r.status != IkStatus::kSolved) {
-        request.joint_targets.clear();
-        break;
-      }
-      request.joint_targets.push_back(r.q);
-      seed = r.q;
+      seed = m.robot.inverse_kinematics(w.X_BE, seed, ik).q;
+      request.joint_targets.push_back(seed);
     }
   }
   // A chunk that starts far from the arm (after a hold, or when the policy jumps ahead) is
@@ -146,8 +142,15 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
   out.time_scale = r.time_scale;
   out.solver_iterations = r.iterations;
   if (!r.ok()) {
-    m.last.reset();  // the controller stops at the end of what it has: start afresh
     out.refusal = "smoothing: " + r.message;
+    // Late is not wrong: the running trajectory was validated when it was sent.
+    const double into_s = in.robot.stamp_s - m.last_stamp_s;
+    if (r.status == SmoothingStatus::kTimedOut && m.last &&
+        into_s + out.chunk.period_s < m.last->trajectory.duration_s()) {
+      out.keep_running = true;
+      return out;
+    }
+    m.last.reset();  // the controller stops at the end of what it has: start afresh
     return out;
   }
   // The last gate: limits, and continuity with the state the trajectory starts from.

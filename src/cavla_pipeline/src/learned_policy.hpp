@@ -31,9 +31,12 @@ struct StepCommand {
   ActionChunk chunk;                     ///< the policy's K waypoints
   std::optional<Trajectory> trajectory;  ///< none: hold, for the reason in `refusal`
   std::string refusal;                   ///< why there is no trajectory (smoothing or validation)
-  double gripper_width_m = 0.0;          ///< from the chunk's first waypoint
-  double time_scale = 1.0;               ///< > 1 when the smoother slowed the chunk down
-  int solver_iterations = 0;             ///< Ipopt's, over every attempt
+  /// No trajectory, but the one sent last goes on: smoothing ran out of its time budget while
+  /// that one (validated when it was sent) still covers more than a period. Not a hold.
+  bool keep_running = false;
+  double gripper_width_m = 0.0;  ///< from the chunk's first waypoint
+  double time_scale = 1.0;       ///< > 1 when the smoother slowed the chunk down
+  int solver_iterations = 0;     ///< Ipopt's, over every attempt
   StageTimes times;
 };
 
@@ -48,7 +51,8 @@ class PolicyStep {
   /// `smooth` = false stops after the policy (open-loop prediction needs no trajectory).
   /// Each trajectory starts from the previous one's state at the input's stamp (continuous
   /// velocity and acceleration, warm-started), or from the measured state after a hold, a
-  /// refusal, or when the arm is more than 0.02 rad from where that trajectory says.
+  /// refusal, or when the arm is more than 0.02 rad from where that trajectory says. A step
+  /// whose smoothing times out keeps the running trajectory when it lasts another period.
   StepCommand step(const PolicyInput& input, bool smooth = true);
   /// The caller held instead of sending the last trajectory: the next starts from the measured state.
   void held();

@@ -439,6 +439,8 @@ const char* to_string(SmoothingStatus s) {
       return "infeasible";
     case SmoothingStatus::kFailed:
       return "failed";
+    case SmoothingStatus::kTimedOut:
+      return "timed_out";
   }
   return "unknown";
 }
@@ -627,12 +629,13 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
   // Ipopt's own max_cpu_time counts process CPU time across solves; a wall-clock deadline
   // checked at every iteration is what a loop's period needs.
   std::optional<clock::time_point> deadline;
+  bool timed_out = false;
   if (o.time_budget_s)
     deadline = t0 + std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(*o.time_budget_s));
   for (double scale : scales) {
     if (scale > o.max_time_scale + 1e-12) break;
     if (o.time_budget_s && budget_left_s() <= 0.0) {
-      failure = "over the time budget of " + std::to_string(*o.time_budget_s * 1e3) + " ms";
+      timed_out = true;
       break;
     }
     if (scale < needed_scale * 0.999 && scale != scales.back()) continue;
@@ -743,7 +746,7 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
     }
     if (status != Ipopt::Solve_Succeeded && status != Ipopt::Solved_To_Acceptable_Level) {
       if (status == Ipopt::User_Requested_Stop) {
-        failure = "over the time budget of " + std::to_string(*o.time_budget_s * 1e3) + " ms";
+        timed_out = true;
         break;  // no time left for another attempt
       }
       failure = status == Ipopt::Maximum_Iterations_Exceeded
@@ -840,7 +843,14 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
     }
     break;
   }
-  if (!result.ok()) {
+  if (timed_out) {
+    result.status = SmoothingStatus::kTimedOut;
+    std::ostringstream m;
+    m << "over the time budget of " << *o.time_budget_s * 1e3 << " ms";
+    if (!last_reason.empty()) m << " (before that: " << last_reason << ")";
+    result.message = m.str();
+    result.trajectory.samples.clear();
+  } else if (!result.ok()) {
     result.status = last_reason.empty() ? SmoothingStatus::kFailed : SmoothingStatus::kInfeasible;
     result.message = last_reason.empty() ? failure : last_reason;
   }

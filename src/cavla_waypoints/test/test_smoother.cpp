@@ -130,10 +130,11 @@ TEST(WaypointSmoother, StretchesPastFourWhenAllowedAndStopsAtItsTimeBudget) {
   EXPECT_LE(x20.time_scale, 20.0);
   EXPECT_LE(x20.max_position_error_m, 0.002);
   EXPECT_TRUE(cavla::validate_trajectory(x20.trajectory, panda().limits(), joint_start(req.current)).valid);
-  // A budget already spent by the set-up: Failed, saying why, with no trajectory.
+  // A budget already spent by the set-up: TimedOut, saying why, with no trajectory.
   req.options.time_budget_s = 1e-9;
   const auto late = smoother().smooth(req);
-  EXPECT_EQ(late.status, SmoothingStatus::kFailed);
+  EXPECT_EQ(late.status, SmoothingStatus::kTimedOut);
+  EXPECT_STREQ(cavla::to_string(late.status), "timed_out");
   EXPECT_NE(late.message.find("time budget"), std::string::npos) << late.message;
   EXPECT_TRUE(late.trajectory.samples.empty());
 }

@@ -52,6 +52,7 @@ enum class SmoothingStatus {
   kSlowedDown,  ///< within limits after stretching time by `time_scale`
   kInfeasible,  ///< no timing up to the largest stretch meets the limits; `message` says why
   kFailed,      ///< the solver failed (numerical trouble, iteration limit); `message` says why
+  kTimedOut,    ///< SmoothingOptions::time_budget_s ran out before an acceptable solution
 };
 const char* to_string(SmoothingStatus s);
 
@@ -81,7 +82,7 @@ struct SmoothingOptions {
   bool monotone_barrier = false;
   double max_time_scale = 4.0;  ///< largest stretch tried before Infeasible
   /// Wall time for the whole request, every attempt included (s); none: no limit. Over it the
-  /// result is Failed ("over the time budget"): a loop that replans every period cannot wait.
+  /// result is TimedOut: a loop that replans every period cannot wait.
   std::optional<double> time_budget_s;
   // Acceptance: a solution farther than this from any waypoint is slowed down, then refused.
   // A replayed demonstration is met within the defaults; a closed loop that replans every step
