@@ -35,13 +35,15 @@
 #     --demos N           demos per seen task (default 50)
 #     --max-steps N       step budget per episode (default: the suite's, 500 single / 900 compound)
 #     --libero-trials N   libero_object trials per task, 0 to skip (default 10)
+#     --out DIR           the runs (default runs/evaluate)
+#     --results DIR       where results.md / results.json go (default docs; only then the README's table)
 #     --l1-threshold X    the convergence threshold on validation L1 (default 0.1)
 #     --position-threshold-cm X   and on the validation position error (default 2.0)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 splits=5 trials=10 models=full,baseline,no_cot,no_depth,no_roi steps="" demos=50 libero_trials=10
-threshold=0.1 pos_threshold=2.0 max_steps=""
+threshold=0.1 pos_threshold=2.0 max_steps="" out=runs/evaluate results=docs
 while [ $# -gt 0 ]; do
   case "$1" in
     --splits) splits=$2; shift ;;
@@ -52,6 +54,8 @@ while [ $# -gt 0 ]; do
     --max-steps) max_steps=$2; shift ;;
     --libero-trials) libero_trials=$2; shift ;;
     --l1-threshold) threshold=$2; shift ;;
+    --out) out=$2; shift ;;
+    --results) results=$2; shift ;;
     --position-threshold-cm) pos_threshold=$2; shift ;;
     -h|--help) sed -n '2,40p' "$0"; exit 0 ;;
     *) echo "evaluate.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
@@ -66,8 +70,7 @@ done
 ./scripts/build.sh >/dev/null
 cavla=install/cavla_pipeline/bin/cavla
 suite=configs/suites/tabletop10.yaml
-out=runs/evaluate
-mkdir -p "$out"
+mkdir -p "$out" "$results"
 start=$(date +%s)
 log() { printf '[evaluate %s] %s\n' "$(date +%H:%M:%S)" "$*"; }
 
@@ -106,6 +109,8 @@ done
 
 for ((s = 0; s < splits; s++)); do
   seen=$(/usr/bin/python3 -c "import yaml,sys; print(' '.join(yaml.safe_load(open('$suite'))['splits'][$s]['seen']))")
+  # The split's own tasks: seen, similar and unseen (--split all would add the other compounds).
+  split_tasks=$(/usr/bin/python3 -c "import yaml; s=yaml.safe_load(open('$suite'))['splits'][$s]; print(','.join(s['seen']+s['similar']+s['unseen']))")
   files=(); for t in $seen; do files+=("$demo_dir/$t.hdf5"); done
   for m in ${models//,/ }; do
     dir=$out/split$s/$m
@@ -122,8 +127,8 @@ for ((s = 0; s < splits; s++)); do
     echo "$ckpt" > "$dir/checkpoint.txt"
     if [ ! -f "$dir/eval/results.json" ]; then
       log "split$s $m: evaluating $trials trials per task"
-      "$cavla" sim eval --policy "$ckpt" --suite "$suite" --split all --split-index "$s" --trials "$trials" \
-        --seed 3000 "${budget_args[@]}" --out "$dir/eval" >/dev/null
+      "$cavla" sim eval --policy "$ckpt" --suite "$suite" --split all --split-index "$s" --tasks "$split_tasks" \
+        --trials "$trials" --seed 3000 "${budget_args[@]}" --out "$dir/eval" >/dev/null
     fi
   done
 done
@@ -160,11 +165,11 @@ if [ ! -f "$out/pipeline.json" ]; then
   "$cavla" bench pipeline --checkpoint test_data/models/default --steps 150 --out "$out/pipeline.json" >/dev/null
 fi
 
-log "writing docs/results.md and docs/results.json"
-/usr/bin/python3 - "$out" "$splits" "$trials" "$models" "${steps:-config}" "$demos" "$libero_trials" "$threshold" "$pos_threshold" \
+log "writing $results/results.md and $results/results.json"
+/usr/bin/python3 - "$results" "$out" "$splits" "$trials" "$models" "${steps:-config}" "$demos" "$libero_trials" "$threshold" "$pos_threshold" \
   "$(( $(date +%s) - start ))" <<'PY'
 import csv, json, math, os, sys
-out, splits, trials, models, steps, demos, libero_trials, threshold, pos_threshold, wall = sys.argv[1:]
+results, out, splits, trials, models, steps, demos, libero_trials, threshold, pos_threshold, wall = sys.argv[1:]
 pos_threshold = float(pos_threshold)
 splits, trials, demos, libero_trials, threshold = int(splits), int(trials), int(demos), int(libero_trials), float(threshold)
 models = models.split(",")
@@ -237,7 +242,7 @@ protocol = {"suite": "tabletop10", "splits": splits, "trials_per_task": trials, 
             "l1_threshold": threshold, "position_threshold_cm": pos_threshold, "wall_s": int(wall)}
 result = {"protocol": protocol, "tabletop10": table, "paper": paper, "libero_object": libero,
           "convergence_step": conv, "policy_rate": rate}
-json.dump(result, open("docs/results.json", "w"), indent=2)
+json.dump(result, open(f"{results}/results.json", "w"), indent=2)
 
 names = {"full": "3D-CAVLA (ours, full)", "baseline": "baseline (OFT-like: RGB + instruction + proprio)",
          "no_cot": "without CoT", "no_depth": "without depth", "no_roi": "without TA-ROI"}
@@ -281,7 +286,16 @@ if rate:
     md.append(f"`cavla bench pipeline` (frames in over DDS to trajectory published), the full model: step p50 "
               f"{rate['loop_step_ms_p50']:.1f} ms ({rate['rate_hz_p50']:.1f} Hz), p99 {rate['loop_step_ms_p99']:.1f} ms "
               f"({rate['rate_hz_p99']:.1f} Hz). The paper rolls out at 4.3 Hz on an A100.")
-open("docs/results.md", "w").write("\n".join(md) + "\n")
+open(f"{results}/results.md", "w").write("\n".join(md) + "\n")
+# The README's headline table: the same rows, between its markers.
+head = md[md.index("| model | seen | similar | unseen |"):]
+head = head[: head.index("") if "" in head else len(head)]
+start, end = "<!-- results:start (scripts/evaluate.sh) -->", "<!-- results:end -->"
+readme = open("README.md").read()
+if os.path.realpath(results) == os.path.realpath("docs") and start in readme and end in readme:
+    block = "\n".join([start, "", md[4], ""] + head + ["", end])
+    readme = readme[: readme.index(start)] + block + readme[readme.index(end) + len(end):]
+    open("README.md", "w").write(readme)
 print("\n".join(md))
 PY
 log "done in $(( $(date +%s) - start )) s"
