@@ -256,7 +256,7 @@ md = ["# Results on the bench", "",
       "successes/trials. The paper's rows are its real-robot numbers, for comparison only.", "",
       f"Protocol of this run: tabletop10, **{splits} of 5 splits**, {trials} closed-loop trials per task, "
       f"{demos} demos per seen task, training steps: {steps}, evaluation seed 3000 (demos 1001). "
-      f"Wall time {int(wall) // 60} min.", "",
+      f"This invocation took {int(wall) // 60} min (a resumed run reuses the trainings and evaluations it finds).", "",
       "| model | seen | similar | unseen |", "|---|---|---|---|"]
 for m in ("full", "baseline", "no_cot", "no_depth", "no_roi"):
     md.append(f"| {names[m]} | " + " | ".join(cell(table.get(m, {}).get(c)) for c in ("seen", "similar", "unseen")) + " |")
@@ -293,7 +293,8 @@ head = head[: head.index("") if "" in head else len(head)]
 start, end = "<!-- results:start (scripts/evaluate.sh) -->", "<!-- results:end -->"
 readme = open("README.md").read()
 if os.path.realpath(results) == os.path.realpath("docs") and start in readme and end in readme:
-    block = "\n".join([start, "", md[4], ""] + head + ["", end])
+    protocol_line = next(line for line in md if line.startswith("Protocol"))
+    block = "\n".join([start, "", protocol_line, ""] + head + ["", end])
     readme = readme[: readme.index(start)] + block + readme[readme.index(end) + len(end):]
     open("README.md", "w").write(readme)
 print("\n".join(md))
