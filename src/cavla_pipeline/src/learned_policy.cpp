@@ -22,7 +22,7 @@ constexpr double kLoopWaypointErrorM = 0.05;
 constexpr double kLoopWaypointErrorRad = 0.35;
 /// The largest slow-down of a chunk the loop accepts (the smoother's default is 4).
 constexpr double kLoopMaxTimeScale = 20.0;
-/// Smoothing's share of the 50 ms step (s): a chunk that Ipopt cannot settle by then is refused.
+/// Smoothing's share of the 50 ms step (s): past it the running trajectory goes on, or the arm holds.
 constexpr double kLoopSmoothingBudgetS = 0.025;
 
 double ms_since(std::chrono::steady_clock::time_point t0) {

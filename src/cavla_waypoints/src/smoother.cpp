@@ -624,17 +624,16 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
   // velocity scales with 1/s, acceleration with 1/s^2, jerk with 1/s^3. Attempts below it are
   // skipped, and a need beyond max_time_scale is refused at once.
   double needed_scale = 1.0;
-  using clock = std::chrono::steady_clock;
-  auto budget_left_s = [&] { return *o.time_budget_s - std::chrono::duration<double>(clock::now() - t0).count(); };
   // Ipopt's own max_cpu_time counts process CPU time across solves; a wall-clock deadline
   // checked at every iteration is what a loop's period needs.
+  using clock = std::chrono::steady_clock;
   std::optional<clock::time_point> deadline;
   bool timed_out = false;
   if (o.time_budget_s)
     deadline = t0 + std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(*o.time_budget_s));
   for (double scale : scales) {
     if (scale > o.max_time_scale + 1e-12) break;
-    if (o.time_budget_s && budget_left_s() <= 0.0) {
+    if (deadline && clock::now() >= *deadline) {
       timed_out = true;
       break;
     }
@@ -698,15 +697,15 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
     Eigen::MatrixXd solution;
     for (int pass = 0;; ++pass) {
       Ipopt::SmartPtr<SplineNlp>& nlp = impl_->last_nlp;
-      if (IsValid(nlp) && nlp->same_structure(pb, rows, bounds)) {
+      const bool reuse = IsValid(nlp) && nlp->same_structure(pb, rows, bounds);
+      if (reuse) {
         nlp->reset(pb, x0);
-        nlp->set_deadline(deadline);
-        status = app->ReOptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(GetRawPtr(nlp)));
       } else {
         nlp = new SplineNlp(pb, rows, bounds, x0);
-        nlp->set_deadline(deadline);
-        status = app->OptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(GetRawPtr(nlp)));
       }
+      nlp->set_deadline(deadline);
+      const Ipopt::SmartPtr<Ipopt::TNLP> tnlp(GetRawPtr(nlp));
+      status = reuse ? app->ReOptimizeTNLP(tnlp) : app->OptimizeTNLP(tnlp);
       if (IsValid(app->Statistics())) result.iterations += app->Statistics()->IterationCount();
       if (status != Ipopt::Solve_Succeeded && status != Ipopt::Solved_To_Acceptable_Level) break;
       solution = nlp->solution();
