@@ -229,7 +229,14 @@ torch::Tensor CavlaNetImpl::forward_encoded(const PolicyBatch& batch, const torc
   const std::int64_t text_begin = std::accumulate(tokens.begin(), tokens.end(), std::int64_t{0},
                                                   [](std::int64_t n, const torch::Tensor& t) { return n + t.size(1); });
   tokens.push_back(text_tokens);
-  tokens.push_back(proprio_->forward(batch.proprio).unsqueeze(1) + type_[kProprio]);
+  torch::Tensor proprio = batch.proprio;
+  if (!o.proprio_pose) {
+    // Only the gripper width reaches the network (the index of encode_proprio's layout).
+    torch::Tensor keep = torch::zeros({kProprioDims}, proprio.options());
+    keep[kProprioGripperIndex] = 1.0;
+    proprio = proprio * keep;
+  }
+  tokens.push_back(proprio_->forward(proprio).unsqueeze(1) + type_[kProprio]);
   if (o.use_depth) {
     const auto cams = static_cast<std::int64_t>(o.cameras.size());
     for (std::int64_t i = 0; i < cams; ++i) {

@@ -22,6 +22,7 @@ nlohmann::json ModelOptions::to_json() const {
           {"max_text_tokens", max_text_tokens},
           {"chunk", chunk},
           {"relative_actions", relative_actions},
+          {"proprio_pose", proprio_pose},
           {"cameras", cameras},
           {"static_camera", static_camera},
           {"image_size", image_size},
@@ -46,6 +47,7 @@ ModelOptions ModelOptions::from_json(const nlohmann::json& j) {
     o.max_text_tokens = j.at("max_text_tokens");
     o.chunk = j.at("chunk");
     o.relative_actions = j.value("relative_actions", false);  // absent before it existed: absolute
+    o.proprio_pose = j.value("proprio_pose", true);           // absent before it existed: read
     o.cameras = j.at("cameras").get<std::vector<std::string>>();
     o.static_camera = j.at("static_camera");
     o.image_size = j.at("image_size");
@@ -129,6 +131,7 @@ PolicyConfig PolicyConfig::load(const std::string& path) {
     o.use_depth = m.get<bool>("use_depth", o.use_depth);
     o.use_roi = m.get<bool>("use_roi", o.use_roi);
     o.relative_actions = m.get<bool>("relative_actions", o.relative_actions);
+    o.proprio_pose = m.get<bool>("proprio_pose", o.proprio_pose);
     try {
       o.validate();
     } catch (const CoreError& e) {
@@ -155,6 +158,7 @@ PolicyConfig PolicyConfig::load(const std::string& path) {
     o.brightness = t.get_in<double>("brightness", 0.0, 1.0, o.brightness);
     o.contrast = t.get_in<double>("contrast", 0.0, 1.0, o.contrast);
     o.saturation = t.get_in<double>("saturation", 0.0, 1.0, o.saturation);
+    o.proprio_noise = t.get_in<double>("proprio_noise", 0.0, 10.0, o.proprio_noise);
   }
   if (root.has("cot")) make_narrator(root.child("cot"));  // checks the block now, not mid-training
   root.finish();
@@ -290,7 +294,7 @@ Eigen::Matrix<float, kProprioDims, 1> encode_proprio(const Eigen::Isometry3d& X_
   if (q.size() != 7) throw CoreError("proprioception: q has " + std::to_string(q.size()) + " joints, expected 7");
   Eigen::Matrix<float, kProprioDims, 1> p;
   p.head<9>() = encode_waypoint(X_BE, 0.0).head<9>();
-  p(9) = static_cast<float>(gripper_width_m);
+  p(kProprioGripperIndex) = static_cast<float>(gripper_width_m);
   p.tail<7>() = q.cast<float>();
   for (int i = 0; i < kProprioDims; ++i) {
     if (!std::isfinite(p(i))) {

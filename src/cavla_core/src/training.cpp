@@ -135,7 +135,13 @@ struct Trainer::Impl {
     const int G = o.static_grid;
     for (const int i : idx) {
       const Sample& s = samples[static_cast<std::size_t>(i)];
-      const Eigen::VectorXf p = proprio.normalize(s.proprio);
+      Eigen::VectorXf p = proprio.normalize(s.proprio);
+      if (augment && t.proprio_noise > 0.0) {
+        std::normal_distribution<float> noise(0.0f, static_cast<float>(t.proprio_noise));
+        for (int d = 0; d < kProprioDims; ++d) {
+          if (d != kProprioGripperIndex) p(d) += noise(rng);
+        }
+      }
       proprio_v.insert(proprio_v.end(), p.data(), p.data() + p.size());
       for (int k = 0; k < o.chunk; ++k) {
         const Eigen::VectorXf a = actions.normalize(s.target.row(k).transpose());

@@ -124,6 +124,30 @@ TEST(CavlaNet, AFullMaskEqualsNoRoiAndAnEmptyMaskIsNoRoi) {
   EXPECT_TRUE(torch::allclose(mixed[1], pooled[1], 1e-6, 1e-6));
 }
 
+TEST(CavlaNet, WithoutProprioPoseReadsTheGripperWidthAndNothingElseOfTheRobotState) {
+  torch::manual_seed(2);
+  cavla::ModelOptions o = tiny();
+  o.proprio_pose = false;
+  cavla::CavlaNet net(o, 20);
+  net->eval();
+  torch::NoGradGuard no_grad;
+  cavla::PolicyBatch b = random_batch(o, 2);
+  const torch::Tensor before = net->forward(b);
+  // Another pose and other joints: the same chunk.
+  const torch::Tensor width = b.proprio.select(1, cavla::kProprioGripperIndex).clone();
+  b.proprio = torch::randn({2, cavla::kProprioDims});
+  b.proprio.select(1, cavla::kProprioGripperIndex) = width;
+  EXPECT_TRUE(torch::allclose(net->forward(b), before, 1e-6, 1e-6));
+  // Another gripper width: another chunk.
+  b.proprio.select(1, cavla::kProprioGripperIndex) = width + 1.0;
+  EXPECT_FALSE(torch::allclose(net->forward(b), before, 1e-4, 1e-4));
+  // The option is part of the checkpoint's shape; checkpoints from before it read the pose.
+  EXPECT_FALSE(cavla::ModelOptions::from_json(o.to_json()).proprio_pose);
+  nlohmann::json old = o.to_json();
+  old.erase("proprio_pose");
+  EXPECT_TRUE(cavla::ModelOptions::from_json(old).proprio_pose);
+}
+
 TEST(Lora, TrainsOnlyTheAdaptersKeepsTheBaseBitIdenticalAndMergesWithin1e5) {
   torch::manual_seed(2);
   const cavla::ModelOptions o = tiny();
@@ -190,6 +214,7 @@ TEST(Trainer, IsDeterministicForASeedAndDisablesRoiForItsShareOfSamples) {
     cavla::PolicyConfig c = tiny_config(150);
     c.training.shift_px = 2;
     c.training.brightness = 0.1;
+    c.training.proprio_noise = 0.1;  // every augmentation draws from the seeded generator
     cavla::Trainer trainer(c, out);
     cavla::Decomposer narrator;
     const cavla::RoiSource roi = [&](const std::string&, const cavla::Episode&, int) {

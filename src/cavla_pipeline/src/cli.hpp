@@ -43,6 +43,10 @@ void add_depth_bench_verb(CLI::App& bench);
 BridgeOptions bridge_options(const ConfigNode& dds);
 /// A controller of `robot`'s joints and limits (no fingers, default timing).
 ControllerOptions controller_options(const RobotModel& robot);
+/// A camera model as the policy side has it: CameraInfo's intrinsics (`info`) with the mount
+/// from the calibration (ROS has it in tf): the static pose, or the wrist camera's X_EC composed
+/// with the arm's pose now (cli_run.cpp).
+CameraModel with_extrinsics(const CameraModel& info, const CameraModel& calibrated, const Eigen::Isometry3d& X_BE);
 
 /// `cavla sim eval --transport dds`: each episode served over DDS in this process, with
 /// `cavla run` as the policy side in another.

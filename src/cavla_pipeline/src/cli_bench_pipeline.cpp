@@ -34,9 +34,10 @@ void add_pipeline_bench_verb(CLI::App& bench) {
       bench.add_subcommand("pipeline",
                            "Time the deployed loop's step end to end (loop_step_ms) and by stage (stage_<name>_ms):\n"
                            "frames_in (a recorded episode's RGB-D frames and joint states published over DDS by a\n"
-                           "robot-side participant and received by the policy side), roi, depth, network, smooth,\n"
-                           "validate and publish (the trajectory and gripper command to a matched controller). Both\n"
-                           "participants live in this process, on a domain of their own.");
+                           "robot-side participant and received by the policy side), roi, depth, network, reach (the\n"
+                           "obstacle map, the blocked check and OMPL when blocked), smooth, validate and publish (the\n"
+                           "trajectory and gripper command to a matched controller). Both participants live in this\n"
+                           "process, on a domain of their own.");
   b->add_option("--checkpoint", a->checkpoint, "Checkpoint directory or TorchScript export")
       ->capture_default_str()
       ->check(CLI::ExistingPath);
@@ -130,6 +131,7 @@ void add_pipeline_bench_verb(CLI::App& bench) {
       // The pose and gripper as the deployed loop has them: kinematics and the gripper's reading.
       in.robot.X_BE = setup.robot.forward_kinematics(in.robot.q);
       in.robot.gripper_width_m = recorded.robot.gripper_width_m;
+      for (auto& [cam, m] : in.cameras) m = with_extrinsics(m, recorded.cameras.at(cam), in.robot.X_BE);
       const double frames_ms = ms(t_frames);
       const StepCommand cmd = step.step(in);
       const auto t_publish = clock::now();
@@ -149,6 +151,7 @@ void add_pipeline_bench_verb(CLI::App& bench) {
       stage["roi"].push_back(cmd.times.roi_ms);
       stage["depth"].push_back(cmd.times.depth_ms);
       stage["network"].push_back(cmd.times.network_ms);
+      stage["reach"].push_back(cmd.times.reach_ms);
       stage["smooth"].push_back(cmd.times.smooth_ms);
       stage["validate"].push_back(cmd.times.validate_ms);
       stage["publish"].push_back(publish_ms);

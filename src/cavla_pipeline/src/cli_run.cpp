@@ -70,8 +70,8 @@ struct RunConfig {
   }
 };
 
-/// CameraInfo carries the intrinsics; the mount comes from the calibration (ROS has it in tf):
-/// the static pose, or the wrist camera's X_EC composed with the arm's pose now.
+}  // namespace
+
 CameraModel with_extrinsics(const CameraModel& info, const CameraModel& calibrated, const Eigen::Isometry3d& X_BE) {
   CameraModel m = info;
   m.X_EC = calibrated.X_EC;
@@ -80,8 +80,6 @@ CameraModel with_extrinsics(const CameraModel& info, const CameraModel& calibrat
   m.depth_max_m = calibrated.depth_max_m;
   return m;
 }
-
-}  // namespace
 
 void add_run_verb(CLI::App& app) {
   struct Args {
@@ -236,6 +234,7 @@ void add_run_verb(CLI::App& app) {
           {"roi", cmd.times.roi_ms},
           {"depth", cmd.times.depth_ms},
           {"network", cmd.times.network_ms},
+          {"reach", cmd.times.reach_ms},
           {"smooth", cmd.times.smooth_ms},
           {"validate", cmd.times.validate_ms},
           {"publish", publish_ms},
@@ -244,6 +243,7 @@ void add_run_verb(CLI::App& app) {
         line["ms"][name] = ms;
         stage_ms[name].push_back(ms);
       }
+      if (cmd.reach) line["reach"] = to_string(*cmd.reach);
       line["gripper_width_m"] = cmd.gripper_width_m;
       line["time_scale"] = cmd.time_scale;
       line["solver_iterations"] = cmd.solver_iterations;

@@ -1,9 +1,12 @@
 #include "learned_policy.hpp"
 
+#include <cavla_common/logging.hpp>
+#include <cavla_depth/point_cloud.hpp>
 #include <cavla_roi/cloud_detector.hpp>
 #include <cavla_roi/entities.hpp>
 #include <cavla_roi/tracker.hpp>
 #include <cavla_sim/simulation.hpp>
+#include <cavla_waypoints/reach.hpp>
 #include <cavla_waypoints/smoother.hpp>
 #include <cavla_waypoints/validator.hpp>
 #include <chrono>
@@ -25,8 +28,45 @@ constexpr double kLoopMaxTimeScale = 20.0;
 /// Smoothing's share of the 50 ms step (s): past it the running trajectory goes on, or the arm holds.
 constexpr double kLoopSmoothingBudgetS = 0.025;
 
+/// Obstacles: the static camera's points more than this above the base frame's z = 0, the
+/// table top the arm is mounted on (m). The table itself is the workspace floor's business.
+constexpr double kSupportSurfaceM = 0.015;
+/// Voxel edge of the obstacle map and the clearance the arm keeps from it (m; the refusal's
+/// message says 1 cm).
+constexpr double kObstacleVoxelM = 0.02;
+constexpr double kObstaclePaddingM = 0.01;
+/// The straight way to the chunk is checked every this much joint motion (rad).
+constexpr double kBlockedCheckStepRad = 0.02;
+/// Below this joint speed (rad/s, every joint) the arm counts as at rest: a reach starts at rest.
+constexpr double kAtRestRadS = 0.05;
+/// OMPL's planning time when the way is blocked (s); the step that plans is late by as much.
+constexpr double kReachBudgetS = 0.2;
+
 double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+/// What the static camera sees that the task does not name: its points outside the ROI (the
+/// task's entities and the gripper, dilated), above the table, off the arm's own links. The
+/// loop checks the arm's links against it, not the hand: the hand goes where the policy sends
+/// it, next to what it grasps, and a mask's edge left there would block every grasp.
+OccupancyMap obstacle_map(BackProjector& projector, const RgbdFrame& frame, const CameraModel& camera, const Mask& roi,
+                          const RobotModel& robot, const Eigen::VectorXd& q) {
+  RgbdFrame outside = frame;
+  for (std::size_t i = 0; i < outside.depth.data.size(); ++i) {
+    if (roi.data[i] != 0) outside.depth.data[i] = 0.0f;  // 0 = no return: dropped
+  }
+  const PointCloud cloud = projector.backproject(outside, camera, CloudFrame::kBase);
+  std::vector<Eigen::Vector3d> points;
+  points.reserve(static_cast<std::size_t>(cloud.xyz.cols()));
+  for (Eigen::Index i = 0; i < cloud.xyz.cols(); ++i) {
+    if (cloud.xyz(2, i) > kSupportSurfaceM) points.push_back(cloud.xyz.col(i).cast<double>());
+  }
+  OccupancyStats stats;
+  OccupancyMap map = OccupancyMap::from_points(points, kObstacleVoxelM, &robot, &q, &stats);
+  logger()->debug("obstacles: {} of {} points above the table, {} on the arm, {} voxels", points.size(),
+                  cloud.xyz.cols(), stats.robot_excluded, stats.occupied_voxels);
+  return map;
 }
 
 }  // namespace
@@ -37,13 +77,16 @@ struct PolicyStep::Impl {
         policy(CavlaPolicy::load(checkpoint)),
         catalog(AppearanceCatalog::load(catalog)),
         extractor(Lexicon::load(lexicon)),
-        smoother(r) {}
+        smoother(r),
+        reacher(r) {}
   const RobotModel& robot;
   CavlaPolicy policy;
   AppearanceCatalog catalog;
   EntityExtractor extractor;
   Decomposer narrator;
   WaypointSmoother smoother;
+  Reacher reacher;
+  BackProjector projector;
   TaskContext task;
   std::unique_ptr<TaskRoi> roi;
   // The trajectory sent last and the state stamp it started from: the next one starts from its
@@ -51,7 +94,49 @@ struct PolicyStep::Impl {
   // acceleration (and Ipopt starts warm).
   std::optional<SmoothingResult> last;
   double last_stamp_s = 0.0;
+  /// While a reach around an obstacle runs (until this stamp), the policy's chunks wait.
+  std::optional<double> reaching_until_s;
+
+  StepCommand reach_around(StepCommand out, const PolicyInput& in, const Eigen::VectorXd& q_goal,
+                           const OccupancyMap& map);
 };
+
+StepCommand PolicyStep::Impl::reach_around(StepCommand out, const PolicyInput& in, const Eigen::VectorXd& q_goal,
+                                           const OccupancyMap& map) {
+  last.reset();
+  const bool at_rest = in.robot.dq.size() != in.robot.q.size() || in.robot.dq.cwiseAbs().maxCoeff() < kAtRestRadS;
+  if (!at_rest) {
+    // OMPL's trajectory starts at rest: hold now (the controller stops the arm), plan next step.
+    out.refusal =
+        "blocked: the arm's way to the chunk passes within 1 cm of an obstacle in the point cloud; "
+        "holding to plan around it";
+    return out;
+  }
+  ReachRequest request;
+  request.q_start = in.robot.q;
+  request.q_goal = q_goal;
+  request.planning_budget_s = kReachBudgetS;
+  request.padding_m = kObstaclePaddingM;
+  request.check_end_effector = false;
+  const ReachResult r = reacher.reach(request, map);
+  out.reach = r.status;
+  logger()->debug("blocked at t = {:.2f} s: reach {} in {:.1f} ms{}", in.robot.stamp_s, to_string(r.status),
+                  r.total_time_ms, r.message.empty() ? "" : ": " + r.message);
+  if (!r.ok()) {
+    out.refusal = std::string("blocked: reach: ") + to_string(r.status) + ": " + r.message;
+    return out;
+  }
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(in.robot.q.size());
+  const ValidationResult v = validate_trajectory(r.trajectory, robot.limits(), JointStart{in.robot.q, zero, zero});
+  if (!v.valid) {
+    out.refusal = "blocked: reach: validation: " + v.message();
+    return out;
+  }
+  out.trajectory = r.trajectory;
+  // The policy takes over for the last period, from the state the reach ends in (at rest).
+  reaching_until_s = in.robot.stamp_s + r.trajectory.duration_s() - out.chunk.period_s;
+  return out;
+}
 
 PolicyStep::PolicyStep(const RobotModel& robot, const std::string& checkpoint, const std::string& catalog_path,
                        const std::string& lexicon_path)
@@ -84,15 +169,24 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
   auto t0 = std::chrono::steady_clock::now();
   const auto frame = in.frames.find(model.static_camera);
   const auto camera = in.cameras.find(model.static_camera);
-  if (model.use_roi && frame != in.frames.end() && camera != in.cameras.end()) {
-    m.task.roi_weights = m.roi->step(frame->second, camera->second, in.robot.q).roi.patch_weights;
-  }
+  const bool sees = frame != in.frames.end() && camera != in.cameras.end();
+  std::optional<RoiMask> roi;  // also what is not an obstacle
+  if (sees && (model.use_roi || smooth)) roi = m.roi->step(frame->second, camera->second, in.robot.q).roi;
+  if (model.use_roi && roi) m.task.roi_weights = roi->patch_weights;
   out.times.roi_ms = ms_since(t0);
   out.chunk = m.policy.act(in, m.task);
   out.times.depth_ms = m.policy.last_times().depth_ms;
   out.times.network_ms = m.policy.last_times().network_ms;
   out.gripper_width_m = out.chunk.waypoints.front().gripper >= 0.5 ? 0.0 : m.robot.gripper_max_width_m();
   if (!smooth) return out;
+  if (m.reaching_until_s) {
+    if (in.robot.stamp_s < *m.reaching_until_s) {
+      out.keep_running = true;
+      out.refusal = "reaching around an obstacle";
+      return out;
+    }
+    m.reaching_until_s.reset();
+  }
   // Closed loop: each step's chunk replaces the running trajectory.
   t0 = std::chrono::steady_clock::now();
   SmoothingRequest request;
@@ -126,6 +220,22 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
       seed = m.robot.inverse_kinematics(w.X_BE, seed, ik).q;
       request.joint_targets.push_back(seed);
     }
+  }
+  // Blocked: the straight way through the joint targets passes an obstacle the task does not
+  // name. OMPL then plans around it to the chunk's last target.
+  // Without the task's entities (nothing detected: the ROI is the whole image) every point
+  // could be the target, so there is no telling obstacles apart and no check.
+  if (sees && roi->coverage != RoiCoverage::kEmpty && roi->mask.width == frame->second.depth.width &&
+      roi->mask.height == frame->second.depth.height) {
+    t0 = std::chrono::steady_clock::now();
+    const OccupancyMap map = obstacle_map(m.projector, frame->second, camera->second, roi->mask, m.robot, in.robot.q);
+    const CollisionChecker checker(m.robot, map, kObstaclePaddingM, /*check_end_effector=*/false);
+    if (checker.path_collides(request.current.position, request.joint_targets, kBlockedCheckStepRad)) {
+      StepCommand r = m.reach_around(std::move(out), in, request.joint_targets.back(), map);
+      r.times.reach_ms = ms_since(t0);
+      return r;
+    }
+    out.times.reach_ms = ms_since(t0);
   }
   // A chunk that starts far from the arm (after a hold, or when the policy jumps ahead) is
   // reached slowly rather than refused: only its first period runs before the next replan.

@@ -10,6 +10,7 @@
 #include <cavla_core/policy.hpp>
 #include <cavla_sim/evaluation.hpp>
 #include <cavla_sim/policy.hpp>
+#include <cavla_waypoints/reach.hpp>
 #include <cavla_waypoints/robot_model.hpp>
 #include <memory>
 #include <optional>
@@ -22,6 +23,7 @@ struct StageTimes {
   double roi_ms = 0.0;       ///< the ROI tracker's update and the patch weights
   double depth_ms = 0.0;     ///< the depth branch of every camera (inside the policy)
   double network_ms = 0.0;   ///< the network's forward pass (inside the policy)
+  double reach_ms = 0.0;     ///< the obstacle map, the blocked check and, when blocked, OMPL
   double smooth_ms = 0.0;    ///< Ipopt smoothing from the measured state
   double validate_ms = 0.0;  ///< the limits and continuity check
 };
@@ -34,6 +36,8 @@ struct StepCommand {
   /// No trajectory, but the one sent last goes on: smoothing ran out of its time budget while
   /// that one (validated when it was sent) still covers more than a period. Not a hold.
   bool keep_running = false;
+  /// Set when the way was blocked and OMPL was asked to plan around the obstacle.
+  std::optional<ReachStatus> reach;
   double gripper_width_m = 0.0;  ///< from the chunk's first waypoint
   double time_scale = 1.0;       ///< > 1 when the smoother slowed the chunk down
   int solver_iterations = 0;     ///< Ipopt's, over every attempt

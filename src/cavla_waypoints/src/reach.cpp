@@ -106,14 +106,18 @@ std::uint64_t OccupancyMap::bucket_key(const Eigen::Array3i& cell) {
   return bits(cell.x()) | bits(cell.y()) << 21 | bits(cell.z()) << 42;
 }
 
-CollisionChecker::CollisionChecker(const RobotModel& robot, const OccupancyMap& map, double padding_m)
-    : robot_(robot), map_(map), padding_m_(padding_m) {}
+CollisionChecker::CollisionChecker(const RobotModel& robot, const OccupancyMap& map, double padding_m,
+                                   bool check_end_effector)
+    : robot_(robot), map_(map), padding_m_(padding_m), check_end_effector_(check_end_effector) {}
 
 bool CollisionChecker::collides(const Eigen::VectorXd& q) const {
   ++checks_;
   // A voxel is occupied somewhere inside: its circumscribed sphere covers it.
   const double voxel_radius = 0.5 * std::sqrt(3.0) * map_.voxel_m();
-  for (const PlacedCapsule& c : robot_.placed_capsules(q)) {
+  const std::vector<PlacedCapsule> placed = robot_.placed_capsules(q);
+  for (std::size_t i = 0; i < placed.size(); ++i) {
+    if (!check_end_effector_ && robot_.capsules()[i].end_effector) continue;
+    const PlacedCapsule& c = placed[i];
     const double reach = c.radius_m + padding_m_ + voxel_radius;
     const Eigen::Vector3d lo = c.a_B.cwiseMin(c.b_B).array() - reach, hi = c.a_B.cwiseMax(c.b_B).array() + reach;
     if (map_.any_near(lo, hi,
@@ -130,6 +134,17 @@ bool CollisionChecker::segment_collides(const Eigen::VectorXd& q0, const Eigen::
     if (collides(q0 + (q1 - q0) * (static_cast<double>(i) / steps))) return true;
   }
   return false;
+}
+
+std::optional<std::size_t> CollisionChecker::path_collides(const Eigen::VectorXd& q_start,
+                                                           const std::vector<Eigen::VectorXd>& path,
+                                                           double step_rad) const {
+  const Eigen::VectorXd* from = &q_start;
+  for (std::size_t i = 0; i < path.size(); ++i) {
+    if (segment_collides(*from, path[i], step_rad)) return i;
+    from = &path[i];
+  }
+  return std::nullopt;
 }
 
 struct Reacher::Impl {
@@ -165,7 +180,7 @@ ReachResult Reacher::reach(const ReachRequest& req, const OccupancyMap& map) con
     throw WaypointsError("reach: max_joint_speed_fraction must be in (0, 1]");
   }
   ReachResult out;
-  const CollisionChecker checker(robot, map, req.padding_m);
+  const CollisionChecker checker(robot, map, req.padding_m, req.check_end_effector);
   if (checker.collides(req.q_start)) {
     out.status = ReachStatus::kStartInCollision;
     out.message = "the start configuration is within padding of an obstacle";
@@ -212,7 +227,7 @@ ReachResult Reacher::reach(const ReachRequest& req, const OccupancyMap& map) con
     og::SimpleSetup setup(space);
     // Plan with extra clearance: the smoothing spline rounds the path's corners, and the
     // smoothed trajectory is checked with the requested padding afterwards.
-    const CollisionChecker planning_checker(robot, map, req.padding_m + kPlanningMargin_m);
+    const CollisionChecker planning_checker(robot, map, req.padding_m + kPlanningMargin_m, req.check_end_effector);
     setup.setStateValidityChecker([&](const ob::State* s) {
       const auto* v = s->as<ob::RealVectorStateSpace::StateType>();
       return !planning_checker.collides(Eigen::Map<const Eigen::VectorXd>(v->values, n));

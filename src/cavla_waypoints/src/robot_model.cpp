@@ -206,6 +206,11 @@ RobotModel RobotModel::load(const std::string& yaml_path) {
     }
   }
 
+  // Frames after the last moving segment are the flange's: what hangs there is the end effector.
+  int last_moving_frame = 0;
+  for (unsigned k = 0; k < impl->chain.getNrOfSegments(); ++k) {
+    if (impl->segment_joint[k] >= 0) last_moving_frame = static_cast<int>(k + 1);
+  }
   // Capsules from the URDF's collision cylinders and spheres.
   for (const auto& [link_name, link] : model->links_) {
     int frame = -1;
@@ -228,6 +233,7 @@ RobotModel RobotModel::load(const std::string& yaml_path) {
       const Eigen::Isometry3d X = offset * to_eigen(collision->origin);
       Capsule c;
       c.link = link_name;
+      c.end_effector = frame > last_moving_frame;
       if (collision->geometry->type == urdf::Geometry::CYLINDER) {
         const auto* cyl = static_cast<const urdf::Cylinder*>(collision->geometry.get());
         c.a_L = X * Eigen::Vector3d(0, 0, -0.5 * cyl->length);

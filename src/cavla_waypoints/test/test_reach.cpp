@@ -33,6 +33,54 @@ TEST(OccupancyMap, DropsAndCountsNonFinitePointsAndTheRobotsOwnLinks) {
   EXPECT_THROW(cavla::OccupancyMap::from_points(cloud, 0.0), cavla::WaypointsError);
 }
 
+TEST(CollisionChecker, NamesTheFirstSegmentOfAChainThatPassesAnObstacle) {
+  // The chain of the deployed loop: the start, then one joint target per waypoint.
+  for (std::uint64_t seed = 1; seed <= 3; ++seed) {
+    const auto scene = cavla::TabletopScene::random(panda(), seed);
+    const auto map = cavla::OccupancyMap::from_points(scene.cloud_B, 0.02);
+    const cavla::CollisionChecker checker(panda(), map, 0.01);
+    const auto goal = panda().inverse_kinematics(scene.X_BE_goal, scene.q_start);
+    if (goal.status != cavla::IkStatus::kSolved || !checker.segment_collides(scene.q_start, goal.q)) continue;
+    std::vector<Eigen::VectorXd> chain;
+    for (int k = 1; k <= 8; ++k) chain.push_back(scene.q_start + (goal.q - scene.q_start) * (k / 8.0));
+    const auto first = checker.path_collides(scene.q_start, chain);
+    ASSERT_TRUE(first.has_value()) << "seed " << seed;
+    // Every segment before it is free, and it is not.
+    for (std::size_t i = 0; i < *first; ++i) {
+      EXPECT_FALSE(checker.segment_collides(i == 0 ? scene.q_start : chain[i - 1], chain[i])) << i;
+    }
+    EXPECT_TRUE(checker.segment_collides(*first == 0 ? scene.q_start : chain[*first - 1], chain[*first]));
+    // Staying where it is (at a free start) passes nothing.
+    EXPECT_FALSE(checker.path_collides(scene.q_start, {scene.q_start, scene.q_start}).has_value());
+    return;
+  }
+  FAIL() << "no scene blocked the straight way";
+}
+
+TEST(CollisionChecker, LeavesOutTheHandAndFingersWhenAskedButNoLinkOfTheArm) {
+  const Eigen::VectorXd q = panda().rest_posture();
+  const auto& capsules = panda().capsules();
+  const auto placed = panda().placed_capsules(q);
+  int end_effector = 0;
+  for (std::size_t i = 0; i < capsules.size(); ++i) {
+    const bool on_flange = capsules[i].link == "panda_hand" || capsules[i].link == "panda_leftfinger" ||
+                           capsules[i].link == "panda_rightfinger";
+    EXPECT_EQ(capsules[i].end_effector, on_flange) << capsules[i].link;
+    end_effector += capsules[i].end_effector ? 1 : 0;
+    // A point on this capsule's axis: every check sees it, except an arm-only check of a hand capsule.
+    const auto map = cavla::OccupancyMap::from_points({0.5 * (placed[i].a_B + placed[i].b_B)}, 0.01);
+    EXPECT_TRUE(cavla::CollisionChecker(panda(), map, 0.0).collides(q)) << capsules[i].link;
+    if (!on_flange) {
+      EXPECT_TRUE(cavla::CollisionChecker(panda(), map, 0.0, false).collides(q)) << capsules[i].link;
+    }
+  }
+  EXPECT_EQ(end_effector, 4);  // the hand's two cylinders and the two fingers
+  // Between the open fingers, where a grasped object sits, the arm-only check finds nothing.
+  const Eigen::Vector3d tcp = panda().forward_kinematics(q).translation();
+  const auto at_tcp = cavla::OccupancyMap::from_points({tcp + Eigen::Vector3d(0, 0, 0.01)}, 0.01);
+  EXPECT_FALSE(cavla::CollisionChecker(panda(), at_tcp, 0.005, false).collides(q));
+}
+
 TEST(Reacher, PlansAroundAWallThatBlocksTheStraightWayAndStaysCollisionFree) {
   int planned = 0;
   for (std::uint64_t seed = 1; seed <= 3; ++seed) {

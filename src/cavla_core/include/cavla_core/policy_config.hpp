@@ -36,6 +36,12 @@ struct ModelOptions {
   /// normalizer spreads over [-1, 1], instead of absolute poses where a step is a thousandth of
   /// the range. The chunk it returns is absolute either way.
   bool relative_actions = false;
+  /// The network reads the end effector's pose and the joints from proprioception (false: the
+  /// gripper width only). Without them it must find the gripper, the object and the target in
+  /// the cameras: from a fixed start pose, the pose alone predicts the next step of every demo
+  /// except at the few steps where the task decides the direction (ARCHITECTURE.md,
+  /// "Proprioception and the shortcut").
+  bool proprio_pose = true;
   // --- Cameras.
   std::vector<std::string> cameras{"agentview", "eye_in_hand"};
   std::string static_camera = "agentview";           ///< the camera whose tokens TA-ROI pools
@@ -78,6 +84,10 @@ struct TrainingOptions {
   // Augmentation of training images.
   int shift_px = 4;                                           ///< random shift (pad and crop)
   double brightness = 0.1, contrast = 0.1, saturation = 0.1;  ///< colour jitter amplitudes
+  /// Gaussian noise added to the normalized proprioception (all but the gripper width), in
+  /// units of its half-range [-1, 1]: the pose then tells the network roughly where it is but
+  /// not which way the demo went.
+  double proprio_noise = 0.0;
 };
 
 /// One training config file: the model, the training, and where narratives come from.
@@ -116,6 +126,7 @@ class Tokenizer {
 inline constexpr int kActionDims = 10;
 /// Proprioception: TCP xyz (3), 6-D rotation (6), gripper width (1), joints (7).
 inline constexpr int kProprioDims = 17;
+inline constexpr int kProprioGripperIndex = 9;
 
 /// One waypoint as its 10 numbers, and back (the rotation re-orthonormalized, the gripper binarized at 0.5).
 Eigen::Matrix<float, kActionDims, 1> encode_waypoint(const Eigen::Isometry3d& X_BE, double gripper);

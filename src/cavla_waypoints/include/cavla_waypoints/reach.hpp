@@ -87,18 +87,26 @@ bool OccupancyMap::any_near(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi
 /// Capsules of the arm against an occupancy map, with padding.
 class CollisionChecker {
  public:
-  CollisionChecker(const RobotModel& robot, const OccupancyMap& map, double padding_m = 0.01);
+  /// `check_end_effector` = false checks the arm's links only (Capsule::end_effector): the hand
+  /// may come close to what it reaches for.
+  CollisionChecker(const RobotModel& robot, const OccupancyMap& map, double padding_m = 0.01,
+                   bool check_end_effector = true);
   /// Whether any capsule at q comes within padding of an occupied voxel (voxels count as their
   /// circumscribed sphere, so nothing between sample points is missed within a voxel).
   bool collides(const Eigen::VectorXd& q) const;
   /// Whether the straight joint-space segment q0-q1 collides, checked every `step_rad`.
   bool segment_collides(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1, double step_rad = 0.01) const;
+  /// The first segment of the chain q_start -> path[0] -> path[1] ... that collides (its index
+  /// into `path`), or none when the whole chain is free.
+  std::optional<std::size_t> path_collides(const Eigen::VectorXd& q_start, const std::vector<Eigen::VectorXd>& path,
+                                           double step_rad = 0.01) const;
   std::size_t checks() const { return checks_; }
 
  private:
   const RobotModel& robot_;
   const OccupancyMap& map_;
   double padding_m_;
+  bool check_end_effector_;
   mutable std::size_t checks_ = 0;
 };
 
@@ -123,6 +131,7 @@ struct ReachRequest {
   double planning_budget_s = 1.0;         ///< must be > 0
   std::string planner = "RRTConnect";     ///< RRTConnect, RRT, BiTRRT, PRM, KPIECE1
   double padding_m = 0.01;                ///< clearance kept from occupied voxels
+  bool check_end_effector = true;         ///< false: the arm's links only (the hand may touch its target)
   double max_joint_speed_fraction = 0.5;  ///< path timing: fraction of the velocity limits
 };
 

@@ -42,6 +42,9 @@ struct Capsule {
   Eigen::Vector3d a_L;  ///< segment start in the frame of the chain link it moves with, m
   Eigen::Vector3d b_L;  ///< segment end, same frame, m
   double radius_m = 0.0;
+  /// Mounted on the flange, after the chain's last joint (the hand and the fingers): the part
+  /// that touches what it grasps.
+  bool end_effector = false;
 };
 
 /// A capsule placed in the base frame for one configuration.
