@@ -106,6 +106,7 @@ StepCommand PolicyStep::Impl::reach_around(StepCommand out, const PolicyInput& i
   last.reset();
   const bool at_rest = in.robot.dq.size() != in.robot.q.size() || in.robot.dq.cwiseAbs().maxCoeff() < kAtRestRadS;
   if (!at_rest) {
+    logger()->debug("blocked at t = {:.2f} s while moving: holding", in.robot.stamp_s);
     // OMPL's trajectory starts at rest: hold now (the controller stops the arm), plan next step.
     out.refusal =
         "blocked: the arm's way to the chunk passes within 1 cm of an obstacle in the point cloud; "
