@@ -52,9 +52,9 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
 /// it, next to what it grasps, and a mask's edge left there would block every grasp.
 OccupancyMap obstacle_map(BackProjector& projector, const RgbdFrame& frame, const CameraModel& camera, const Mask& roi,
                           const RobotModel& robot, const Eigen::VectorXd& q) {
-  RgbdFrame outside = frame;
-  for (std::size_t i = 0; i < outside.depth.data.size(); ++i) {
-    if (roi.data[i] != 0) outside.depth.data[i] = 0.0f;  // 0 = no return: dropped
+  Image<float> outside = frame.depth;  // the depth only: colour and segmentation are not needed
+  for (std::size_t i = 0; i < outside.data.size(); ++i) {
+    if (roi.data[i] != 0) outside.data[i] = 0.0f;  // 0 = no return: dropped
   }
   const PointCloud cloud = projector.backproject(outside, camera, CloudFrame::kBase);
   std::vector<Eigen::Vector3d> points;
