@@ -21,6 +21,7 @@ model:
   use_cot: true
   use_depth: true
   use_roi: true
+  roi_entities: 2            # the object's and the place's 3-D position as tokens (ARCHITECTURE.md)
 training:
   steps: 3200
   batch: 16
@@ -39,5 +40,6 @@ training:
   brightness: 0.1
   contrast: 0.1
   saturation: 0.1
+  entity_noise_m: 0.01       # the deployed detector's masks are not the recorded segmentation's
 cot:
   provider: decomposer

@@ -177,6 +177,11 @@ CavlaNetImpl::CavlaNetImpl(const ModelOptions& o, std::int64_t vocabulary) : opt
   final_norm_ = register_module("final_norm", torch::nn::LayerNorm(torch::nn::LayerNormOptions({D})));
   proprio_ = register_module(
       "proprio", torch::nn::Sequential(torch::nn::Linear(kProprioDims, D), torch::nn::GELU(), torch::nn::Linear(D, D)));
+  if (o.use_roi && o.roi_entities > 0) {
+    entity_ = register_module(
+        "entity", torch::nn::Sequential(torch::nn::Linear(kEntityDims, D), torch::nn::GELU(), torch::nn::Linear(D, D)));
+    entity_slot_ = param("entity_slot", {o.roi_entities, D});
+  }
   head_ = register_module(
       "head", torch::nn::Sequential(torch::nn::Linear(D, D), torch::nn::GELU(), torch::nn::Linear(D, kActionDims)));
 }
@@ -237,6 +242,17 @@ torch::Tensor CavlaNetImpl::forward_encoded(const PolicyBatch& batch, const torc
     proprio = proprio * keep;
   }
   tokens.push_back(proprio_->forward(proprio).unsqueeze(1) + type_[kProprio]);
+  if (entity_) {
+    const std::int64_t E = o.roi_entities;
+    torch::Tensor e = batch.entities.defined() ? batch.entities : torch::zeros({B, E, kEntityDims}, proprio.options());
+    if (e.size(1) != E || e.size(2) != kEntityDims) {
+      throw CoreError("the batch's ROI entities are " + std::to_string(e.size(1)) + " x " + std::to_string(e.size(2)) +
+                      ", the model reads " + std::to_string(E) + " x " + std::to_string(kEntityDims));
+    }
+    // A sample trained (or run) without ROI sees no entity either.
+    if (batch.roi_enabled.defined()) e = e * batch.roi_enabled.view({B, 1, 1}).to(e.dtype());
+    tokens.push_back(entity_->forward(e) + entity_slot_);
+  }
   if (o.use_depth) {
     const auto cams = static_cast<std::int64_t>(o.cameras.size());
     for (std::int64_t i = 0; i < cams; ++i) {
@@ -267,8 +283,8 @@ void CavlaNetImpl::enable_lora(std::int64_t rank, double alpha) {
 void CavlaNetImpl::freeze_for_lora() {
   for (auto& p : named_parameters(true)) {
     const std::string& n = p.key();
-    const bool trains =
-        n.find("lora_") != std::string::npos || n.rfind("depth_", 0) == 0 || n.rfind("head", 0) == 0 || n == "queries";
+    const bool trains = n.find("lora_") != std::string::npos || n.rfind("depth_", 0) == 0 ||
+                        n.rfind("entity", 0) == 0 || n.rfind("head", 0) == 0 || n == "queries";
     p.value().set_requires_grad(trains);
   }
 }

@@ -151,7 +151,10 @@ CavlaNet load_network(const std::string& dir, const Checkpoint& c) {
 /// The exported module's arguments, in order: each camera's image (1 x 3 x S x S); with depth,
 /// each camera's points (1 x N x 3) and has_depth (1 x cameras); proprio (1 x 17); text
 /// (1 x L); roi_weights (1 x G x G) and roi_enabled (1). A step without ROI passes a full mask
-/// with roi_enabled false, which Pool(v, M) reads as no ROI (w = 1).
+/// with roi_enabled false, which Pool(v, M) reads as no ROI (w = 1). With roi_entities, last,
+/// the entities (1 x E x kEntityDims).
+bool reads_entities(const ModelOptions& o) { return o.use_roi && o.roi_entities > 0; }
+
 std::vector<std::string> traced_argument_names(const ModelOptions& o) {
   std::vector<std::string> names;
   for (const auto& cam : o.cameras) names.push_back("image_" + cam);
@@ -160,6 +163,7 @@ std::vector<std::string> traced_argument_names(const ModelOptions& o) {
     names.emplace_back("has_depth");
   }
   for (const char* n : {"proprio", "text", "roi_weights", "roi_enabled"}) names.emplace_back(n);
+  if (reads_entities(o)) names.emplace_back("roi_entities");
   return names;
 }
 
@@ -176,6 +180,9 @@ std::vector<torch::jit::IValue> traced_arguments(const ModelOptions& o, const Po
   in.emplace_back(b.roi_weights.defined() ? b.roi_weights : torch::ones({B, o.static_grid, o.static_grid}));
   in.emplace_back(b.roi_enabled.defined() ? b.roi_enabled
                                           : torch::full({B}, b.roi_weights.defined(), torch::dtype(torch::kBool)));
+  if (reads_entities(o)) {
+    in.emplace_back(b.entities.defined() ? b.entities : torch::zeros({B, o.roi_entities, kEntityDims}));
+  }
   return in;
 }
 
@@ -191,6 +198,7 @@ PolicyBatch batch_of_arguments(const ModelOptions& o, const std::vector<torch::j
   b.text = in.at(i++).toTensor();
   b.roi_weights = in.at(i++).toTensor();
   b.roi_enabled = in.at(i++).toTensor();
+  if (reads_entities(o)) b.entities = in.at(i++).toTensor();
   return b;
 }
 
@@ -218,6 +226,7 @@ torch::jit::Module trace_network(CavlaNet& net, const ModelOptions& o, std::int6
   example.text.index_put_({0, 0}, Tokenizer::kCls);
   example.roi_weights = torch::rand({1, o.static_grid, o.static_grid});
   example.roi_enabled = torch::ones({1}, torch::kBool);
+  if (reads_entities(o)) example.entities = torch::rand({1, o.roi_entities, kEntityDims});
   torch::NoGradGuard no_grad;
   const auto traced = torch::jit::tracer::trace(
       traced_arguments(o, example),
@@ -415,6 +424,11 @@ ActionChunk CavlaPolicy::act(const PolicyInput& input, const TaskContext& task) 
                       std::to_string(o.static_grid) + "x" + std::to_string(o.static_grid));
     }
     batch.roi_weights = grid_tensor(*task.roi_weights).unsqueeze(0);
+    if (reads_entities(o)) {
+      batch.entities =
+          entities_tensor(task.entity_positions_B, input.robot.X_BE.translation().cast<float>(), o.roi_entities)
+              .unsqueeze(0);
+    }
   }
   const auto t_network = clock::now();
   const torch::Tensor out = (m.scripted ? m.scripted->forward(traced_arguments(o, batch)).toTensor()

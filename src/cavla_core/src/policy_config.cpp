@@ -33,7 +33,8 @@ nlohmann::json ModelOptions::to_json() const {
           {"depth_points", depth_points},
           {"use_cot", use_cot},
           {"use_depth", use_depth},
-          {"use_roi", use_roi}};
+          {"use_roi", use_roi},
+          {"roi_entities", roi_entities}};
 }
 
 ModelOptions ModelOptions::from_json(const nlohmann::json& j) {
@@ -59,6 +60,7 @@ ModelOptions ModelOptions::from_json(const nlohmann::json& j) {
     o.use_cot = j.at("use_cot");
     o.use_depth = j.at("use_depth");
     o.use_roi = j.at("use_roi");
+    o.roi_entities = j.value("roi_entities", 0);  // absent before it existed: none
   } catch (const nlohmann::json::exception& e) {
     throw CoreError(std::string("model options: ") + e.what());
   }
@@ -79,6 +81,9 @@ void ModelOptions::validate() const {
   positive("static_grid", static_grid);
   positive("wrist_grid", wrist_grid);
   positive("depth_points", depth_points);
+  if (roi_entities < 0 || roi_entities > 16) {
+    throw CoreError("model option roi_entities must be in [0, 16], got " + std::to_string(roi_entities));
+  }
   if (text_layers < 0) throw CoreError("model option text_layers must be >= 0, got " + std::to_string(text_layers));
   if (width % heads != 0) {
     throw CoreError("model option width (" + std::to_string(width) + ") must be a multiple of heads (" +
@@ -132,6 +137,7 @@ PolicyConfig PolicyConfig::load(const std::string& path) {
     o.use_roi = m.get<bool>("use_roi", o.use_roi);
     o.relative_actions = m.get<bool>("relative_actions", o.relative_actions);
     o.proprio_pose = m.get<bool>("proprio_pose", o.proprio_pose);
+    o.roi_entities = m.get_in<int>("roi_entities", 0, 16, o.roi_entities);
     try {
       o.validate();
     } catch (const CoreError& e) {
@@ -159,6 +165,7 @@ PolicyConfig PolicyConfig::load(const std::string& path) {
     o.contrast = t.get_in<double>("contrast", 0.0, 1.0, o.contrast);
     o.saturation = t.get_in<double>("saturation", 0.0, 1.0, o.saturation);
     o.proprio_noise = t.get_in<double>("proprio_noise", 0.0, 10.0, o.proprio_noise);
+    o.entity_noise_m = t.get_in<double>("entity_noise_m", 0.0, 1.0, o.entity_noise_m);
   }
   if (root.has("cot")) make_narrator(root.child("cot"));  // checks the block now, not mid-training
   root.finish();
@@ -303,6 +310,17 @@ Eigen::Matrix<float, kProprioDims, 1> encode_proprio(const Eigen::Isometry3d& X_
     }
   }
   return p;
+}
+
+Eigen::Matrix<float, kEntityDims, 1> encode_entity(const std::optional<Eigen::Vector3f>& p_B,
+                                                   const Eigen::Vector3f& p_BE) {
+  Eigen::Matrix<float, kEntityDims, 1> f = Eigen::Matrix<float, kEntityDims, 1>::Zero();
+  if (!p_B) return f;
+  if (!p_B->allFinite()) throw CoreError("ROI entity position is not finite");
+  f.head<3>() = (*p_B - Eigen::Vector3f(0.5f, 0.0f, 0.25f)) / 0.25f;
+  f.segment<3>(3) = (*p_B - p_BE) * 10.0f;
+  f(6) = 1.0f;
+  return f;
 }
 
 Normalizer Normalizer::fit(const Eigen::MatrixXf& rows) {

@@ -66,4 +66,15 @@ inline torch::Tensor grid_tensor(const Eigen::MatrixXf& m) {
   return torch::from_blob(const_cast<float*>(r.data()), {r.rows(), r.cols()}, torch::kFloat32).clone();
 }
 
+/// E x kEntityDims: encode_entity of the first E positions (zeros past the end) at TCP p_BE.
+inline torch::Tensor entities_tensor(const std::vector<std::optional<Eigen::Vector3f>>& p_B,
+                                     const Eigen::Vector3f& p_BE, std::int64_t E) {
+  torch::Tensor t = torch::zeros({E, kEntityDims});
+  for (std::int64_t i = 0; i < E && i < static_cast<std::int64_t>(p_B.size()); ++i) {
+    const Eigen::Matrix<float, kEntityDims, 1> f = encode_entity(p_B[static_cast<std::size_t>(i)], p_BE);
+    std::memcpy(t[i].data_ptr<float>(), f.data(), sizeof(float) * kEntityDims);
+  }
+  return t;
+}
+
 }  // namespace cavla::core_detail

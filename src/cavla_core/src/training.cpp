@@ -29,6 +29,7 @@ struct Sample {
   Eigen::Matrix<float, Eigen::Dynamic, kActionDims> target;  // raw, K x 10
   int text = 0;                                              // index into Impl::texts
   std::optional<Eigen::MatrixXf> roi;
+  std::vector<std::optional<Eigen::Vector3f>> entities_B;  // with the ROI: its entities' centroids
   int demo = 0;
 };
 
@@ -131,8 +132,10 @@ struct Trainer::Impl {
     }
     std::vector<float> proprio_v, target_v, roi_v;
     std::vector<std::uint8_t> has_depth_v, roi_on_v;
-    std::vector<torch::Tensor> texts_v;
+    std::vector<torch::Tensor> texts_v, entities_v;
     const int G = o.static_grid;
+    const bool entities = o.use_roi && o.roi_entities > 0;
+    std::normal_distribution<float> entity_noise(0.0f, static_cast<float>(t.entity_noise_m));
     for (const int i : idx) {
       const Sample& s = samples[static_cast<std::size_t>(i)];
       Eigen::VectorXf p = proprio.normalize(s.proprio);
@@ -160,6 +163,15 @@ struct Trainer::Impl {
       for (int r = 0; r < G; ++r) {
         for (int c = 0; c < G; ++c) roi_v.push_back(have ? (*s.roi)(r, c) : 0.0f);
       }
+      if (entities) {
+        std::vector<std::optional<Eigen::Vector3f>> p_B = s.entities_B;
+        if (augment && t.entity_noise_m > 0.0) {
+          for (auto& p : p_B) {
+            if (p) *p += Eigen::Vector3f(entity_noise(rng), entity_noise(rng), entity_noise(rng));
+          }
+        }
+        entities_v.push_back(entities_tensor(p_B, s.proprio.head<3>(), o.roi_entities));
+      }
     }
     b.proprio = torch::tensor(proprio_v).view({B, kProprioDims});
     if (o.use_depth) {
@@ -170,6 +182,7 @@ struct Trainer::Impl {
     b.text = torch::stack(texts_v);
     b.roi_weights = torch::tensor(roi_v).view({B, G, G});
     b.roi_enabled = torch::tensor(roi_on_v, torch::kUInt8).to(torch::kBool);
+    if (entities) b.entities = torch::stack(entities_v);
     return {b, torch::tensor(target_v).view({B, o.chunk, kActionDims})};
   }
 
@@ -307,7 +320,8 @@ void Trainer::load_data(const std::vector<std::string>& files, NarrativeProvider
     m.data_record.push_back(
         {{"file", file}, {"instruction", instruction}, {"narrative", narrative.text()}, {"demos", reader.num_demos()}});
     auto& record = m.data_record.back();
-    int idle = 0;
+    int idle = 0, roi_steps = 0;
+    std::vector<int> entities_seen(static_cast<std::size_t>(o.use_roi ? o.roi_entities : 0), 0);
     for (std::size_t d = 0; d < reader.num_demos(); ++d) {
       const Episode e = reader.read(d);
       const int T = e.length();
@@ -348,7 +362,16 @@ void Trainer::load_data(const std::vector<std::string>& files, NarrativeProvider
                 encode_relative_waypoint(recorded_pose(e, t), recorded_pose(e, r), e.waypoints(r, 7)).transpose();
           }
         }
-        if (roi && o.use_roi) s.roi = roi(file, e, t);
+        if (roi && o.use_roi) {
+          if (std::optional<RoiSample> r = roi(file, e, t)) {
+            s.roi = std::move(r->weights);
+            s.entities_B = std::move(r->entity_positions_B);
+            ++roi_steps;
+            for (std::size_t i = 0; i < entities_seen.size() && i < s.entities_B.size(); ++i) {
+              entities_seen[i] += s.entities_B[i] ? 1 : 0;
+            }
+          }
+        }
         if (s.roi && (s.roi->rows() != o.static_grid || s.roi->cols() != o.static_grid)) {
           throw CoreError(file + " " + e.name + " step " + std::to_string(t) + ": ROI weights are " +
                           std::to_string(s.roi->rows()) + "x" + std::to_string(s.roi->cols()) + ", the grid is " +
@@ -360,6 +383,8 @@ void Trainer::load_data(const std::vector<std::string>& files, NarrativeProvider
       if (progress) progress(++done, total);
     }
     record["idle_steps_dropped"] = idle;
+    record["roi_steps"] = roi_steps;  // samples with an ROI, and of them, each entity's seen
+    if (!entities_seen.empty()) record["roi_entities_seen"] = entities_seen;
   }
   // Depth switched off mid-way: drop what earlier files sampled.
   if (!o.use_depth) {

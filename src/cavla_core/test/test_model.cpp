@@ -148,6 +148,49 @@ TEST(CavlaNet, WithoutProprioPoseReadsTheGripperWidthAndNothingElseOfTheRobotSta
   EXPECT_TRUE(cavla::ModelOptions::from_json(old).proprio_pose);
 }
 
+TEST(CavlaNet, ReadsEachRoiEntitysPositionUnlessRoiIsOffForTheSample) {
+  torch::manual_seed(3);
+  cavla::ModelOptions o = tiny();
+  o.roi_entities = 2;
+  cavla::CavlaNet net(o, 20);
+  net->eval();
+  torch::NoGradGuard no_grad;
+  cavla::PolicyBatch b = random_batch(o, 2);
+  const Eigen::Vector3f p_BE(0.5f, 0.0f, 0.3f);
+  auto entities = [&](float y) {  // sample 0: the object and an unseen area; sample 1: the object and the area
+    torch::Tensor t = torch::zeros({2, 2, cavla::kEntityDims});
+    const auto object = cavla::encode_entity(Eigen::Vector3f(0.6f, y, 0.05f), p_BE);
+    const auto area = cavla::encode_entity(Eigen::Vector3f(0.7f, 0.2f, 0.0f), p_BE);
+    for (int d = 0; d < cavla::kEntityDims; ++d) {
+      t[0][0][d] = object(d);
+      t[1][0][d] = object(d);
+      t[1][1][d] = area(d);
+    }
+    return t;
+  };
+  b.entities = entities(0.1f);
+  b.roi_enabled = torch::tensor({1, 1}, torch::kUInt8).to(torch::kBool);
+  const torch::Tensor here = net->forward(b);
+  // The object 20 cm to the side: another chunk, for both samples.
+  b.entities = entities(-0.1f);
+  const torch::Tensor there = net->forward(b);
+  EXPECT_FALSE(torch::allclose(here[0], there[0], 1e-4, 1e-4));
+  EXPECT_FALSE(torch::allclose(here[1], there[1], 1e-4, 1e-4));
+  // Without ROI for sample 1, where the entities are does not matter to it.
+  b.roi_enabled = torch::tensor({1, 0}, torch::kUInt8).to(torch::kBool);
+  const torch::Tensor off_there = net->forward(b);
+  b.entities = entities(0.1f);
+  EXPECT_TRUE(torch::allclose(net->forward(b)[1], off_there[1], 1e-6, 1e-6));
+  // A batch with the wrong number of entities is refused, naming both shapes.
+  b.entities = torch::zeros({2, 3, cavla::kEntityDims});
+  EXPECT_THROW(net->forward(b), cavla::CoreError);
+  // Checkpoints from before the option read no entity.
+  nlohmann::json old = o.to_json();
+  EXPECT_EQ(cavla::ModelOptions::from_json(old).roi_entities, 2);
+  old.erase("roi_entities");
+  EXPECT_EQ(cavla::ModelOptions::from_json(old).roi_entities, 0);
+}
+
 TEST(Lora, TrainsOnlyTheAdaptersKeepsTheBaseBitIdenticalAndMergesWithin1e5) {
   torch::manual_seed(2);
   const cavla::ModelOptions o = tiny();
@@ -215,10 +258,13 @@ TEST(Trainer, IsDeterministicForASeedAndDisablesRoiForItsShareOfSamples) {
     c.training.shift_px = 2;
     c.training.brightness = 0.1;
     c.training.proprio_noise = 0.1;  // every augmentation draws from the seeded generator
+    c.training.entity_noise_m = 0.01;
+    c.model.roi_entities = 2;
     cavla::Trainer trainer(c, out);
     cavla::Decomposer narrator;
-    const cavla::RoiSource roi = [&](const std::string&, const cavla::Episode&, int) {
-      return std::optional<Eigen::MatrixXf>(Eigen::MatrixXf::Constant(4, 4, 0.5f));
+    const cavla::RoiSource roi = [&](const std::string&, const cavla::Episode&, int step) {
+      cavla::RoiSample r{Eigen::MatrixXf::Constant(4, 4, 0.5f), {Eigen::Vector3f(0.6f, 0.01f * step, 0.05f)}};
+      return std::optional<cavla::RoiSample>(r);
     };
     trainer.load_data({kEpisode}, narrator, roi, kDepthConfig, 8);
     trainer.run();
@@ -277,7 +323,7 @@ TEST(Policy, LoadsACheckpointThatReproducesItsOutputsAndRefusesBadInput) {
   cavla::EpisodeReader reader(kEpisode);
   const cavla::Episode e = reader.read(0);
   const cavla::PolicyInput in = cavla::recorded_input(reader.info(), e, tiny().cameras, 10);
-  cavla::TaskContext task{reader.info().instruction, narrator.narrate(reader.info().instruction), std::nullopt};
+  cavla::TaskContext task{reader.info().instruction, narrator.narrate(reader.info().instruction), std::nullopt, {}};
   const cavla::ActionChunk chunk = policy.act(in, task);
   ASSERT_EQ(chunk.waypoints.size(), 4u);
   EXPECT_NO_THROW(chunk.validate());
@@ -343,8 +389,8 @@ struct TinyPolicyAtAStep {
   cavla::EpisodeReader reader{kEpisode};
   cavla::Episode e = reader.read(0);
   cavla::PolicyInput in = cavla::recorded_input(reader.info(), e, tiny().cameras, 10);
-  cavla::TaskContext task{reader.info().instruction, cavla::Decomposer().narrate(reader.info().instruction),
-                          std::nullopt};
+  cavla::TaskContext task{
+      reader.info().instruction, cavla::Decomposer().narrate(reader.info().instruction), std::nullopt, {}};
 };
 
 void expect_same_chunk(const cavla::ActionChunk& a, const cavla::ActionChunk& b, double tolerance) {
@@ -455,7 +501,8 @@ TEST(VisionEncoder, TrainsSavesAndReloadsATorchScriptEncoderInPlaceOfTheBuiltInC
   cavla::EpisodeReader reader(kEpisode);
   const cavla::Episode e = reader.read(0);
   const cavla::PolicyInput in = cavla::recorded_input(reader.info(), e, tiny().cameras, 10);
-  const cavla::TaskContext task{reader.info().instruction, narrator.narrate(reader.info().instruction), std::nullopt};
+  const cavla::TaskContext task{
+      reader.info().instruction, narrator.narrate(reader.info().instruction), std::nullopt, {}};
   const cavla::ActionChunk chunk = policy.act(in, task);
   expect_same_chunk(again.act(in, task), chunk, 0.0);
   // It traces into the TorchScript export too.

@@ -56,7 +56,7 @@ class SegmentationRoi {
       : setup_(setup), extractor_(Lexicon::load(lexicon)), model_(model) {
     options_.grid_rows = options_.grid_cols = model.static_grid;
   }
-  std::optional<Eigen::MatrixXf> operator()(const std::string& file, const Episode& e, int step) {
+  std::optional<RoiSample> operator()(const std::string& file, const Episode& e, int step) {
     const std::string key = file + "#" + e.name;
     if (key != key_) {
       key_ = key;
@@ -82,7 +82,7 @@ class SegmentationRoi {
     }
     const RoiMask roi = make_roi_mask(camera.width, camera.height, parts, options_);
     if (roi.coverage != RoiCoverage::kPartial) return std::nullopt;
-    return roi.patch_weights;
+    return RoiSample{roi.patch_weights, entity_positions_B(d, entities_, frame.depth, camera)};
   }
 
  private:
@@ -158,7 +158,7 @@ void add_policy_verbs(CLI::App& app) {
       else if (x == "depth")
         config.model.use_depth = false;
       else if (x == "roi")
-        config.model.use_roi = false;
+        config.model.use_roi = false, config.model.roi_entities = 0;
       else if (!x.empty())
         throw InvalidArgument("--ablate: unknown '" + x + "' (cot, depth or roi)");
       ablate.insert(x);
@@ -275,8 +275,10 @@ void add_policy_bench_verb(CLI::App& bench) {
                              ? CavlaPolicy::untrained(PolicyConfig::load(a->config).model, a->depth, {narrative.text()})
                              : CavlaPolicy::load(a->checkpoint);
     const ModelOptions& m = policy.info().model;
-    TaskContext task{instruction, narrative, std::nullopt};
+    TaskContext task{instruction, narrative, std::nullopt, {}};
     if (m.use_roi) task.roi_weights = Eigen::MatrixXf::Constant(m.static_grid, m.static_grid, 0.25f);
+    // Two seen entities, so that their tokens are timed too.
+    task.entity_positions_B = {Eigen::Vector3f(0.6f, 0.1f, 0.05f), Eigen::Vector3f(0.7f, -0.2f, 0.0f)};
     std::vector<double> ms;
     ProgressBar bar("bench policy", a->steps);
     for (int i = 0; i < a->steps + 5; ++i) {

@@ -154,7 +154,7 @@ void PolicyStep::reset(const TaskSpec& task) {
   NarrativeContext context;
   for (const auto& x : e.objects) context.objects.push_back(x.span.text);
   for (const auto& x : e.locations) context.locations.push_back(x.span.text);
-  m.task = TaskContext{task.language, m.narrator.narrate(task.language, context), std::nullopt};
+  m.task = TaskContext{task.language, m.narrator.narrate(task.language, context), std::nullopt, {}};
   RoiOptions options;
   options.grid_rows = options.grid_cols = m.policy.info().model.static_grid;
   m.roi = std::make_unique<TaskRoi>(m.catalog, m.robot, entity_instances(e, task), instance_types(task), options);
@@ -172,7 +172,11 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
   const auto camera = in.cameras.find(model.static_camera);
   const bool sees = frame != in.frames.end() && camera != in.cameras.end();
   std::optional<RoiMask> roi;  // also what is not an obstacle
-  if (sees && (model.use_roi || smooth)) roi = m.roi->step(frame->second, camera->second, in.robot.q).roi;
+  if (sees && (model.use_roi || smooth)) {
+    TaskRoi::Step r = m.roi->step(frame->second, camera->second, in.robot.q);
+    roi = std::move(r.roi);
+    m.task.entity_positions_B = std::move(r.entity_positions_B);
+  }
   if (model.use_roi && roi) m.task.roi_weights = roi->patch_weights;
   out.times.roi_ms = ms_since(t0);
   out.chunk = m.policy.act(in, m.task);

@@ -1,5 +1,6 @@
 #include "task_roi.hpp"
 
+#include <algorithm>
 #include <chrono>
 
 namespace cavla::cli {
@@ -18,6 +19,18 @@ std::vector<std::string> entity_instances(const Entities& e, const TaskSpec& tas
       }
       if (std::find(out.begin(), out.end(), name) == out.end()) out.push_back(name);
     }
+  }
+  return out;
+}
+
+std::vector<std::optional<Eigen::Vector3f>> entity_positions_B(const Detections& d,
+                                                               const std::vector<std::string>& names,
+                                                               const Image<float>& depth, const CameraModel& camera) {
+  std::vector<std::optional<Eigen::Vector3f>> out;
+  for (const std::string& name : names) {
+    const auto it =
+        std::find_if(d.found.begin(), d.found.end(), [&](const Detection& x) { return x.instance == name; });
+    out.push_back(it == d.found.end() ? std::nullopt : mask_centroid_B(depth, camera, it->mask));
   }
   return out;
 }
@@ -55,6 +68,7 @@ TaskRoi::Step TaskRoi::step(const RgbdFrame& frame, const CameraModel& camera,
     parts.push_back(&gripper);
   }
   s.roi = make_roi_mask(camera.width, camera.height, parts, options_);
+  s.entity_positions_B = entity_positions_B(s.detections, names_, frame.depth, camera);
   return s;
 }
 

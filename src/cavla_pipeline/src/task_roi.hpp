@@ -20,6 +20,12 @@ namespace cavla::cli {
 /// "basket_1_contain_region" stands for its instance).
 std::vector<std::string> entity_instances(const Entities& e, const TaskSpec& task);
 
+/// Each of `names`' mask centroid in the base frame (mask_centroid_B), in that order; none for
+/// a name not detected or without depth: the policy's ROI entities (TaskContext::entity_positions_B).
+std::vector<std::optional<Eigen::Vector3f>> entity_positions_B(const Detections& d,
+                                                               const std::vector<std::string>& names,
+                                                               const Image<float>& depth, const CameraModel& camera);
+
 class TaskRoi {
  public:
   TaskRoi(const AppearanceCatalog& catalog, const RobotModel& robot, std::vector<std::string> names,
@@ -29,6 +35,7 @@ class TaskRoi {
   struct Step {
     Detections detections;
     RoiMask roi;
+    std::vector<std::optional<Eigen::Vector3f>> entity_positions_B;  ///< of names(), in order
     double track_ms = 0.0;  ///< the detection (first frame) or tracking update alone
   };
   Step step(const RgbdFrame& frame, const CameraModel& camera, const std::optional<Eigen::VectorXd>& q);

@@ -1,5 +1,6 @@
 #include "cavla_roi/masks.hpp"
 
+#include <cavla_depth/point_cloud.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "cavla_roi/entities.hpp"
@@ -23,6 +24,24 @@ const char* to_string(RoiCoverage c) {
       return "full";
   }
   return "?";
+}
+
+std::optional<Eigen::Vector3f> mask_centroid_B(const Image<float>& depth, const CameraModel& camera, const Mask& mask) {
+  if (mask.width != depth.width || mask.height != depth.height || depth.width != camera.width ||
+      depth.height != camera.height) {
+    throw RoiError("mask_centroid_B: the mask is " + size_of(mask) + ", the depth image " +
+                   std::to_string(depth.width) + "x" + std::to_string(depth.height) + ", camera '" + camera.name +
+                   "' " + std::to_string(camera.width) + "x" + std::to_string(camera.height));
+  }
+  // Depth outside the mask reads as "no return", so back-projection keeps the mask's points only.
+  Image<float> masked = depth;
+  for (std::size_t i = 0; i < masked.data.size(); ++i) {
+    if (!mask.data[i]) masked.data[i] = 0.0f;
+  }
+  thread_local BackProjector projector;  // one ray table per camera
+  const PointCloud cloud = projector.backproject(masked, camera, CloudFrame::kBase);
+  if (cloud.empty()) return std::nullopt;
+  return Eigen::Vector3f(cloud.xyz.rowwise().mean());
 }
 
 std::size_t count(const Mask& m) {

@@ -134,3 +134,30 @@ TEST(Detectors, SegmentationFindsTheTaskObjectsAndKinematicsFindsTheGripper) {
   EXPECT_THROW(cavla::gripper_mask(setup.robot, ik.q, sim.camera_model("agentview", 128, 128), {"no_such_link"}),
                cavla::RoiError);
 }
+
+TEST(MaskCentroid, IsTheMeanOfTheMasksPointsWithDepthInTheBaseFrame) {
+  cavla::CameraModel camera;
+  camera.name = "test";
+  camera.width = camera.height = 64;
+  camera.fx = camera.fy = 50.0;
+  camera.cx = camera.cy = 32.0;
+  camera.X_BC.translation() = Eigen::Vector3d(0.5, 0.0, 1.0);
+  cavla::Image<float> depth(64, 64, 1, 0.8f);
+  const cavla::Mask m = square(64, 64, 48, 8, 8);  // pixels 48..55 across, 8..15 down
+  const std::optional<Eigen::Vector3f> p = cavla::mask_centroid_B(depth, camera, m);
+  ASSERT_TRUE(p.has_value());
+  // (u - cx) / fx * Z at the mean pixel 51.5 (or 52 with pixel centres at +0.5): x 0.312-0.32 m.
+  EXPECT_NEAR(p->x(), 0.5 + 0.316, 0.01);
+  EXPECT_NEAR(p->y(), (11.75 - 32.0) / 50.0 * 0.8, 0.01);
+  EXPECT_NEAR(p->z(), 1.8, 1e-5);
+  // Pixels without depth do not count: the left half of the mask has none.
+  for (int v = 8; v < 16; ++v) {
+    for (int u = 48; u < 52; ++u) depth.at(v, u) = 0.0f;
+  }
+  EXPECT_NEAR(cavla::mask_centroid_B(depth, camera, m)->x(), 0.5 + (53.5 - 32.0) / 50.0 * 0.8, 0.01);
+  // An empty mask, or one without depth, is nowhere.
+  EXPECT_FALSE(cavla::mask_centroid_B(depth, camera, cavla::Mask(64, 64, 1, 0)).has_value());
+  EXPECT_FALSE(cavla::mask_centroid_B(depth, camera, square(64, 64, 48, 8, 4)).has_value());
+  // Sizes must agree.
+  EXPECT_THROW(cavla::mask_centroid_B(depth, camera, square(32, 32, 0, 0, 4)), cavla::RoiError);
+}

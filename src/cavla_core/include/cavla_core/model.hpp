@@ -92,6 +92,9 @@ struct PolicyBatch {
   torch::Tensor text;                           ///< B x L, int64 token ids
   torch::Tensor roi_weights;                    ///< B x G x G in [0, 1] (G = static_grid), or undefined
   torch::Tensor roi_enabled;                    ///< B, bool: false = no pooling for that sample
+  /// B x E x kEntityDims (E = ModelOptions::roi_entities; encode_entity), or undefined (none
+  /// seen). Read only with TA-ROI, and zeroed where roi_enabled is false.
+  torch::Tensor entities;
 };
 
 class CavlaNetImpl : public torch::nn::Module {
@@ -123,6 +126,8 @@ class CavlaNetImpl : public torch::nn::Module {
   std::vector<TransformerBlock> text_blocks_, fusion_blocks_;
   torch::nn::LayerNorm text_norm_{nullptr}, final_norm_{nullptr};
   torch::nn::Sequential proprio_{nullptr}, head_{nullptr};
+  torch::nn::Sequential entity_{nullptr};  // with roi_entities: features -> D
+  torch::Tensor entity_slot_;              // E x D: which entity (and the token's type)
 };
 TORCH_MODULE(CavlaNet);
 

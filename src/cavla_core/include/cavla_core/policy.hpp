@@ -6,9 +6,10 @@
 ///
 /// @code
 ///   cavla::CavlaPolicy policy = cavla::CavlaPolicy::load("test_data/models/default");
-///   cavla::TaskContext task{instruction, cavla::Decomposer().narrate(instruction), std::nullopt};
+///   cavla::TaskContext task{instruction, cavla::Decomposer().narrate(instruction), std::nullopt, {}};
 ///   policy.set_task(task);                       // the narrative is encoded once
 ///   task.roi_weights = roi.patch_weights;        // this step's tracked ROI (8 x 8)
+///   task.entity_positions_B = {p_B_object, p_B_area};   // and where its entities are
 ///   const cavla::ActionChunk chunk = policy.act(input, task);   // K absolute SE(3) waypoints
 /// @endcode
 
@@ -44,6 +45,10 @@ struct TaskContext {
   std::string instruction;
   Narrative narrative;                         ///< its steps are read when the model uses CoT
   std::optional<Eigen::MatrixXf> roi_weights;  ///< static_grid x static_grid in [0, 1]; none = no ROI
+  /// With the ROI: this step's centroid of each entity's mask, base frame, m, in the order of
+  /// the task's entities (objects first); none = not seen. The model reads the first
+  /// ModelOptions::roi_entities of them.
+  std::vector<std::optional<Eigen::Vector3f>> entity_positions_B;
 };
 
 /// The checkpoint's description (model.json): what was trained, on what, for how long.

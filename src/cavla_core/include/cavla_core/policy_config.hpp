@@ -10,6 +10,7 @@
 #include <cavla_common/types.hpp>
 #include <cstdint>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <unordered_map>
 #include <vector>
@@ -59,6 +60,11 @@ struct ModelOptions {
   bool use_cot = true;    ///< read the narrative (else the plain instruction)
   bool use_depth = true;  ///< one PointNet token per camera
   bool use_roi = true;    ///< TA-ROI pooling of the static camera's tokens
+  /// With TA-ROI, the first `roi_entities` of the task's entities (objects first, then places)
+  /// also enter as one token each: where the ROI's mask of that entity is in 3-D (the centroid
+  /// of its points in the base frame, and that centroid relative to the TCP). 0 = none, as in
+  /// checkpoints from before it existed (ARCHITECTURE.md, "3-D entity tokens").
+  int roi_entities = 0;
 
   nlohmann::json to_json() const;
   /// Throws CoreError naming the field.
@@ -88,6 +94,9 @@ struct TrainingOptions {
   /// units of its half-range [-1, 1]: the pose then tells the network roughly where it is but
   /// not which way the demo went.
   double proprio_noise = 0.0;
+  /// Gaussian noise on the ROI entities' positions (each axis, m): the deployed detector's
+  /// masks are not the recorded segmentation's.
+  double entity_noise_m = 0.0;
 };
 
 /// One training config file: the model, the training, and where narratives come from.
@@ -127,6 +136,13 @@ inline constexpr int kActionDims = 10;
 /// Proprioception: TCP xyz (3), 6-D rotation (6), gripper width (1), joints (7).
 inline constexpr int kProprioDims = 17;
 inline constexpr int kProprioGripperIndex = 9;
+
+/// Features of one ROI entity token: its centroid p_B, centred and scaled to the workspace
+/// ((p_B - (0.5, 0, 0.25) m) / 0.25 m), then p_B - p_BE in decimetres, then 1 (present).
+/// An entity not seen at this step is all zeros.
+inline constexpr int kEntityDims = 7;
+Eigen::Matrix<float, kEntityDims, 1> encode_entity(const std::optional<Eigen::Vector3f>& p_B,
+                                                   const Eigen::Vector3f& p_BE);
 
 /// One waypoint as its 10 numbers, and back (the rotation re-orthonormalized, the gripper binarized at 0.5).
 Eigen::Matrix<float, kActionDims, 1> encode_waypoint(const Eigen::Isometry3d& X_BE, double gripper);

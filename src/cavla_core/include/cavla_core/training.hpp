@@ -23,9 +23,16 @@
 
 namespace cavla {
 
-/// The static camera's ROI patch weights (static_grid x static_grid) for step `step` of a demo,
-/// or none (that step trains without ROI). The command line builds it from cavla_roi.
-using RoiSource = std::function<std::optional<Eigen::MatrixXf>(const std::string& file, const Episode& demo, int step)>;
+/// The ROI of one recorded step, as the deployed loop would compute it.
+struct RoiSample {
+  Eigen::MatrixXf weights;  ///< the static camera's patch weights, static_grid x static_grid
+  /// Each of the task's entities' mask centroid, base frame, m (TaskContext::entity_positions_B).
+  std::vector<std::optional<Eigen::Vector3f>> entity_positions_B;
+};
+
+/// The ROI of step `step` of a demo, or none (that step trains without ROI). The command line
+/// builds it from cavla_roi.
+using RoiSource = std::function<std::optional<RoiSample>(const std::string& file, const Episode& demo, int step)>;
 
 /// One row of metrics.csv.
 struct TrainMetrics {

@@ -11,6 +11,7 @@
 
 #include <Eigen/Core>
 #include <cavla_common/types.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -50,6 +51,11 @@ Eigen::MatrixXf patch_weights(const Mask& mask, int rows, int cols);
 
 /// Intersection over union; 1 when both are empty. Throws RoiError on a size mismatch.
 double iou(const Mask& a, const Mask& b);
+
+/// Where `mask` is in 3-D: the mean of its pixels' points (those with valid depth in `depth`),
+/// in the base frame through the camera's X_BC, m. None when no pixel of the mask has depth.
+/// Throws RoiError when the mask, the depth image and the camera differ in size.
+std::optional<Eigen::Vector3f> mask_centroid_B(const Image<float>& depth, const CameraModel& camera, const Mask& mask);
 
 /// Pixels set in `m`.
 std::size_t count(const Mask& m);
