@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Regenerates the bundled default policy, test_data/models/default/, from seeds:
 #   1. demos: the scripted expert records 50 successful demos of each of the 7 seen tasks of
-#      tabletop10's split0 (`cavla sim generate --seed 1001`, two processes, one per core);
+#      tabletop10's split0 (`cavla sim generate --seed 1001 --start-jitter 0.3`: each demo starts
+#      from the rest posture with every joint moved by up to 0.3 rad; two processes, one per core);
 #   2. training: `cavla train --config configs/train/default.yaml` on them (its seed is in the
 #      config; 10% of the demos are held out for validation);
 #   3. the checkpoint is copied to test_data/models/default/, with train.json and loss.png.
@@ -45,15 +46,21 @@ PY
 
 start=$(date +%s)
 reused=0
-complete() { [ -f "$demos/part0/generate.json" ] && [ -f "$demos/part1/generate.json" ]; }
+jitter=0.3  # start poses (docs/ARCHITECTURE.md, "Start poses"); evaluate.sh uses the same
+complete() {  # both halves written, with this jitter
+  for p in part0 part1; do
+    /usr/bin/python3 -c "import json,sys; sys.exit(json.load(open('$demos/$p/generate.json')).get('start_jitter_rad', 0) != $jitter)" \
+      2>/dev/null || return 1
+  done
+}
 if [ "$keep" -eq 0 ] || ! complete; then
   rm -rf "$demos"
   mkdir -p "$demos"
   join() { local IFS=,; echo "$*"; }
-  "$cavla" sim generate --suite "$suite" --episodes-per-task 50 --seed 1001 \
+  "$cavla" sim generate --suite "$suite" --episodes-per-task 50 --seed 1001 --start-jitter "$jitter" \
     --tasks "$(join "${seen[@]:0:4}")" --out "$demos/part0" >"$out/generate0.log" 2>&1 &
   first=$!
-  "$cavla" sim generate --suite "$suite" --episodes-per-task 50 --seed 1001 \
+  "$cavla" sim generate --suite "$suite" --episodes-per-task 50 --seed 1001 --start-jitter "$jitter" \
     --tasks "$(join "${seen[@]:4}")" --out "$demos/part1" 2>&1 | tee "$out/generate1.log"
   wait "$first" || { echo "train_default.sh: the first generator failed, see $out/generate0.log" >&2; exit 1; }
 else

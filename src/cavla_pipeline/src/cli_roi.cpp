@@ -54,6 +54,10 @@ struct TrackedStep {
   double update_ms = 0.0;                           ///< the detector's time at step 0, the tracker's after
   std::map<std::string, double> iou;                ///< against the segmentation, when the truth is known
   std::map<std::string, std::size_t> truth_pixels;  ///< what the segmentation sees of each
+  /// Each entity's mask centroid (what the policy reads as its position), base frame, m.
+  std::vector<std::optional<Eigen::Vector3f>> positions_B;
+  /// Distance of that centroid from the segmentation mask's, m, when the truth is known.
+  std::map<std::string, double> position_error_m;
 };
 
 /// Detects `names` in the first frame with the point-cloud detector, then tracks them; each
@@ -73,8 +77,14 @@ std::vector<TrackedStep> track_sequence(const std::vector<SequenceFrame>& frames
     step.update_ms = s.track_ms;
     step.detections = std::move(s.detections);
     step.roi = std::move(s.roi);
+    step.positions_B = std::move(s.entity_positions_B);
     if (truth_names != nullptr && f.frame.segmentation) {
       const Detections truth = SegmentationDetector(*truth_names).detect(f.frame, f.camera, names);
+      const auto truth_B = entity_positions_B(truth, names, f.frame.depth, f.camera);
+      for (std::size_t i = 0; i < names.size(); ++i) {
+        if (truth_B[i] && step.positions_B[i])
+          step.position_error_m[names[i]] = (*truth_B[i] - *step.positions_B[i]).norm();
+      }
       for (const Detection& d : truth.found) {
         const auto it = std::find_if(step.detections.found.begin(), step.detections.found.end(),
                                      [&](const Detection& x) { return x.instance == d.instance; });
@@ -189,7 +199,8 @@ void add_roi_verbs(CLI::App& app) {
       "every step; the ROI is their union with the gripper's mask from the recorded joints, dilated.\n"
       "Writes DIR/step_<t>.png (RGB with the ROI lit, each entity outlined, the patch grid with its\n"
       "weights), DIR/strip.png (steps across the episode) and DIR/roi.json (per step: found, missing,\n"
-      "coverage, tracking time, and the IoU against the recorded segmentation when there is one).");
+      "coverage, tracking time, each entity's 3-D position as the policy reads it, and the IoU and\n"
+      "position error against the recorded segmentation when there is one).");
   show->add_option("--episode", sa->episode, "HDF5 episode recorded by `cavla sim generate`")
       ->required()
       ->check(CLI::ExistingFile);
@@ -271,6 +282,7 @@ void add_roi_verbs(CLI::App& app) {
     nlohmann::json per_step = nlohmann::json::array();
     std::vector<double> track_ms;
     std::map<std::string, double> worst;
+    std::map<std::string, std::vector<double>> errors;  // cm
     for (int t = 0; t < steps; ++t) {
       const TrackedStep& s = tracked[static_cast<std::size_t>(t)];
       nlohmann::json found = nlohmann::json::array();
@@ -282,10 +294,18 @@ void add_roi_verbs(CLI::App& app) {
                           {"roi_fraction", s.roi.fraction},
                           {"update_ms", s.update_ms}};
       if (!s.iou.empty()) j["iou"] = s.iou;
+      nlohmann::json positions = nlohmann::json::object();
+      for (std::size_t i = 0; i < names.size(); ++i) {
+        const auto& p = s.positions_B[i];
+        positions[names[i]] = p ? nlohmann::json{p->x(), p->y(), p->z()} : nlohmann::json();
+      }
+      j["position_B_m"] = positions;
+      if (!s.position_error_m.empty()) j["position_error_m"] = s.position_error_m;
       if (!s.detections.warnings.empty()) j["warnings"] = s.detections.warnings;
       per_step.push_back(j);
       if (t > 0) track_ms.push_back(s.update_ms);
       for (const auto& [n, v] : s.iou) worst[n] = worst.count(n) ? std::min(worst[n], v) : v;
+      for (const auto& [n, v] : s.position_error_m) errors[n].push_back(v * 100.0);
     }
     nlohmann::json summary = {{"episode", sa->episode},
                               {"demo", sa->demo},
@@ -300,6 +320,7 @@ void add_roi_verbs(CLI::App& app) {
                               {"track_update_ms", stats(track_ms)},
                               {"steps", per_step}};
     if (!worst.empty()) summary["worst_iou_vs_segmentation"] = worst;
+    for (const auto& [n, e] : errors) summary["position_error_cm"][n] = stats(e);
     std::ofstream(std::filesystem::path(sa->out) / "roi.json") << summary.dump(2) << "\n";
     nlohmann::json brief = summary;
     brief.erase("steps");

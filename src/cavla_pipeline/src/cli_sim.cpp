@@ -205,6 +205,7 @@ void add_sim_verbs(CLI::App& app) {
     std::string suite, out, tasks;
     int episodes = 50;
     std::uint64_t seed = 0;
+    double start_jitter = 0.0;
   };
   auto g = std::make_shared<GenerateArgs>();
   CLI::App* generate =
@@ -221,19 +222,29 @@ void add_sim_verbs(CLI::App& app) {
   generate->add_option("--out", g->out, "Output directory")->required();
   generate->add_option("--seed", g->seed, "Seed of the episode seeds")->capture_default_str();
   generate->add_option("--tasks", g->tasks, "Only these task ids (comma-separated)");
+  generate
+      ->add_option("--start-jitter", g->start_jitter,
+                   "Each demo starts at the rest posture with every joint moved by a seeded uniform draw\n"
+                   "in [-RAD, RAD] (0: the rest posture)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1.0));
   generate->callback([g] {
     const Suite suite = Suite::load(g->suite);
     const std::vector<std::string> only = split_list(g->tasks);
     const std::vector<SelectedTask> selected = suite.select("all", 0, only);
     const BenchSetup setup = BenchSetup::load(suite);
     fs::create_directories(g->out);
-    nlohmann::json report = {{"suite", suite.name}, {"seed", g->seed}, {"tasks", nlohmann::json::array()}};
+    nlohmann::json report = {{"suite", suite.name},
+                             {"seed", g->seed},
+                             {"start_jitter_rad", g->start_jitter},
+                             {"tasks", nlohmann::json::array()}};
     ProgressBar bar("sim generate", static_cast<int>(selected.size()) * g->episodes);
     int base = 0;
     for (const SelectedTask& s : selected) {
       GenerateOptions options;
       options.episodes = g->episodes;
       options.seed = g->seed;
+      options.start_jitter_rad = g->start_jitter;
       options.on_progress = [&](int done, int, const std::string& task) { bar.update(base + done, task); };
       const std::size_t index = static_cast<std::size_t>(s.task - suite.tasks.data());
       const GenerateResult r = generate_demos(suite, index, setup, g->out + "/" + s.task->id + ".hdf5", options);

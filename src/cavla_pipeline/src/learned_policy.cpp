@@ -176,6 +176,15 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
     TaskRoi::Step r = m.roi->step(frame->second, camera->second, in.robot.q);
     roi = std::move(r.roi);
     m.task.entity_positions_B = std::move(r.entity_positions_B);
+    if (logger()->should_log(spdlog::level::debug)) {
+      std::string where;
+      for (std::size_t i = 0; i < m.task.entity_positions_B.size(); ++i) {
+        const auto& p = m.task.entity_positions_B[i];
+        where += (i ? ", " : "") + m.roi->names()[i] +
+                 (p ? fmt::format(" ({:.3f}, {:.3f}, {:.3f})", p->x(), p->y(), p->z()) : std::string(" unseen"));
+      }
+      logger()->debug("entities at t = {:.2f} s: {}", in.robot.stamp_s, where);
+    }
   }
   if (model.use_roi && roi) m.task.roi_weights = roi->patch_weights;
   out.times.roi_ms = ms_since(t0);

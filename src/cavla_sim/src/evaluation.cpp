@@ -1,5 +1,6 @@
 #include "cavla_sim/evaluation.hpp"
 
+#include <algorithm>
 #include <cavla_common/config.hpp>
 #include <cavla_common/json.hpp>
 #include <chrono>
@@ -7,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <random>
 #include <sstream>
 
 #include "cavla_sim/errors.hpp"
@@ -53,11 +55,26 @@ BenchSetup BenchSetup::load(const Suite& suite) {
 }
 
 std::unique_ptr<Simulation> make_simulation(const BenchSetup& setup, const TaskSpec& task, std::uint64_t seed,
-                                            bool rendering) {
+                                            bool rendering, const std::optional<Eigen::VectorXd>& q_initial) {
   const Scene scene = build_scene(task, setup.catalog, setup.cameras, seed, &setup.robot);
   SimulationOptions options;
   options.rendering = rendering;
-  return std::make_unique<Simulation>(scene, setup.robot, setup.robot.rest_posture(), options);
+  return std::make_unique<Simulation>(scene, setup.robot, q_initial ? *q_initial : setup.robot.rest_posture(), options);
+}
+
+Eigen::VectorXd jittered_rest_posture(const RobotModel& robot, std::uint64_t seed, double jitter_rad) {
+  if (!(jitter_rad >= 0.0) || !std::isfinite(jitter_rad)) {
+    throw SimError("start jitter must be finite and >= 0 rad, got " + std::to_string(jitter_rad));
+  }
+  Eigen::VectorXd q = robot.rest_posture();
+  if (jitter_rad == 0.0) return q;
+  std::mt19937_64 rng(splitmix64(seed ^ 0x5741525453ull));  // its own stream: the scene draws from the seed too
+  std::uniform_real_distribution<double> u(-jitter_rad, jitter_rad);
+  const Limits& l = robot.limits();
+  for (Eigen::Index i = 0; i < q.size(); ++i) {
+    q(i) = std::clamp(q(i) + u(rng), l.position_min_rad(i) + 0.05, l.position_max_rad(i) - 0.05);
+  }
+  return q;
 }
 
 int EvalResult::episodes() const {
@@ -247,7 +264,8 @@ GenerateResult generate_demos(const Suite& suite, std::size_t task_index, const 
     if (options.on_progress) options.on_progress(result.kept, options.episodes, st.id);
     const std::uint64_t seed = episode_seed(options.seed, task_index, result.attempts);
     ++result.attempts;
-    auto sim = make_simulation(setup, task, seed, true);
+    auto sim =
+        make_simulation(setup, task, seed, true, jittered_rest_posture(setup.robot, seed, options.start_jitter_rad));
     RolloutOptions ro;
     ro.max_steps = st.max_steps;
     ro.record = true;

@@ -39,9 +39,14 @@ struct BenchSetup {
   static BenchSetup load(const Suite& suite);
 };
 
-/// Builds the scene of `task` for `seed` and a simulation of it with the arm at rest.
+/// Builds the scene of `task` for `seed` and a simulation of it with the arm at rest, or at
+/// `q_initial` when given.
 std::unique_ptr<Simulation> make_simulation(const BenchSetup& setup, const TaskSpec& task, std::uint64_t seed,
-                                            bool rendering);
+                                            bool rendering, const std::optional<Eigen::VectorXd>& q_initial = {});
+
+/// The rest posture with each joint moved by a uniform draw in [-jitter_rad, jitter_rad] (seeded
+/// by `seed`), kept 0.05 rad inside the position limits. jitter_rad = 0 is the rest posture.
+Eigen::VectorXd jittered_rest_posture(const RobotModel& robot, std::uint64_t seed, double jitter_rad);
 
 /// Makes a fresh policy (one per evaluation; reset per episode).
 using PolicyFactory = std::function<std::unique_ptr<Policy>(const BenchSetup&)>;
@@ -106,6 +111,9 @@ struct GenerateOptions {
   int episodes = 50;     ///< successful demos to keep
   int max_attempts = 0;  ///< 0: 2 x episodes + 10
   std::uint64_t seed = 0;
+  /// Each demo starts at jittered_rest_posture(robot, its seed, start_jitter_rad), so that the
+  /// arm's pose alone does not tell which way a demo goes (ARCHITECTURE.md, "Start poses").
+  double start_jitter_rad = 0.0;
   ProgressCallback on_progress;
 };
 
