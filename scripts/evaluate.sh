@@ -83,8 +83,10 @@ ablation() {
 step_args=(); [ -n "$steps" ] && step_args=(--steps "$steps")
 budget_args=(); [ -n "$max_steps" ] && budget_args=(--max-steps "$max_steps")
 
-# Demos per single task, shared by every split (a task's demo seeds do not depend on the split).
-demo_dir=$out/demos_$demos
+# Demos per single task, shared by every split (a task's demo seeds do not depend on the split),
+# from jittered start poses as train_default.sh's (docs/ARCHITECTURE.md, "Start poses").
+jitter=0.3
+demo_dir=$out/demos_${demos}_jitter$jitter
 tasks_needed=$(/usr/bin/python3 - "$suite" "$splits" <<'PY'
 import sys, yaml
 s = yaml.safe_load(open(sys.argv[1]))
@@ -101,8 +103,8 @@ for task in $tasks_needed; do
     ln -sf "$(realpath runs/train_default/demos/part1/$task.hdf5)" "$demo_dir/$task.hdf5"; continue
   fi
   log "demos: $task x $demos"
-  "$cavla" sim generate --suite "$suite" --episodes-per-task "$demos" --seed 1001 --tasks "$task" \
-    --out "$demo_dir/gen_$task" >/dev/null
+  "$cavla" sim generate --suite "$suite" --episodes-per-task "$demos" --seed 1001 --start-jitter "$jitter" \
+    --tasks "$task" --out "$demo_dir/gen_$task" >/dev/null
   mv "$demo_dir/gen_$task/$task.hdf5" "$demo_dir/$task.hdf5"
   rm -rf "$demo_dir/gen_$task"
 done
@@ -136,10 +138,11 @@ done
 # LIBERO-Object: full and baseline, trained on the bench's libero_object demos.
 if [ "$libero_trials" -gt 0 ]; then
   lsuite=configs/suites/libero_object.yaml
-  ldemos=$out/libero_object/demos_$demos
+  ldemos=$out/libero_object/demos_${demos}_jitter$jitter
   if [ ! -f "$ldemos/generate.json" ]; then
     log "libero_object: demos x $demos per task"
-    "$cavla" sim generate --suite "$lsuite" --episodes-per-task "$demos" --seed 1001 --out "$ldemos" >/dev/null
+    "$cavla" sim generate --suite "$lsuite" --episodes-per-task "$demos" --seed 1001 --start-jitter "$jitter" \
+      --out "$ldemos" >/dev/null
   fi
   for m in full baseline; do
     case ",$models," in *",$m,"*) ;; *) continue ;; esac

@@ -1,5 +1,7 @@
 #include "learned_policy.hpp"
 
+#include <algorithm>
+
 #include <cavla_common/logging.hpp>
 #include <cavla_depth/point_cloud.hpp>
 #include <cavla_roi/cloud_detector.hpp>
@@ -25,8 +27,19 @@ constexpr double kLoopWaypointErrorM = 0.05;
 constexpr double kLoopWaypointErrorRad = 0.35;
 /// The largest slow-down of a chunk the loop accepts (the smoother's default is 4).
 constexpr double kLoopMaxTimeScale = 20.0;
-/// Smoothing's share of the 50 ms step (s): past it the running trajectory goes on, or the arm holds.
+/// Smoothing's share of the 50 ms step (s) at most: past it the running trajectory goes on, or
+/// the arm holds.
 constexpr double kLoopSmoothingBudgetS = 0.025;
+/// The whole step, frames in to trajectory published (s): smoothing gets what the step's
+/// earlier stages left of it, less kLoopOutsideSmoothingS, so that a slow network or ROI
+/// shortens smoothing instead of making the step late.
+constexpr double kLoopStepBudgetS = 0.050;
+/// What a step spends outside PolicyStep's stages before smoothing: taking the frames in
+/// (p99 about 4 ms), Ipopt's overshoot of its deadline (one iteration, about 1.5 ms), validation
+/// and publishing (under 1 ms), with a margin (s).
+constexpr double kLoopOutsideSmoothingS = 0.008;
+/// Smoothing is never given less than this (s); it then times out and the running trajectory goes on.
+constexpr double kLoopMinSmoothingBudgetS = 0.005;
 
 /// Obstacles: the static camera's points more than this above the base frame's z = 0, the
 /// table top the arm is mounted on (m). The table itself is the workspace floor's business.
@@ -167,7 +180,8 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
   if (!m.roi) throw InvalidArgument("PolicyStep::step before reset(task)");
   const ModelOptions& model = m.policy.info().model;
   StepCommand out;
-  auto t0 = std::chrono::steady_clock::now();
+  const auto step_start = std::chrono::steady_clock::now();
+  auto t0 = step_start;
   const auto frame = in.frames.find(model.static_camera);
   const auto camera = in.cameras.find(model.static_camera);
   const bool sees = frame != in.frames.end() && camera != in.cameras.end();
@@ -254,7 +268,8 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
   // A chunk that starts far from the arm (after a hold, or when the policy jumps ahead) is
   // reached slowly rather than refused: only its first period runs before the next replan.
   request.options.max_time_scale = kLoopMaxTimeScale;
-  request.options.time_budget_s = kLoopSmoothingBudgetS;
+  request.options.time_budget_s = std::clamp(kLoopStepBudgetS - kLoopOutsideSmoothingS - ms_since(step_start) / 1000.0,
+                                             kLoopMinSmoothingBudgetS, kLoopSmoothingBudgetS);
   request.options.monotone_barrier = true;
   // The loop replans every step: a trajectory that heads for the chunk within a few centimetres
   // moves the arm, and the next chunk corrects it; refusing it holds the arm where the policy

@@ -1,9 +1,11 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cavla_common/episode.hpp>
 #include <cavla_sim/errors.hpp>
 #include <cavla_sim/expert.hpp>
 #include <cavla_sim/rollout.hpp>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -189,6 +191,37 @@ TEST(Evaluation, EpisodeSeedsDependOnTaskAndTrialOnly) {
   EXPECT_NE(cavla::episode_seed(3, 4, 5), cavla::episode_seed(3, 4, 6));
   EXPECT_NE(cavla::episode_seed(3, 4, 5), cavla::episode_seed(3, 5, 5));
   EXPECT_NE(cavla::episode_seed(3, 4, 5), cavla::episode_seed(4, 4, 5));
+}
+
+TEST(Evaluation, JitteredStartPosesAreSeededBoundedAndInsideTheLimits) {
+  const cavla::RobotModel& robot = setup().robot;
+  EXPECT_TRUE(cavla::jittered_rest_posture(robot, 7, 0.0).isApprox(robot.rest_posture()));
+  EXPECT_TRUE(cavla::jittered_rest_posture(robot, 7, 0.3).isApprox(cavla::jittered_rest_posture(robot, 7, 0.3)));
+  double largest = 0.0;
+  for (std::uint64_t seed = 0; seed < 200; ++seed) {
+    const Eigen::VectorXd q = cavla::jittered_rest_posture(robot, seed, 0.3);
+    const Eigen::VectorXd d = q - robot.rest_posture();
+    ASSERT_LE(d.cwiseAbs().maxCoeff(), 0.3 + 1e-12) << "seed " << seed;
+    ASSERT_TRUE((q.array() >= robot.limits().position_min_rad.array() + 0.05 - 1e-12).all()) << "seed " << seed;
+    ASSERT_TRUE((q.array() <= robot.limits().position_max_rad.array() - 0.05 + 1e-12).all()) << "seed " << seed;
+    largest = std::max(largest, d.cwiseAbs().maxCoeff());
+  }
+  EXPECT_GT(largest, 0.25);  // the draws do spread over the range
+  EXPECT_FALSE(cavla::jittered_rest_posture(robot, 7, 0.3).isApprox(cavla::jittered_rest_posture(robot, 8, 0.3)));
+  EXPECT_THROW(cavla::jittered_rest_posture(robot, 7, -0.1), cavla::SimError);
+  EXPECT_THROW(cavla::jittered_rest_posture(robot, 7, std::nan("")), cavla::SimError);
+}
+
+TEST(ScriptedExpert, SucceedsFromAJitteredStartPose) {
+  const cavla::TaskSpec task = cavla::parse_bddl(cavla::test::can_and_area_task(), "can.bddl");
+  const Eigen::VectorXd q0 = cavla::jittered_rest_posture(setup().robot, 11, 0.3);
+  auto sim = cavla::make_simulation(setup(), task, 11, false, q0);
+  EXPECT_TRUE(sim->robot_state().q.isApprox(q0, 1e-9));
+  cavla::ScriptedExpert expert(setup().robot);
+  cavla::RolloutOptions options;
+  options.max_steps = 900;
+  const cavla::RolloutResult r = cavla::run_rollout(*sim, task, expert, options);
+  EXPECT_TRUE(r.success) << r.failure;
 }
 
 TEST(ScriptedExpert, AGraspedObjectDoesNotSlipWhenSwungAtTheAccelerationLimit) {
