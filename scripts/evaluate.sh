@@ -42,7 +42,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-splits=5 trials=10 models=full,baseline,no_cot,no_depth,no_roi steps="" demos=50 libero_trials=10
+source scripts/demo_settings.sh
+splits=5 trials=10 models=full,baseline,no_cot,no_depth,no_roi steps="" demos=$demo_episodes libero_trials=10
 threshold=0.1 pos_threshold=2.0 max_steps="" out=runs/evaluate results=docs
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -84,9 +85,8 @@ step_args=(); [ -n "$steps" ] && step_args=(--steps "$steps")
 budget_args=(); [ -n "$max_steps" ] && budget_args=(--max-steps "$max_steps")
 
 # Demos per single task, shared by every split (a task's demo seeds do not depend on the split),
-# from jittered start poses as train_default.sh's (docs/ARCHITECTURE.md, "Start poses").
-jitter=0.3
-demo_dir=$out/demos_${demos}_jitter$jitter
+# with train_default.sh's settings (scripts/demo_settings.sh).
+demo_dir=$out/demos_${demos}_$demo_tag
 tasks_needed=$(/usr/bin/python3 - "$suite" "$splits" <<'PY'
 import sys, yaml
 s = yaml.safe_load(open(sys.argv[1]))
@@ -94,16 +94,20 @@ print(" ".join(sorted({t for sp in s["splits"][: int(sys.argv[2])] for t in sp["
 PY
 )
 mkdir -p "$demo_dir"
+train_default_demos() {  # train_default.sh's demos of $task in part $1 are there, made with these settings
+  [ -f "runs/train_default/demos/$1/$task.hdf5" ] &&
+    /usr/bin/python3 -c "import json,sys; j=json.load(open('runs/train_default/demos/$1/generate.json')); sys.exit(not ($demo_json_check))" 2>/dev/null
+}
 for task in $tasks_needed; do
   if [ -f "$demo_dir/$task.hdf5" ]; then continue; fi
-  if [ "$demos" = 50 ] && [ -f "runs/train_default/demos/part0/$task.hdf5" ]; then
+  if [ "$demos" = "$demo_episodes" ] && train_default_demos part0; then
     ln -sf "$(realpath runs/train_default/demos/part0/$task.hdf5)" "$demo_dir/$task.hdf5"; continue
   fi
-  if [ "$demos" = 50 ] && [ -f "runs/train_default/demos/part1/$task.hdf5" ]; then
+  if [ "$demos" = "$demo_episodes" ] && train_default_demos part1; then
     ln -sf "$(realpath runs/train_default/demos/part1/$task.hdf5)" "$demo_dir/$task.hdf5"; continue
   fi
   log "demos: $task x $demos"
-  "$cavla" sim generate --suite "$suite" --episodes-per-task "$demos" --seed 1001 --start-jitter "$jitter" \
+  "$cavla" sim generate --suite "$suite" --episodes-per-task "$demos" "${demo_args[@]}" \
     --tasks "$task" --out "$demo_dir/gen_$task" >/dev/null
   mv "$demo_dir/gen_$task/$task.hdf5" "$demo_dir/$task.hdf5"
   rm -rf "$demo_dir/gen_$task"
@@ -117,7 +121,7 @@ for ((s = 0; s < splits; s++)); do
   for m in ${models//,/ }; do
     dir=$out/split$s/$m
     ckpt=$dir/model/checkpoint
-    if [ "$m" = full ] && [ "$s" = 0 ] && [ -z "$steps" ] && [ "$demos" = 50 ]; then
+    if [ "$m" = full ] && [ "$s" = 0 ] && [ -z "$steps" ] && [ "$demos" = "$demo_episodes" ]; then
       ckpt=test_data/models/default  # the same demos, config and seed: train_default.sh made it
     elif [ ! -f "$ckpt/weights.pt" ]; then
       log "split$s $m: training on ${#files[@]} tasks"
@@ -138,10 +142,10 @@ done
 # LIBERO-Object: full and baseline, trained on the bench's libero_object demos.
 if [ "$libero_trials" -gt 0 ]; then
   lsuite=configs/suites/libero_object.yaml
-  ldemos=$out/libero_object/demos_${demos}_jitter$jitter
+  ldemos=$out/libero_object/demos_${demos}_$demo_tag
   if [ ! -f "$ldemos/generate.json" ]; then
     log "libero_object: demos x $demos per task"
-    "$cavla" sim generate --suite "$lsuite" --episodes-per-task "$demos" --seed 1001 --start-jitter "$jitter" \
+    "$cavla" sim generate --suite "$lsuite" --episodes-per-task "$demos" "${demo_args[@]}" \
       --out "$ldemos" >/dev/null
   fi
   for m in full baseline; do

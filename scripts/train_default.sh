@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
 # Regenerates the bundled default policy, test_data/models/default/, from seeds:
 #   1. demos: the scripted expert records 50 successful demos of each of the 7 seen tasks of
-#      tabletop10's split0 (`cavla sim generate --seed 1001 --start-jitter 0.3`: each demo starts
-#      from the rest posture with every joint moved by up to 0.3 rad; two processes, one per core);
+#      tabletop10's split0 (`cavla sim generate`, settings in scripts/demo_settings.sh: seed 1001;
+#      each demo starts from the rest posture with every joint moved by up to 0.3 rad, or for 30%
+#      of them just above and beside the object; two processes, one per core);
 #   2. training: `cavla train --config configs/train/default.yaml` on them (its seed is in the
 #      config; 10% of the demos are held out for validation);
 #   3. the checkpoint is copied to test_data/models/default/, with train.json and loss.png.
 # The evaluation seeds (scripts/evaluate.sh) are apart from 1001 and from the config's seed.
-# Expected time on this 2-core machine: demos about 12 min, training about 35 min (the figures
+# Expected time on this 2-core machine: demos about 12 min, training about 40 min (the figures
 # of the last run are in test_data/models/default/README.md).
 #
 #   ./scripts/train_default.sh [--steps N] [--keep-demos]
@@ -46,10 +47,10 @@ PY
 
 start=$(date +%s)
 reused=0
-jitter=0.3  # start poses (docs/ARCHITECTURE.md, "Start poses"); evaluate.sh uses the same
-complete() {  # both halves written, with this jitter
+source scripts/demo_settings.sh
+complete() {  # both halves written, with these settings
   for p in part0 part1; do
-    /usr/bin/python3 -c "import json,sys; sys.exit(json.load(open('$demos/$p/generate.json')).get('start_jitter_rad', 0) != $jitter)" \
+    /usr/bin/python3 -c "import json,sys; j=json.load(open('$demos/$p/generate.json')); sys.exit(not ($demo_json_check))" \
       2>/dev/null || return 1
   done
 }
@@ -57,10 +58,10 @@ if [ "$keep" -eq 0 ] || ! complete; then
   rm -rf "$demos"
   mkdir -p "$demos"
   join() { local IFS=,; echo "$*"; }
-  "$cavla" sim generate --suite "$suite" --episodes-per-task 50 --seed 1001 --start-jitter "$jitter" \
+  "$cavla" sim generate --suite "$suite" --episodes-per-task "$demo_episodes" "${demo_args[@]}" \
     --tasks "$(join "${seen[@]:0:4}")" --out "$demos/part0" >"$out/generate0.log" 2>&1 &
   first=$!
-  "$cavla" sim generate --suite "$suite" --episodes-per-task 50 --seed 1001 --start-jitter "$jitter" \
+  "$cavla" sim generate --suite "$suite" --episodes-per-task "$demo_episodes" "${demo_args[@]}" \
     --tasks "$(join "${seen[@]:4}")" --out "$demos/part1" 2>&1 | tee "$out/generate1.log"
   wait "$first" || { echo "train_default.sh: the first generator failed, see $out/generate0.log" >&2; exit 1; }
 else
@@ -82,14 +83,15 @@ for f in model.json weights.pt depth.yaml adapters.pt vision_encoder.pt; do
   [ -f "$out/model/checkpoint/$f" ] && cp "$out/model/checkpoint/$f" "$target/"
 done
 cp "$out/model/train.json" "$out/model/loss.png" "$out/model/metrics.csv" "$target/"
-/usr/bin/python3 - "$target" "$((generated - start))" "$((trained - generated))" "$reused" <<'PY'
+/usr/bin/python3 - "$target" "$((generated - start))" "$((trained - generated))" "$reused" "$demo_episodes" "${demo_args[*]}" <<'PY'
 import json, sys
 target, gen_s, train_s, reused = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4] == "1"
+episodes, generate_args = sys.argv[5], sys.argv[6]
 t = json.load(open(f"{target}/train.json"))
 with open(f"{target}/README.md", "w") as f:
     f.write("# The default 3D-CAVLA policy\n\n")
     f.write("Written by `scripts/train_default.sh`; do not edit. Trained on tabletop10 split0's 7 seen tasks,\n")
-    f.write("50 scripted demos each (seed 1001), with `configs/train/default.yaml`.\n\n")
+    f.write(f"{episodes} scripted demos each (`cavla sim generate {generate_args}`), with `configs/train/default.yaml`.\n\n")
     f.write("| what | figure |\n| --- | --- |\n")
     f.write(f"| demo generation | {'reused (--keep-demos)' if reused else f'{gen_s / 60:.1f} min'} |\n")
     f.write(f"| `cavla train` wall time (reading the demos, training, the final validation) | {train_s / 60:.1f} min |\n")

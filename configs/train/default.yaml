@@ -23,7 +23,7 @@ model:
   use_roi: true
   roi_entities: 2            # the object's and the place's 3-D position as tokens (ARCHITECTURE.md)
 training:
-  steps: 3200
+  steps: 5000
   batch: 16
   lr: 0.0003
   weight_decay: 0.01

@@ -1,5 +1,6 @@
 #include "cavla_common/types.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 
@@ -149,6 +150,25 @@ std::vector<std::size_t> Trajectory::point_indices(int stride) const {
   std::vector<std::size_t> out;
   for (size_t i = 0; i < samples.size(); i += static_cast<size_t>(stride)) out.push_back(i);
   if (!samples.empty() && (samples.size() - 1) % static_cast<size_t>(stride) != 0) out.push_back(samples.size() - 1);
+  return out;
+}
+
+Trajectory Trajectory::remainder(double elapsed_s) const {
+  if (!std::isfinite(elapsed_s) || elapsed_s < 0.0)
+    invalid("trajectory remainder elapsed_s", elapsed_s, "finite and >= 0");
+  Trajectory out;
+  out.sample_period_s = sample_period_s;
+  out.joint_names = joint_names;
+  if (samples.empty()) return out;
+  // The last sample at or before elapsed_s: the controller's setpoint is there now.
+  const auto after = std::upper_bound(samples.begin(), samples.end(), elapsed_s,
+                                      [](double t, const TrajectorySample& s) { return t < s.t_s; });
+  const auto first = after == samples.begin() ? after : std::prev(after);
+  const double t0 = std::min(first->t_s, samples.back().t_s);
+  for (auto it = first; it != samples.end(); ++it) {
+    out.samples.push_back(*it);
+    out.samples.back().t_s -= t0;
+  }
   return out;
 }
 

@@ -139,7 +139,9 @@ TEST(CameraModel, JsonRoundTripPreservesEveryFieldAndRejectsNan) {
   EXPECT_NE(invalid_message([&] { cavla::camera_from_json(j); }).find("fy = nan"), std::string::npos);
 }
 
-TEST(Trajectory, ConvertsToJointTrajectoryPointsKeepingTheLastSample) {
+namespace {
+/// Five 1 ms samples of two joints, q = (i, -i).
+cavla::Trajectory five_samples() {
   cavla::Trajectory traj;
   traj.joint_names = {"j1", "j2"};
   for (int i = 0; i < 5; ++i) {
@@ -150,6 +152,12 @@ TEST(Trajectory, ConvertsToJointTrajectoryPointsKeepingTheLastSample) {
     s.ddq = Eigen::Vector2d::Zero();
     traj.samples.push_back(s);
   }
+  return traj;
+}
+}  // namespace
+
+TEST(Trajectory, ConvertsToJointTrajectoryPointsKeepingTheLastSample) {
+  cavla::Trajectory traj = five_samples();
   traj.validate();
   const auto pts = traj.to_joint_trajectory_points(3);
   ASSERT_EQ(pts.size(), 3u);  // samples 0, 3 and the last (4)
@@ -157,4 +165,21 @@ TEST(Trajectory, ConvertsToJointTrajectoryPointsKeepingTheLastSample) {
   EXPECT_EQ(pts[1].positions, (std::vector<double>{3, -3}));
   traj.samples[2].t_s = 0.0005;  // out of order
   EXPECT_NE(invalid_message([&] { traj.validate(); }).find("trajectory sample 2 t_s"), std::string::npos);
+}
+
+TEST(Trajectory, RemainderStartsAtTheSampleInForceAndKeepsTheRestRetimed) {
+  const cavla::Trajectory traj = five_samples();
+  const cavla::Trajectory rest = traj.remainder(0.0025);  // between samples 2 and 3: 2 is in force
+  ASSERT_EQ(rest.samples.size(), 3u);
+  EXPECT_DOUBLE_EQ(rest.samples[0].t_s, 0.0);
+  EXPECT_NEAR(rest.samples[2].t_s, 0.002, 1e-15);
+  EXPECT_DOUBLE_EQ(rest.samples[0].q(0), 2.0);
+  EXPECT_EQ(rest.joint_names, traj.joint_names);
+  rest.validate();
+  EXPECT_EQ(traj.remainder(0.0).samples.size(), 5u);
+  const cavla::Trajectory past_end = traj.remainder(1.0);  // only the final setpoint is left
+  ASSERT_EQ(past_end.samples.size(), 1u);
+  EXPECT_DOUBLE_EQ(past_end.samples[0].t_s, 0.0);
+  EXPECT_DOUBLE_EQ(past_end.samples[0].q(0), 4.0);
+  EXPECT_NE(invalid_message([&] { traj.remainder(-0.1); }).find("elapsed_s = -0.1"), std::string::npos);
 }

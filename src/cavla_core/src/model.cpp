@@ -177,7 +177,7 @@ CavlaNetImpl::CavlaNetImpl(const ModelOptions& o, std::int64_t vocabulary) : opt
   final_norm_ = register_module("final_norm", torch::nn::LayerNorm(torch::nn::LayerNormOptions({D})));
   proprio_ = register_module(
       "proprio", torch::nn::Sequential(torch::nn::Linear(kProprioDims, D), torch::nn::GELU(), torch::nn::Linear(D, D)));
-  if (o.use_roi && o.roi_entities > 0) {
+  if (o.reads_entities()) {
     entity_ = register_module(
         "entity", torch::nn::Sequential(torch::nn::Linear(kEntityDims, D), torch::nn::GELU(), torch::nn::Linear(D, D)));
     entity_slot_ = param("entity_slot", {o.roi_entities, D});

@@ -153,7 +153,6 @@ CavlaNet load_network(const std::string& dir, const Checkpoint& c) {
 /// (1 x L); roi_weights (1 x G x G) and roi_enabled (1). A step without ROI passes a full mask
 /// with roi_enabled false, which Pool(v, M) reads as no ROI (w = 1). With roi_entities, last,
 /// the entities (1 x E x kEntityDims).
-bool reads_entities(const ModelOptions& o) { return o.use_roi && o.roi_entities > 0; }
 
 std::vector<std::string> traced_argument_names(const ModelOptions& o) {
   std::vector<std::string> names;
@@ -163,7 +162,7 @@ std::vector<std::string> traced_argument_names(const ModelOptions& o) {
     names.emplace_back("has_depth");
   }
   for (const char* n : {"proprio", "text", "roi_weights", "roi_enabled"}) names.emplace_back(n);
-  if (reads_entities(o)) names.emplace_back("roi_entities");
+  if (o.reads_entities()) names.emplace_back("roi_entities");
   return names;
 }
 
@@ -180,7 +179,7 @@ std::vector<torch::jit::IValue> traced_arguments(const ModelOptions& o, const Po
   in.emplace_back(b.roi_weights.defined() ? b.roi_weights : torch::ones({B, o.static_grid, o.static_grid}));
   in.emplace_back(b.roi_enabled.defined() ? b.roi_enabled
                                           : torch::full({B}, b.roi_weights.defined(), torch::dtype(torch::kBool)));
-  if (reads_entities(o)) {
+  if (o.reads_entities()) {
     in.emplace_back(b.entities.defined() ? b.entities : torch::zeros({B, o.roi_entities, kEntityDims}));
   }
   return in;
@@ -198,7 +197,7 @@ PolicyBatch batch_of_arguments(const ModelOptions& o, const std::vector<torch::j
   b.text = in.at(i++).toTensor();
   b.roi_weights = in.at(i++).toTensor();
   b.roi_enabled = in.at(i++).toTensor();
-  if (reads_entities(o)) b.entities = in.at(i++).toTensor();
+  if (o.reads_entities()) b.entities = in.at(i++).toTensor();
   return b;
 }
 
@@ -226,7 +225,7 @@ torch::jit::Module trace_network(CavlaNet& net, const ModelOptions& o, std::int6
   example.text.index_put_({0, 0}, Tokenizer::kCls);
   example.roi_weights = torch::rand({1, o.static_grid, o.static_grid});
   example.roi_enabled = torch::ones({1}, torch::kBool);
-  if (reads_entities(o)) example.entities = torch::rand({1, o.roi_entities, kEntityDims});
+  if (o.reads_entities()) example.entities = torch::rand({1, o.roi_entities, kEntityDims});
   torch::NoGradGuard no_grad;
   const auto traced = torch::jit::tracer::trace(
       traced_arguments(o, example),
@@ -424,7 +423,7 @@ ActionChunk CavlaPolicy::act(const PolicyInput& input, const TaskContext& task) 
                       std::to_string(o.static_grid) + "x" + std::to_string(o.static_grid));
     }
     batch.roi_weights = grid_tensor(*task.roi_weights).unsqueeze(0);
-    if (reads_entities(o)) {
+    if (o.reads_entities()) {
       batch.entities =
           entities_tensor(task.entity_positions_B, input.robot.X_BE.translation().cast<float>(), o.roi_entities)
               .unsqueeze(0);

@@ -33,13 +33,21 @@ struct Sample {
   int demo = 0;
 };
 
-/// A step where nothing is asked for (OpenVLA's no-op filter): the whole chunk stays within 1 mm
-/// and 1 degree of the current pose with the gripper command unchanged. Such steps look alike
-/// and are followed by different actions (the wait before a release), which no policy can learn.
-bool is_idle(const Episode& e, int t, const Eigen::Matrix<float, Eigen::Dynamic, kActionDims>& target) {
-  const auto now = encode_waypoint(recorded_pose(e, t), e.waypoints(t, 7));
-  for (Eigen::Index k = 0; k < target.rows(); ++k) {
-    const Eigen::Matrix<float, kActionDims, 1> a = target.row(k).transpose();
+}  // namespace
+
+bool is_idle_step(const Episode& e, int t, int chunk) {
+  const int T = e.length();
+  if (t < 0 || t >= T) throw CoreError("idle check: step " + std::to_string(t) + " of " + std::to_string(T));
+  const double command = e.waypoints(t, 7);
+  if (e.gripper_states.rows() == T && T > 0) {
+    const Eigen::VectorXd width = e.gripper_states.rowwise().sum();
+    const bool fingers_closed = width(t) < width.maxCoeff() - 0.004;
+    if (fingers_closed != (command >= 0.5)) return false;  // the fingers have yet to follow
+  }
+  const auto now = encode_waypoint(recorded_pose(e, t), command);
+  for (int k = 0; k < chunk; ++k) {
+    const int r = std::min(T - 1, t + 1 + k);
+    const auto a = encode_waypoint(recorded_pose(e, r), e.waypoints(r, 7));
     if ((a.head<3>() - now.head<3>()).norm() > 1e-3f || (a.segment<6>(3) - now.segment<6>(3)).norm() > 0.0175f ||
         a(9) != now(9)) {
       return false;
@@ -47,8 +55,6 @@ bool is_idle(const Episode& e, int t, const Eigen::Matrix<float, Eigen::Dynamic,
   }
   return true;
 }
-
-}  // namespace
 
 struct Trainer::Impl {
   PolicyConfig config;
@@ -134,7 +140,7 @@ struct Trainer::Impl {
     std::vector<std::uint8_t> has_depth_v, roi_on_v;
     std::vector<torch::Tensor> texts_v, entities_v;
     const int G = o.static_grid;
-    const bool entities = o.use_roi && o.roi_entities > 0;
+    const bool entities = o.reads_entities();
     std::normal_distribution<float> entity_noise(0.0f, static_cast<float>(t.entity_noise_m));
     for (const int i : idx) {
       const Sample& s = samples[static_cast<std::size_t>(i)];
@@ -351,7 +357,7 @@ void Trainer::load_data(const std::vector<std::string>& files, NarrativeProvider
           const int r = std::min(T - 1, t + 1 + k);
           s.target.row(k) = encode_waypoint(recorded_pose(e, r), e.waypoints(r, 7)).transpose();
         }
-        if (is_idle(e, t, s.target)) {
+        if (is_idle_step(e, t, o.chunk)) {
           ++idle;
           continue;
         }

@@ -232,6 +232,27 @@ TEST(Lora, TrainsOnlyTheAdaptersKeepsTheBaseBitIdenticalAndMergesWithin1e5) {
   EXPECT_LE((net->forward(b) - unmerged).abs().max().item<float>(), 1e-5f);
 }
 
+TEST(IdleSteps, AreStillPosesWithTheFingersWhereTheUnchangedCommandSendsThem) {
+  // 12 steps at one pose; the close is commanded at step 6, the fingers follow at 8.
+  cavla::Episode e;
+  const int T = 12;
+  e.actions = cavla::RowMatrixXd::Zero(T, 7);
+  e.waypoints = cavla::RowMatrixXd::Zero(T, 8);
+  e.gripper_states = cavla::RowMatrixXd::Constant(T, 2, 0.04);
+  for (int t = 0; t < T; ++t) {
+    e.waypoints.row(t) << 0.5, 0.0, 0.3, 1.0, 0.0, 0.0, 0.0, t >= 6 ? 1.0 : 0.0;
+    if (t >= 8) e.gripper_states.row(t).setConstant(0.02);
+  }
+  e.waypoints(11, 0) += 0.002;                 // the arm moves 2 mm at the last step
+  EXPECT_TRUE(cavla::is_idle_step(e, 0, 4));   // open, told to stay open, nothing moves
+  EXPECT_FALSE(cavla::is_idle_step(e, 3, 4));  // the close is commanded within the chunk
+  EXPECT_FALSE(cavla::is_idle_step(e, 6, 2));  // commanded closed, the fingers still open
+  EXPECT_FALSE(cavla::is_idle_step(e, 7, 2));
+  EXPECT_TRUE(cavla::is_idle_step(e, 8, 2));   // closed as commanded, still
+  EXPECT_FALSE(cavla::is_idle_step(e, 8, 4));  // the chunk reaches the 2 mm move
+  EXPECT_THROW(cavla::is_idle_step(e, T, 2), cavla::CoreError);
+}
+
 TEST(Trainer, LearnsOneEpisodeQuickly) {
   // The short version of the overfit test (cavla_core_slow_tests has the full one).
   cavla::PolicyConfig c = tiny_config(300);

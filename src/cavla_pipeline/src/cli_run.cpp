@@ -146,7 +146,10 @@ void add_run_verb(CLI::App& app) {
     std::map<std::string, long> held_for;
     std::map<std::string, std::vector<double>> stage_ms;
     long steps = 0, sent = 0, holds = 0, kept = 0;
-    double busy_until_s = 0.0;  // open loop: the running chunk's end
+    double busy_until_s = 0.0;          // open loop: the running chunk's end
+    std::optional<Trajectory> running;  // open loop: the chunk being executed, sent at running_since_s
+    double running_since_s = 0.0;
+    const double period_s = 1.0 / c.rate_hz;
     auto next = start;
     while (!stop_running && (a->seconds <= 0.0 || since(start) < a->seconds)) {
       std::this_thread::sleep_until(next);
@@ -156,11 +159,19 @@ void add_run_verb(CLI::App& app) {
       nlohmann::json line = {{"t_s", t}, {"step", steps++}};
       auto hold = [&](const std::string& reason) {
         step.held();
+        running.reset();
         const SendStatus s = link.hold(robot.joint_names(), reason);
         line["status"] = to_string(s);
         line["reason"] = reason;
         ++holds;
         ++held_for[reason.substr(0, reason.find(':'))];
+      };
+      auto not_sent = [&](SendStatus s) {  // the link held instead (it says why)
+        step.held();
+        running.reset();
+        line["reason"] = link.last_reason();
+        ++holds;
+        ++held_for[to_string(s)];
       };
       const std::optional<RobotState> state = link.state().latest_arm(robot.joint_names(), c.finger_joints);
       if (!state || link.state().age_s() > c.state_deadline_s) {
@@ -200,8 +211,15 @@ void add_run_verb(CLI::App& app) {
         log << line.dump() << std::endl;  // flushed: a crash loses no step
         continue;
       }
-      if (c.open_loop && t < busy_until_s) {  // the paper's execution: the whole chunk first
-        line["status"] = "executing";
+      // The paper's execution: the whole chunk first. The next is planned one period before the
+      // running one ends, so that it starts from that one's state (continuous, warm-started)
+      // rather than from a standstill, which smoothing cannot do within the step's budget.
+      if (c.open_loop && running && t + period_s < busy_until_s) {
+        // What is left of the chunk goes out again: the motion is the same, and the
+        // controller's watchdog (controller.deadline_s) sees the policy is alive.
+        const SendStatus s = link.send(running->remainder(t - running_since_s));
+        line["status"] = s == SendStatus::kSent ? "executing" : to_string(s);
+        if (s != SendStatus::kSent) not_sent(s);
         log << line.dump() << std::endl;  // flushed: a crash loses no step
         continue;
       }
@@ -215,11 +233,12 @@ void add_run_verb(CLI::App& app) {
         if (s == SendStatus::kSent) {
           ++sent;
           busy_until_s = t + cmd.trajectory->samples.back().t_s;
+          if (c.open_loop) {
+            running = *cmd.trajectory;
+            running_since_s = t;
+          }
         } else {
-          step.held();
-          line["reason"] = link.last_reason();
-          ++holds;
-          ++held_for[to_string(s)];
+          not_sent(s);
         }
       } else if (cmd.keep_running) {
         line["status"] = "kept_running";  // the trajectory sent last goes on; not a hold

@@ -206,6 +206,7 @@ void add_sim_verbs(CLI::App& app) {
     int episodes = 50;
     std::uint64_t seed = 0;
     double start_jitter = 0.0;
+    double near_object = 0.0;
   };
   auto g = std::make_shared<GenerateArgs>();
   CLI::App* generate =
@@ -228,6 +229,13 @@ void add_sim_verbs(CLI::App& app) {
                    "in [-RAD, RAD] (0: the rest posture)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1.0));
+  generate
+      ->add_option("--near-object", g->near_object,
+                   "This share of the demos (a seeded draw each) starts instead with the open gripper 1-12 cm\n"
+                   "above the top of the object the task picks first, up to 10 cm off its axis: the expert's\n"
+                   "recovery from where a policy comes close but off (0: none)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1.0));
   generate->callback([g] {
     const Suite suite = Suite::load(g->suite);
     const std::vector<std::string> only = split_list(g->tasks);
@@ -237,6 +245,7 @@ void add_sim_verbs(CLI::App& app) {
     nlohmann::json report = {{"suite", suite.name},
                              {"seed", g->seed},
                              {"start_jitter_rad", g->start_jitter},
+                             {"near_object_fraction", g->near_object},
                              {"tasks", nlohmann::json::array()}};
     ProgressBar bar("sim generate", static_cast<int>(selected.size()) * g->episodes);
     int base = 0;
@@ -245,6 +254,7 @@ void add_sim_verbs(CLI::App& app) {
       options.episodes = g->episodes;
       options.seed = g->seed;
       options.start_jitter_rad = g->start_jitter;
+      options.near_object_fraction = g->near_object;
       options.on_progress = [&](int done, int, const std::string& task) { bar.update(base + done, task); };
       const std::size_t index = static_cast<std::size_t>(s.task - suite.tasks.data());
       const GenerateResult r = generate_demos(suite, index, setup, g->out + "/" + s.task->id + ".hdf5", options);
@@ -253,6 +263,7 @@ void add_sim_verbs(CLI::App& app) {
                                  {"path", r.path},
                                  {"kept", r.kept},
                                  {"attempts", r.attempts},
+                                 {"near_object_starts", r.near_object_starts},
                                  {"success_rate", r.success_rate},
                                  {"wall_s", r.wall_s},
                                  {"failures", r.failures}});

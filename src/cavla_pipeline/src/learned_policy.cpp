@@ -55,6 +55,16 @@ constexpr double kAtRestRadS = 0.05;
 /// OMPL's planning time when the way is blocked (s); the step that plans is late by as much.
 constexpr double kReachBudgetS = 0.2;
 
+/// The gripper follows the chunk's waypoint this many steps ahead (index 2: 150 ms at 20 Hz),
+/// not its first: the network learns the close and the release as "a few steps from now"
+/// within each chunk, and in the closed loop a policy that stops just short of where it would
+/// close keeps predicting the close a few steps ahead, never at the first waypoint.
+constexpr std::size_t kGripperLookahead = 2;
+
+double gripper_command(const ActionChunk& chunk) {
+  return chunk.waypoints.at(std::min(kGripperLookahead, chunk.waypoints.size() - 1)).gripper;
+}
+
 double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -205,7 +215,7 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
   out.chunk = m.policy.act(in, m.task);
   out.times.depth_ms = m.policy.last_times().depth_ms;
   out.times.network_ms = m.policy.last_times().network_ms;
-  out.gripper_width_m = out.chunk.waypoints.front().gripper >= 0.5 ? 0.0 : m.robot.gripper_max_width_m();
+  out.gripper_width_m = gripper_command(out.chunk) >= 0.5 ? 0.0 : m.robot.gripper_max_width_m();
   if (!smooth) return out;
   if (m.reaching_until_s) {
     if (in.robot.stamp_s < *m.reaching_until_s) {

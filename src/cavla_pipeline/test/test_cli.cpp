@@ -556,14 +556,16 @@ struct Child {
 
 /// A deploy config for `sim serve` and `run` on a domain of this test's own.
 std::string deploy_config(const fs::path& dir, int domain, double cameras_hz, const std::string& checkpoint,
-                          const std::string& task = "pick_soda_can_green") {
+                          const std::string& task = "pick_soda_can_green", const std::string& execution = "closed_loop",
+                          double deadline_s = 0.1) {
   const std::string c = CAVLA_CONFIG_DIR;
   const std::string path = (dir / "deploy.yaml").string();
   std::ofstream(path) << "suite: " << c << "/suites/tabletop10.yaml\ntask: " << task << "\nseed: 0\n"
                       << "dds: {domain: " << domain << ", transport: profile, profiles: " << c << "/dds/profiles.xml}\n"
-                      << "controller: {deadline_s: 0.1, start_tolerance_rad: 0.1}\n"
+                      << "controller: {deadline_s: " << deadline_s << ", start_tolerance_rad: 0.1}\n"
                       << "rates: {joint_states_hz: 100, cameras_hz: " << cameras_hz << "}\n"
                       << "policy: {checkpoint: " << checkpoint << ", rate_hz: 10, startup_timeout_s: 1.5, "
+                      << "execution: " << execution << ", "
                       << "lexicon: " << c << "/lexicon.yaml, log: " << (dir / "log.jsonl").string() << "}\n";
   return path;
 }
@@ -613,6 +615,31 @@ TEST(CavlaCli, RunClosesTheLoopWithSimServeOverDdsAndHoldsWhenTheControllerIsKil
   ASSERT_FALSE(lines.empty());
   EXPECT_NE(lines.back()["status"], "sent");
   EXPECT_NE(lines.back().value("reason", "").find("rt/joint_states"), std::string::npos) << lines.back().dump();
+}
+
+TEST(CavlaCli, RunInOpenLoopKeepsTheControllersWatchdogFedWhileAChunkRuns) {
+  REQUIRE_CORE();
+  const fs::path dir = fs::path(::testing::TempDir()) / ("cavla_run_open_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const int domain = 30 + static_cast<int>((::getpid() + 89) % 150);
+  // A chunk spans 8 policy periods (0.8 s at 10 Hz), the watchdog 0.25 s: without what is left of
+  // the chunk going out again every step, the controller would stop each chunk as stale.
+  const std::string config = deploy_config(dir, domain, 20, kDefaultModel, "pick_soda_can_green", "open_loop", 0.25);
+  Child serve = Child::start("sim serve --config " + config + " --seconds 9 2>/dev/null");
+  Child run = Child::start("run --config " + config + " --seconds 6 2>/dev/null");
+  const auto [out, code] = run.finish();
+  const auto [served, serve_code] = serve.finish();
+  ASSERT_EQ(serve_code, 0) << served;
+  ASSERT_EQ(code, 0) << out;
+  const auto summary = nlohmann::json::parse(out);
+  EXPECT_GE(summary["sent"].get<int>(), 2) << summary.dump(2);
+  const auto lines = json_lines(dir / "log.jsonl");
+  EXPECT_GT(std::count_if(lines.begin(), lines.end(),
+                          [](const nlohmann::json& l) { return l.value("status", "") == "executing"; }),
+            5);
+  const auto serve_summary = nlohmann::json::parse(served.substr(served.find('{')), nullptr, false);
+  ASSERT_FALSE(serve_summary.is_discarded()) << served;
+  for (const auto& e : serve_summary["events"]) EXPECT_NE(e["what"], "stale") << e.dump();
 }
 
 TEST(CavlaCli, RunHoldsAndNamesTheTopicOfACameraThatNeverPublishes) {

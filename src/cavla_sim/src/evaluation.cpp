@@ -77,6 +77,31 @@ Eigen::VectorXd jittered_rest_posture(const RobotModel& robot, std::uint64_t see
   return q;
 }
 
+std::optional<Eigen::VectorXd> near_object_start(const RobotModel& robot, const Scene& scene, const TaskSpec& task,
+                                                 std::uint64_t seed, const NearObjectStart& where) {
+  const auto atoms = task.goal.atoms();
+  if (atoms.empty() || atoms.front()->arguments.empty())
+    throw SimError("near-object start: the task's goal has no atom");
+  const std::string& name = atoms.front()->arguments.front();
+  const auto o =
+      std::find_if(scene.objects.begin(), scene.objects.end(), [&](const PlacedObject& p) { return p.name == name; });
+  if (o == scene.objects.end()) throw SimError("near-object start: no object '" + name + "' in the scene");
+  std::mt19937_64 rng(splitmix64(seed ^ 0x4E454152ull));  // apart from the scene's and the jitter's streams
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const double r = where.max_offset_m * std::sqrt(u(rng)), angle = 2.0 * M_PI * u(rng);
+  const double above = where.min_above_top_m + (where.max_above_top_m - where.min_above_top_m) * u(rng);
+  const double yaw = where.max_yaw_rad * (2.0 * u(rng) - 1.0);
+  // The open fingertips reach 1.1 cm below the TCP (the expert's clear_height): keep them above the top.
+  constexpr double kFingertipBelowTcpM = 0.011;
+  Eigen::Isometry3d X_BE = robot.forward_kinematics(robot.rest_posture());
+  X_BE.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix() * X_BE.linear();
+  X_BE.translation() = o->X_BO.translation() + Eigen::Vector3d(r * std::cos(angle), r * std::sin(angle),
+                                                               o->size_m.z() + above + kFingertipBelowTcpM);
+  const IkResult ik = robot.inverse_kinematics(X_BE, robot.rest_posture());
+  if (ik.status != IkStatus::kSolved) return std::nullopt;
+  return ik.q;
+}
+
 int EvalResult::episodes() const {
   int n = 0;
   for (const auto& t : tasks) n += t.trials;
@@ -147,8 +172,16 @@ EvalResult evaluate(const Suite& suite, const PolicyFactory& make_policy, const 
         };
       }
       ro.record = record;
-      RolloutResult r = options.runner ? options.runner(*sim, task, tr.task, trial, ro, frames)
-                                       : run_rollout(*sim, task, *policy, ro, frames);
+      RolloutResult r;
+      try {
+        r = options.runner ? options.runner(*sim, task, tr.task, trial, ro, frames)
+                           : run_rollout(*sim, task, *policy, ro, frames);
+      } catch (const SimUnstable& e) {  // a failed trial, not a failed evaluation
+        r = RolloutResult{};
+        r.failure = e.what();
+        r.steps = ro.max_steps;
+        ro.record = false;
+      }
       if (ro.record) {
         ++recorded;
         if (!rollouts) {
@@ -250,6 +283,9 @@ GenerateResult generate_demos(const Suite& suite, std::size_t task_index, const 
                               const std::string& path, const GenerateOptions& options) {
   if (task_index >= suite.tasks.size()) throw SimError("task index " + std::to_string(task_index) + " is out of range");
   if (options.episodes < 1) throw SimError("episodes must be >= 1, got " + std::to_string(options.episodes));
+  if (!(options.near_object_fraction >= 0.0 && options.near_object_fraction <= 1.0)) {
+    throw SimError("near-object fraction must be in [0, 1], got " + std::to_string(options.near_object_fraction));
+  }
   const auto t0 = std::chrono::steady_clock::now();
   const SuiteTask& st = suite.tasks[task_index];
   const TaskSpec task = load_bddl(st.bddl_path);
@@ -264,8 +300,15 @@ GenerateResult generate_demos(const Suite& suite, std::size_t task_index, const 
     if (options.on_progress) options.on_progress(result.kept, options.episodes, st.id);
     const std::uint64_t seed = episode_seed(options.seed, task_index, result.attempts);
     ++result.attempts;
-    auto sim =
-        make_simulation(setup, task, seed, true, jittered_rest_posture(setup.robot, seed, options.start_jitter_rad));
+    std::optional<Eigen::VectorXd> q_start;
+    if (options.near_object_fraction > 0.0 &&
+        static_cast<double>(splitmix64(seed ^ 0x5348415245ull) >> 11) * 0x1.0p-53 < options.near_object_fraction) {
+      q_start = near_object_start(setup.robot, build_scene(task, setup.catalog, setup.cameras, seed, &setup.robot),
+                                  task, seed, options.near_object);
+      if (q_start) ++result.near_object_starts;
+    }
+    if (!q_start) q_start = jittered_rest_posture(setup.robot, seed, options.start_jitter_rad);
+    auto sim = make_simulation(setup, task, seed, true, q_start);
     RolloutOptions ro;
     ro.max_steps = st.max_steps;
     ro.record = true;

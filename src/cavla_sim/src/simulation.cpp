@@ -125,9 +125,30 @@ struct Simulation::Impl {
   }
 
   void step() {
+    const double t = d->time;
     mj_step1(m, d);
     control();
     mj_step2(m, d);
+    // MuJoCo resets the whole state (time 0, the arm at its reference) on a non-finite position,
+    // velocity or acceleration, and zeroes a non-finite control; going on would teleport the arm
+    // and rewind the clock under the controller.
+    static constexpr std::pair<int, const char*> kBad[] = {{mjWARN_BADQACC, "acceleration"},
+                                                           {mjWARN_BADQVEL, "velocity"},
+                                                           {mjWARN_BADQPOS, "position"},
+                                                           {mjWARN_BADCTRL, "control of actuator"}};
+    for (const auto& [warning, what] : kBad) {
+      if (d->warning[warning].number == 0) continue;
+      const int index = d->warning[warning].lastinfo;
+      d->warning[warning].number = 0;
+      std::ostringstream why;
+      why << "the simulation went unstable at t = " << t << " s (a non-finite or huge " << what << " " << index;
+      if (warning != mjWARN_BADCTRL && index >= 0 && index < m->nv) {
+        const char* body = mj_id2name(m, mjOBJ_BODY, m->dof_bodyid[index]);
+        why << ", a degree of freedom of " << (body ? body : "an unnamed body");
+      }
+      why << "): the episode ends";
+      throw SimUnstable(why.str());
+    }
   }
 
   int object_body(const std::string& name) const {

@@ -224,6 +224,55 @@ TEST(ScriptedExpert, SucceedsFromAJitteredStartPose) {
   EXPECT_TRUE(r.success) << r.failure;
 }
 
+TEST(Evaluation, NearObjectStartsPutTheOpenGripperAboveTheFirstObjectWithinTheDrawnBounds) {
+  const cavla::RobotModel& robot = setup().robot;
+  const cavla::TaskSpec task = cavla::parse_bddl(cavla::test::can_and_area_task(), "can.bddl");
+  const std::string object = task.goal.atoms().front()->arguments.front();
+  const cavla::NearObjectStart where;
+  int solved = 0;
+  double farthest = 0.0;
+  for (std::uint64_t seed = 0; seed < 40; ++seed) {
+    const cavla::Scene scene = cavla::build_scene(task, setup().catalog, setup().cameras, seed, &robot);
+    const auto q = cavla::near_object_start(robot, scene, task, seed, where);
+    if (!q) continue;
+    ++solved;
+    ASSERT_TRUE(robot.within_position_limits(*q)) << "seed " << seed;
+    const auto o = std::find_if(scene.objects.begin(), scene.objects.end(),
+                                [&](const cavla::PlacedObject& p) { return p.name == object; });
+    ASSERT_NE(o, scene.objects.end());
+    const Eigen::Isometry3d X_BE = robot.forward_kinematics(*q);
+    const Eigen::Vector3d d = X_BE.translation() - o->X_BO.translation();
+    EXPECT_LE(d.head<2>().norm(), where.max_offset_m + 1e-3) << "seed " << seed;
+    const double fingertips_above_top = d.z() - 0.011 - o->size_m.z();
+    EXPECT_GE(fingertips_above_top, where.min_above_top_m - 1e-3) << "seed " << seed;
+    EXPECT_LE(fingertips_above_top, where.max_above_top_m + 1e-3) << "seed " << seed;
+    // Pointing down as at rest, up to the yaw bound.
+    const Eigen::Matrix3d R_rest = robot.forward_kinematics(robot.rest_posture()).linear();
+    EXPECT_LE(Eigen::AngleAxisd(X_BE.linear() * R_rest.transpose()).angle(), where.max_yaw_rad + 1e-3);
+    EXPECT_LT((X_BE.linear().col(2) - R_rest.col(2)).norm(), 1e-3) << "seed " << seed << ": not pointing down";
+    farthest = std::max(farthest, d.head<2>().norm());
+  }
+  EXPECT_GE(solved, 36);                          // the IK rarely fails this close to the table's centre
+  EXPECT_GT(farthest, 0.7 * where.max_offset_m);  // the draws do spread
+  cavla::TaskSpec unknown = task;
+  unknown.goal.children.front().arguments.front() = "no_such_object";
+  const cavla::Scene scene = cavla::build_scene(task, setup().catalog, setup().cameras, 0, &robot);
+  EXPECT_THROW(cavla::near_object_start(robot, scene, unknown, 0), cavla::SimError);
+}
+
+TEST(ScriptedExpert, SucceedsFromANearObjectStart) {
+  const cavla::TaskSpec task = cavla::parse_bddl(cavla::test::can_and_area_task(), "can.bddl");
+  const cavla::Scene scene = cavla::build_scene(task, setup().catalog, setup().cameras, 5, &setup().robot);
+  const auto q0 = cavla::near_object_start(setup().robot, scene, task, 5);
+  ASSERT_TRUE(q0.has_value());
+  auto sim = cavla::make_simulation(setup(), task, 5, false, q0);
+  cavla::ScriptedExpert expert(setup().robot);
+  cavla::RolloutOptions options;
+  options.max_steps = 900;
+  const cavla::RolloutResult r = cavla::run_rollout(*sim, task, expert, options);
+  EXPECT_TRUE(r.success) << r.failure;
+}
+
 TEST(ScriptedExpert, AGraspedObjectDoesNotSlipWhenSwungAtTheAccelerationLimit) {
   for (const char* name : {"mustard_bottle", "soda_can"}) {
     const std::string bddl = kTestData + "/tasks/tabletop10/pick_" + name + "_orange.bddl";

@@ -155,3 +155,22 @@ TEST(Simulation, RendersTheWristCameraFromTheHand) {
   for (float z : f.depth.data) valid += z > 0.0f;
   EXPECT_GT(valid, 32 * 32 / 2);
 }
+
+TEST(Simulation, ThrowsSimUnstableNamingTheTimeWhenThePhysicsBlowsUp) {
+  // Gains far past what the time step can integrate: the computed torque diverges on the first move.
+  cavla::SimulationOptions options;
+  options.rendering = false;
+  options.kp_1_s2 = 1e12;
+  options.kd_1_s = 0.0;
+  const cavla::Scene scene = cavla::build_scene(empty_table(), setup().catalog, setup().cameras, 1, &setup().robot);
+  cavla::Simulation sim(scene, setup().robot, setup().robot.rest_posture(), options);
+  Eigen::VectorXd dq = Eigen::VectorXd::Zero(7);
+  dq(0) = 0.3;
+  ASSERT_TRUE(sim.command_trajectory(min_jerk(sim.robot_state().q, dq, 1.0)).ok());
+  try {
+    sim.advance(1.0);
+    FAIL() << "no instability at t = " << sim.time_s() << " s";
+  } catch (const cavla::SimUnstable& e) {
+    EXPECT_NE(std::string(e.what()).find("went unstable at t = "), std::string::npos) << e.what();
+  }
+}

@@ -144,6 +144,10 @@ struct Trajectory {
   std::vector<TrajectorySample> samples;
 
   double duration_s() const { return samples.empty() ? 0.0 : samples.back().t_s; }
+  /// What is left from `elapsed_s` on, re-timed to start at 0: the samples from the last one at
+  /// or before elapsed_s (always at least the final sample). Re-sending it keeps a controller's
+  /// watchdog fed without changing the motion (open-loop execution does this every step).
+  Trajectory remainder(double elapsed_s) const;
   /// The indices of every `stride`-th sample and always the last one (stride >= 1).
   std::vector<std::size_t> point_indices(int stride) const;
   /// Every `stride`-th sample (and always the last one) as JointTrajectory points.

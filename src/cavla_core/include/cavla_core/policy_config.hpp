@@ -65,6 +65,8 @@ struct ModelOptions {
   /// of its points in the base frame, and that centroid relative to the TCP). 0 = none, as in
   /// checkpoints from before it existed (ARCHITECTURE.md, "3-D entity tokens").
   int roi_entities = 0;
+  /// Whether the network takes entity tokens: only with TA-ROI and roi_entities > 0.
+  bool reads_entities() const { return use_roi && roi_entities > 0; }
 
   nlohmann::json to_json() const;
   /// Throws CoreError naming the field.

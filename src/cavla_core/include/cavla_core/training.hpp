@@ -55,6 +55,15 @@ struct TrainSummary {
   std::vector<std::string> warnings;
 };
 
+/// Whether step `t` of a recording is one training skips (OpenVLA's no-op filter): the next
+/// `chunk` recorded poses stay within 1 mm and 1 degree of the current one, the gripper command
+/// stays the same, and the fingers already are where that command sends them (closed: narrower
+/// than the recording's widest opening by 4 mm or more). Such steps look alike and are followed
+/// by different actions (the wait before a release), which no policy can learn; a step whose
+/// command the fingers have not yet followed (just after a release is commanded) is kept, so
+/// that a policy learns to issue the command where it sees the object held in place.
+bool is_idle_step(const Episode& e, int t, int chunk);
+
 class Trainer {
  public:
   /// `out_dir` receives checkpoint/, metrics.csv and train.json.

@@ -12,4 +12,12 @@ class SimError : public InvalidArgument {
   using InvalidArgument::InvalidArgument;
 };
 
+/// The physics blew up (MuJoCo found a non-finite or huge acceleration and reset the state),
+/// for example under a hard push into an object. The episode cannot go on; an evaluation
+/// counts it as that trial's failure and goes on with the next.
+class SimUnstable : public SimError {
+ public:
+  using SimError::SimError;
+};
+
 }  // namespace cavla

@@ -48,6 +48,22 @@ std::unique_ptr<Simulation> make_simulation(const BenchSetup& setup, const TaskS
 /// by `seed`), kept 0.05 rad inside the position limits. jitter_rad = 0 is the rest posture.
 Eigen::VectorXd jittered_rest_posture(const RobotModel& robot, std::uint64_t seed, double jitter_rad);
 
+/// Where the TCP of a near-object start may be, around the object the task picks first.
+struct NearObjectStart {
+  double max_offset_m = 0.10;     ///< horizontal distance from the object's axis, uniform in the disk
+  double min_above_top_m = 0.02;  ///< the open fingertips' clearance above the object's top, at least
+  double max_above_top_m = 0.14;  ///< and at most
+  double max_yaw_rad = 0.4;       ///< the TCP's yaw about the vertical, from the rest posture's
+};
+
+/// A start configuration with the TCP at a seeded draw of `where` around the object of the task's
+/// first goal atom (pointing down as at rest), solved by IK from the rest posture: the states a
+/// policy passes through when it comes close but off, labelled by the expert from there
+/// (ARCHITECTURE.md, "Start poses"). nullopt when the IK finds no solution inside the limits.
+/// Throws SimError when the goal names no object of the scene.
+std::optional<Eigen::VectorXd> near_object_start(const RobotModel& robot, const Scene& scene, const TaskSpec& task,
+                                                 std::uint64_t seed, const NearObjectStart& where = {});
+
 /// Makes a fresh policy (one per evaluation; reset per episode).
 using PolicyFactory = std::function<std::unique_ptr<Policy>(const BenchSetup&)>;
 /// Progress: episodes done, episodes in all, the task being run.
@@ -114,12 +130,17 @@ struct GenerateOptions {
   /// Each demo starts at jittered_rest_posture(robot, its seed, start_jitter_rad), so that the
   /// arm's pose alone does not tell which way a demo goes (ARCHITECTURE.md, "Start poses").
   double start_jitter_rad = 0.0;
+  /// The share of demos (a seeded draw per demo) that start at near_object_start instead; the
+  /// rest, and any whose IK fails, start at the jittered rest posture.
+  double near_object_fraction = 0.0;
+  NearObjectStart near_object;
   ProgressCallback on_progress;
 };
 
 struct GenerateResult {
   std::string task, path;
   int attempts = 0, kept = 0;
+  int near_object_starts = 0;  ///< attempts that started at near_object_start
   double success_rate = 0.0;
   double wall_s = 0.0;
   std::vector<std::string> failures;
