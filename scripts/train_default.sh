@@ -8,7 +8,7 @@
 #      config; 10% of the demos are held out for validation);
 #   3. the checkpoint is copied to test_data/models/default/, with train.json and loss.png.
 # The evaluation seeds (scripts/evaluate.sh) are apart from 1001 and from the config's seed.
-# Expected time on this 2-core machine: demos about 12 min, training about 40 min (the figures
+# Expected time on this 2-core machine: demos about 10 min, training about 46 min (the figures
 # of the last run are in test_data/models/default/README.md).
 #
 #   ./scripts/train_default.sh [--steps N] [--keep-demos]

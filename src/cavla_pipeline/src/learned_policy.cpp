@@ -117,6 +117,11 @@ struct PolicyStep::Impl {
   // acceleration (and Ipopt starts warm).
   std::optional<SmoothingResult> last;
   double last_stamp_s = 0.0;
+  /// Smoothing from a standstill that ran out of time: Ipopt's iterate and the configuration it
+  /// started from. The next step, still there, starts warm from it, so that the iterations add
+  /// up across steps instead of the arm holding while each step starts cold again.
+  std::optional<CubicBSpline> unfinished;
+  Eigen::VectorXd unfinished_from_q;
   /// While a reach around an obstacle runs (until this stamp), the policy's chunks wait.
   std::optional<double> reaching_until_s;
 
@@ -245,6 +250,12 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
       }
     }
   }
+  if (!request.warm_start && m.unfinished && m.unfinished_from_q.size() == in.robot.q.size() &&
+      (m.unfinished_from_q - in.robot.q).cwiseAbs().maxCoeff() < kHandoffToleranceRad) {
+    request.warm_start = m.unfinished;
+    request.warm_start_offset_s = 0.0;
+  }
+  m.unfinished.reset();
   request.chunk = out.chunk;
   // Inverse kinematics first, chained from the start: tracking joint targets makes the problem
   // quadratic, which Ipopt solves in a few iterations instead of tens through forward
@@ -298,6 +309,10 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
         into_s + out.chunk.period_s < m.last->trajectory.duration_s()) {
       out.keep_running = true;
       return out;
+    }
+    if (r.status == SmoothingStatus::kTimedOut && !m.last && r.spline.control_points().rows() > 0) {
+      m.unfinished = r.spline;
+      m.unfinished_from_q = request.current.position;
     }
     m.last.reset();  // the controller stops at the end of what it has: start afresh
     return out;

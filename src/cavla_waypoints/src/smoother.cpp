@@ -746,6 +746,9 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
     if (status != Ipopt::Solve_Succeeded && status != Ipopt::Solved_To_Acceptable_Level) {
       if (status == Ipopt::User_Requested_Stop) {
         timed_out = true;
+        // The iterate so far: a warm start for the caller's next try at nearly this problem.
+        const Ipopt::SmartPtr<SplineNlp>& nlp = impl_->last_nlp;
+        if (IsValid(nlp) && nlp->solution().rows() == pb.points) result.spline = CubicBSpline(nlp->solution(), pb.h);
         break;  // no time left for another attempt
       }
       failure = status == Ipopt::Maximum_Iterations_Exceeded

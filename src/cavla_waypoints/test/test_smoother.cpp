@@ -139,6 +139,27 @@ TEST(WaypointSmoother, StretchesPastFourWhenAllowedAndStopsAtItsTimeBudget) {
   EXPECT_TRUE(late.trajectory.samples.empty());
 }
 
+TEST(WaypointSmoother, ReturnsItsIterateOnATimeoutFromWhichAWarmRetrySolves) {
+  // The 35 cm chunk above needs several slowed-down attempts: 2 ms stops it part-way.
+  const Eigen::Isometry3d X0 = panda().forward_kinematics(panda().rest_posture());
+  SmoothingRequest req;
+  req.current = at_rest(panda().rest_posture());
+  req.chunk = min_jerk_chunk(X0, {0.35, 0.0, 0.0}, 4);
+  req.options.max_time_scale = 20.0;
+  req.options.time_budget_s = 0.002;
+  const auto cut = smoother().smooth(req);
+  ASSERT_EQ(cut.status, SmoothingStatus::kTimedOut) << "solved within 2 ms: nothing to test";
+  if (cut.iterations > 0) {  // Ipopt ran (else the set-up alone spent the budget)
+    ASSERT_GT(cut.spline.control_points().rows(), 0);
+    EXPECT_EQ(cut.spline.dim(), 7);
+    req.warm_start = cut.spline;
+    req.options.time_budget_s.reset();
+    const auto retry = smoother().smooth(req);
+    ASSERT_TRUE(retry.ok()) << retry.message;
+    EXPECT_TRUE(cavla::validate_trajectory(retry.trajectory, panda().limits(), joint_start(req.current)).valid);
+  }
+}
+
 TEST(WaypointSmoother, KeepsGripperEventTimes) {
   SmoothingRequest req;
   req.current = at_rest(panda().rest_posture());

@@ -127,7 +127,9 @@ struct SmoothingResult {
   SmoothingStatus status = SmoothingStatus::kFailed;
   std::string message;    ///< reason for Infeasible / Failed, empty otherwise
   Trajectory trajectory;  ///< dense samples (empty unless ok())
-  CubicBSpline spline;    ///< the solution, for hand-off and warm start
+  /// The solution, for hand-off and warm start. After kTimedOut, Ipopt's iterate when it was
+  /// stopped (no control points if it never ran): a warm start for trying again.
+  CubicBSpline spline;
   SmoothingMode mode = SmoothingMode::kJoint;
   Eigen::Quaterniond reference = Eigen::Quaterniond::Identity();  ///< Cartesian mode
   double time_scale = 1.0;                                        ///< > 1 when slowed down
