@@ -231,7 +231,7 @@ void add_sim_verbs(CLI::App& app) {
       ->check(CLI::Range(0.0, 1.0));
   generate
       ->add_option("--near-object", g->near_object,
-                   "This share of the demos (a seeded draw each) starts instead with the open gripper 1-12 cm\n"
+                   "This share of the demos (a seeded draw each) starts instead with the open fingertips 2-14 cm\n"
                    "above the top of the object the task picks first, up to 10 cm off its axis: the expert's\n"
                    "recovery from where a policy comes close but off (0: none)")
       ->capture_default_str()
