@@ -212,16 +212,22 @@ TEST(Evaluation, JitteredStartPosesAreSeededBoundedAndInsideTheLimits) {
   EXPECT_THROW(cavla::jittered_rest_posture(robot, 7, std::nan("")), cavla::SimError);
 }
 
-TEST(ScriptedExpert, SucceedsFromAJitteredStartPose) {
-  const cavla::TaskSpec task = cavla::parse_bddl(cavla::test::can_and_area_task(), "can.bddl");
-  const Eigen::VectorXd q0 = cavla::jittered_rest_posture(setup().robot, 11, 0.3);
-  auto sim = cavla::make_simulation(setup(), task, 11, false, q0);
+namespace {
+/// The expert's whole episode of `task` (scene `seed`) with the arm starting at q0.
+void expect_expert_succeeds_from(const cavla::TaskSpec& task, std::uint64_t seed, const Eigen::VectorXd& q0) {
+  auto sim = cavla::make_simulation(setup(), task, seed, false, q0);
   EXPECT_TRUE(sim->robot_state().q.isApprox(q0, 1e-9));
   cavla::ScriptedExpert expert(setup().robot);
   cavla::RolloutOptions options;
   options.max_steps = 900;
   const cavla::RolloutResult r = cavla::run_rollout(*sim, task, expert, options);
   EXPECT_TRUE(r.success) << r.failure;
+}
+}  // namespace
+
+TEST(ScriptedExpert, SucceedsFromAJitteredStartPose) {
+  const cavla::TaskSpec task = cavla::parse_bddl(cavla::test::can_and_area_task(), "can.bddl");
+  expect_expert_succeeds_from(task, 11, cavla::jittered_rest_posture(setup().robot, 11, 0.3));
 }
 
 TEST(Evaluation, NearObjectStartsPutTheOpenGripperAboveTheFirstObjectWithinTheDrawnBounds) {
@@ -265,12 +271,7 @@ TEST(ScriptedExpert, SucceedsFromANearObjectStart) {
   const cavla::Scene scene = cavla::build_scene(task, setup().catalog, setup().cameras, 5, &setup().robot);
   const auto q0 = cavla::near_object_start(setup().robot, scene, task, 5);
   ASSERT_TRUE(q0.has_value());
-  auto sim = cavla::make_simulation(setup(), task, 5, false, q0);
-  cavla::ScriptedExpert expert(setup().robot);
-  cavla::RolloutOptions options;
-  options.max_steps = 900;
-  const cavla::RolloutResult r = cavla::run_rollout(*sim, task, expert, options);
-  EXPECT_TRUE(r.success) << r.failure;
+  expect_expert_succeeds_from(task, 5, *q0);
 }
 
 TEST(ScriptedExpert, AGraspedObjectDoesNotSlipWhenSwungAtTheAccelerationLimit) {
