@@ -6,24 +6,38 @@
 #      of them just above and beside the object; two processes, one per core);
 #   2. training: `cavla train --config configs/train/default.yaml` on them (its seed is in the
 #      config; 10% of the demos are held out for validation);
-#   3. the checkpoint is copied to test_data/models/default/, with train.json and loss.png.
-# The evaluation seeds (scripts/evaluate.sh) are apart from 1001 and from the config's seed.
-# Expected time on this 2-core machine: demos about 10 min, training about 46 min (the figures
-# of the last run are in test_data/models/default/README.md).
+#   3. DAgger, for each round r (1 by default): the previous model (round 0: stage 2's) drives
+#      each seen task from near the rest posture (seed 1001 + r) and hands over to the expert
+#      after a seeded 10-400 steps; the expert's demo from there is kept (`sim generate
+#      --lead-policy`, 20 per task), labelling the states the policy reaches; then that model is
+#      fine-tuned on every demo so far (`cavla train --finetune-from`, 2000 steps);
+#   4. the last checkpoint is copied to test_data/models/default/, with train.json and loss.png.
+# The evaluation seeds (scripts/evaluate.sh: 3000, and 2000 for development) are apart from
+# these and from the config's seed.
+# Expected time on this 2-core machine: demos about 10 min, training about 46 min, then per
+# DAgger round about 23 min of demos and 20 min of fine-tuning (the last run's figures:
+# test_data/models/default/README.md).
 #
-#   ./scripts/train_default.sh [--steps N] [--keep-demos]
-#     --steps N      override the config's optimizer steps (a quicker, weaker model)
-#     --keep-demos   reuse runs/train_default/demos when it is complete
+#   ./scripts/train_default.sh [--steps N] [--keep-demos] [--keep-model] [--dagger-rounds N]
+#     --steps N          override the config's optimizer steps of stage 2 (a quicker, weaker model)
+#     --keep-demos       reuse runs/train_default/demos when it is complete
+#     --keep-model       with --keep-demos, also reuse stage 2's model and the DAgger rounds that
+#                        are complete (each only when everything before it was reused)
+#     --dagger-rounds N  DAgger rounds (default 1)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 steps=()
 keep=0
+keep_model=0
+dagger_rounds_arg=
 while [ $# -gt 0 ]; do
   case "$1" in
     --steps) steps=(--steps "$2"); shift ;;
     --keep-demos) keep=1 ;;
-    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
+    --keep-model) keep_model=1 ;;
+    --dagger-rounds) dagger_rounds_arg="$2"; shift ;;
+    -h|--help) sed -n '2,27p' "$0"; exit 0 ;;
     *) echo "train_default.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
   esac
   shift
@@ -47,6 +61,13 @@ PY
 
 start=$(date +%s)
 reused=0
+join() { local IFS=,; echo "$*"; }
+dagger_episodes=20
+dagger_steps=2000
+dagger_rounds=${dagger_rounds_arg:-1}
+case "$dagger_rounds" in
+  ''|*[!0-9]*) echo "train_default.sh: --dagger-rounds needs a whole number, got '$dagger_rounds'" >&2; exit 2 ;;
+esac
 source scripts/demo_settings.sh
 complete() {  # both halves written, with these settings
   for p in part0 part1; do
@@ -57,7 +78,6 @@ complete() {  # both halves written, with these settings
 if [ "$keep" -eq 0 ] || ! complete; then
   rm -rf "$demos"
   mkdir -p "$demos"
-  join() { local IFS=,; echo "$*"; }
   "$cavla" sim generate --suite "$suite" --episodes-per-task "$demo_episodes" "${demo_args[@]}" \
     --tasks "$(join "${seen[@]:0:4}")" --out "$demos/part0" >"$out/generate0.log" 2>&1 &
   first=$!
@@ -70,32 +90,94 @@ fi
 generated=$(date +%s)
 echo "demos: $((generated - start)) s"
 
-rm -rf "$out/model"
-"$cavla" train --config configs/train/default.yaml --data "$demos/part0" "$demos/part1" --out "$out/model" "${steps[@]}" >/dev/null
+if [ "$reused" -eq 1 ] && [ "$keep_model" -eq 1 ] && [ -f "$out/model/train.json" ]; then
+  model_reused=1
+else
+  model_reused=0
+  rm -rf "$out/model"
+  "$cavla" train --config configs/train/default.yaml --data "$demos/part0" "$demos/part1" --out "$out/model" "${steps[@]}" >/dev/null
+fi
 trained=$(date +%s)
 echo "training: $((trained - generated)) s"
+
+# DAgger rounds: the expert's demos from the states the previous round's model reaches, then
+# that model fine-tuned on every demo so far. Two generators, one per core, with one torch
+# thread each (two processes of two threads on two cores slow each other down). A round is
+# reused, with --keep-demos --keep-model, when everything before it was and it is complete.
+previous=$out/model/checkpoint
+data=("$demos/part0" "$demos/part1")
+chain=$model_reused
+for round in $(seq 1 "$dagger_rounds"); do
+  dagger=$out/dagger$round
+  model=$out/model_dagger$round
+  dagger_args=(--seed $((1001 + round)) --start-jitter 0.1 --lead-policy "$previous" --handover 10,400)
+  data+=("$dagger/part0" "$dagger/part1")
+  if [ "$chain" -eq 1 ] && [ -f "$model/train.json" ] && [ -f "$out/round$round.json" ]; then
+    echo "DAgger round $round: reused"
+  else
+    chain=0
+    round_start=$(date +%s)
+    rm -rf "$dagger" "$model"
+    mkdir -p "$dagger"
+    OMP_NUM_THREADS=1 "$cavla" sim generate --suite "$suite" --episodes-per-task "$dagger_episodes" "${dagger_args[@]}" \
+      --tasks "$(join "${seen[@]:0:4}")" --out "$dagger/part0" >"$out/dagger${round}_0.log" 2>&1 &
+    first=$!
+    OMP_NUM_THREADS=1 "$cavla" sim generate --suite "$suite" --episodes-per-task "$dagger_episodes" "${dagger_args[@]}" \
+      --tasks "$(join "${seen[@]:4}")" --out "$dagger/part1" 2>&1 | tee "$out/dagger${round}_1.log"
+    wait "$first" || { echo "train_default.sh: the first DAgger generator failed, see $out/dagger${round}_0.log" >&2; exit 1; }
+    aggregated=$(date +%s)
+    echo "DAgger round $round demos: $((aggregated - round_start)) s"
+    "$cavla" train --config configs/train/default.yaml --finetune-from "$previous" --steps "$dagger_steps" \
+      --data "${data[@]}" --out "$model" >/dev/null
+    finetuned=$(date +%s)
+    echo "DAgger round $round fine-tuning: $((finetuned - aggregated)) s"
+    echo "{\"round\": $round, \"dagger_s\": $((aggregated - round_start)), \"finetune_s\": $((finetuned - aggregated)), \"generate_args\": \"${dagger_args[*]}\"}" >"$out/round$round.json"
+  fi
+  previous=$model/checkpoint
+done
+final=$(dirname "$previous")
 
 target=test_data/models/default
 rm -rf "$target"
 mkdir -p "$target"
 # The checkpoint's model files only (not the optimizer state that --resume reads).
 for f in model.json weights.pt depth.yaml adapters.pt vision_encoder.pt; do
-  [ -f "$out/model/checkpoint/$f" ] && cp "$out/model/checkpoint/$f" "$target/"
+  [ -f "$final/checkpoint/$f" ] && cp "$final/checkpoint/$f" "$target/"
 done
-cp "$out/model/train.json" "$out/model/loss.png" "$out/model/metrics.csv" "$target/"
-/usr/bin/python3 - "$target" "$((generated - start))" "$((trained - generated))" "$reused" "$demo_episodes" "${demo_args[*]}" <<'PY'
+cp "$final/train.json" "$final/loss.png" "$final/metrics.csv" "$target/"
+/usr/bin/python3 - "$target" "$out" "$dagger_rounds" "$((generated - start))" "$((trained - generated))" "$reused" \
+  "$model_reused" "$demo_episodes" "${demo_args[*]}" "$dagger_episodes" "$dagger_steps" <<'PY'
 import json, sys
-target, gen_s, train_s, reused = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4] == "1"
-episodes, generate_args = sys.argv[5], sys.argv[6]
+target, out, rounds = sys.argv[1], sys.argv[2], int(sys.argv[3])
+gen_s, train_s, reused, model_reused = int(sys.argv[4]), int(sys.argv[5]), sys.argv[6] == "1", sys.argv[7] == "1"
+episodes, generate_args, dagger_episodes, dagger_steps = sys.argv[8], sys.argv[9], sys.argv[10], sys.argv[11]
 t = json.load(open(f"{target}/train.json"))
+def figures(j):
+    return f"{j.get('val_position_cm', float('nan')):.4g} cm, {j.get('val_gripper_accuracy', float('nan')):.4g}"
 with open(f"{target}/README.md", "w") as f:
     f.write("# The default 3D-CAVLA policy\n\n")
     f.write("Written by `scripts/train_default.sh`; do not edit. Trained on tabletop10 split0's 7 seen tasks,\n")
-    f.write(f"{episodes} scripted demos each (`cavla sim generate {generate_args}`), with `configs/train/default.yaml`.\n\n")
-    f.write("| what | figure |\n| --- | --- |\n")
-    f.write(f"| demo generation | {'reused (--keep-demos)' if reused else f'{gen_s / 60:.1f} min'} |\n")
-    f.write(f"| `cavla train` wall time (reading the demos, training, the final validation) | {train_s / 60:.1f} min |\n")
-    rows = [("optimizer steps", t["steps"]), ("demos (train + validation)", t["demos"]),
+    f.write(f"{episodes} scripted demos each (`cavla sim generate {generate_args}`), with `configs/train/default.yaml`;\n")
+    f.write(f"then {rounds} DAgger round(s): {dagger_episodes} expert demos per task from the states the previous model\n")
+    f.write(f"reaches (`cavla sim generate --lead-policy`), and that model fine-tuned for {dagger_steps} steps on every demo so far.\n\n")
+    f.write("| stage | wall time | figures |\n| --- | --- | --- |\n")
+    f.write(f"| expert demos | {'reused (--keep-demos)' if reused else f'{gen_s / 60:.1f} min'} | |\n")
+    r0 = json.load(open(f"{out}/model/train.json"))
+    f.write(f"| round 0: `cavla train` (reading the demos, training, the final validation) | "
+            f"{'reused (--keep-model)' if model_reused else f'{train_s / 60:.1f} min'} | {r0['steps']} steps; "
+            f"validation position error, gripper accuracy: {figures(r0)} |\n")
+    for r in range(1, rounds + 1):
+        info = json.load(open(f"{out}/round{r}.json"))
+        tasks = [x for p in ("part0", "part1") for x in json.load(open(f"{out}/dagger{r}/{p}/generate.json"))["tasks"]]
+        kept, attempts = sum(x["kept"] for x in tasks), sum(x["attempts"] for x in tasks)
+        solved = sum(x.get("lead_successes", 0) for x in tasks)
+        m = json.load(open(f"{out}/model_dagger{r}/train.json"))
+        f.write(f"| round {r}: DAgger demos (`{info['generate_args']}`) | {info['dagger_s'] / 60:.1f} min | "
+                f"{kept} kept of {attempts} attempts; the lead policy had already succeeded in {solved} |\n")
+        f.write(f"| round {r}: fine-tuning | {info['finetune_s'] / 60:.1f} min | validation position error, "
+                f"gripper accuracy: {figures(m)} |\n")
+    f.write("\n| the committed checkpoint | figure |\n| --- | --- |\n")
+    rows = [("optimizer steps (its last fine-tuning)", t["steps"]), ("demos (train + validation)", t["demos"]),
             ("training samples", t["train_samples"]), ("validation samples", t["val_samples"]),
             ("parameters", t["parameters"]), ("validation L1 (normalized)", t.get("val_l1")),
             ("validation waypoint position error, cm (mean over the chunk's K waypoints)", t.get("val_position_cm")),

@@ -77,7 +77,8 @@ void write_plots(const std::string& dir, const ReplayResult& r, const RobotModel
     write_charts_png(dir + "/joints.png", joints, 1, 720, 320);
   }
   Chart g{"gripper (0 open, 1 closed)", "t (s)", "command", {}, false};
-  g.series.push_back({"ground truth", t_rec, r.recorded_gripper, palette(7), true, false});
+  // The waypoints' gripper: the recording's, or with --policy the predicted ones (not ground truth).
+  g.series.push_back({"waypoints", t_rec, r.recorded_gripper, palette(1), true, false});
   std::vector<double> ge;
   for (const auto& s : ex) ge.push_back(s.gripper);
   g.series.push_back({"smoothed", t_ex, ge, palette(0), false, false});

@@ -207,6 +207,8 @@ void add_sim_verbs(CLI::App& app) {
     std::uint64_t seed = 0;
     double start_jitter = 0.0;
     double near_object = 0.0;
+    std::string lead_policy, lexicon = "configs/lexicon.yaml";
+    std::vector<int> handover{20, 300};
   };
   auto g = std::make_shared<GenerateArgs>();
   CLI::App* generate =
@@ -236,6 +238,16 @@ void add_sim_verbs(CLI::App& app) {
                    "recovery from where a policy comes close but off (0: none)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1.0));
+  generate->add_option("--lead-policy", g->lead_policy,
+                       "DAgger: each attempt first runs this policy (a checkpoint) for a seeded number of steps\n"
+                       "(--handover), then the expert takes over from the state it reached; only the expert's part\n"
+                       "is recorded, labelling the policy's own states");
+  generate->add_option("--handover", g->handover, "With --lead-policy: the handover step is uniform in MIN,MAX")
+      ->expected(2)
+      ->delimiter(',')
+      ->capture_default_str()
+      ->check(CLI::Range(0, 100000));
+  generate->add_option("--lexicon", g->lexicon, "Synonyms of types (the lead policy's ROI)")->capture_default_str();
   generate->callback([g] {
     const Suite suite = Suite::load(g->suite);
     const std::vector<std::string> only = split_list(g->tasks);
@@ -247,6 +259,12 @@ void add_sim_verbs(CLI::App& app) {
                              {"start_jitter_rad", g->start_jitter},
                              {"near_object_fraction", g->near_object},
                              {"tasks", nlohmann::json::array()}};
+    if (!g->lead_policy.empty()) {
+      report["lead_policy"] = g->lead_policy;
+      report["handover_steps"] = g->handover;
+    }
+    const PolicyFactory lead =
+        g->lead_policy.empty() ? PolicyFactory{} : policy_factory(g->lead_policy, suite, g->lexicon);
     ProgressBar bar("sim generate", static_cast<int>(selected.size()) * g->episodes);
     int base = 0;
     for (const SelectedTask& s : selected) {
@@ -255,6 +273,9 @@ void add_sim_verbs(CLI::App& app) {
       options.seed = g->seed;
       options.start_jitter_rad = g->start_jitter;
       options.near_object_fraction = g->near_object;
+      options.lead_policy = lead;
+      if (g->handover[0] > g->handover[1]) throw InvalidArgument("--handover: MIN must not exceed MAX");
+      options.handover_steps = {g->handover[0], g->handover[1]};
       options.on_progress = [&](int done, int, const std::string& task) { bar.update(base + done, task); };
       const std::size_t index = static_cast<std::size_t>(s.task - suite.tasks.data());
       const GenerateResult r = generate_demos(suite, index, setup, g->out + "/" + s.task->id + ".hdf5", options);
@@ -264,6 +285,8 @@ void add_sim_verbs(CLI::App& app) {
                                  {"kept", r.kept},
                                  {"attempts", r.attempts},
                                  {"near_object_starts", r.near_object_starts},
+                                 {"lead_successes", r.lead_successes},
+                                 {"handover_steps", r.handover_steps},
                                  {"success_rate", r.success_rate},
                                  {"wall_s", r.wall_s},
                                  {"failures", r.failures}});

@@ -702,3 +702,22 @@ TEST(CavlaCli, SimEvalOverDdsRunsEachEpisodeWithRunAsThePolicySideAndEndsInAHold
   EXPECT_EQ(expert.exit_code, 1);
   EXPECT_NE(expert.err.find("--transport dds needs --policy CHECKPOINT"), std::string::npos) << expert.err;
 }
+
+TEST(CavlaCli, SimGenerateWithALeadPolicyRecordsTheExpertFromWhereTheCheckpointLeftTheArm) {
+  REQUIRE_CORE();
+  const std::string dir = (fs::path(::testing::TempDir()) / "sim_generate_lead").string();
+  fs::remove_all(dir);
+  CliRun r =
+      cavla("sim generate --suite " + kTabletop10 + " --tasks pick_soda_can_green --episodes-per-task 1 --seed 4" +
+            " --lead-policy " + kDefaultModel + " --handover 8,8 --out " + dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto report = nlohmann::json::parse(r.out);
+  EXPECT_EQ(report["lead_policy"], kDefaultModel);
+  EXPECT_EQ(report["tasks"][0]["kept"], 1);
+  EXPECT_EQ(report["tasks"][0]["handover_steps"], nlohmann::json::array({8}));
+  EXPECT_EQ(report["tasks"][0]["lead_successes"], 0);
+  const CliRun bad = cavla("sim generate --suite " + kTabletop10 + " --tasks pick_soda_can_green --lead-policy " +
+                           kDefaultModel + " --handover 9,3 --out " + dir + "/bad");
+  EXPECT_NE(bad.exit_code, 0);
+  EXPECT_NE(bad.err.find("--handover"), std::string::npos) << bad.err;
+}

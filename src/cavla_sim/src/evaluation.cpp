@@ -292,10 +292,18 @@ GenerateResult generate_demos(const Suite& suite, std::size_t task_index, const 
   const EpisodeFileInfo info = episode_file_info(suite, st, task, setup);
   EpisodeWriter writer(path, info);
   ScriptedExpert expert(setup.robot);
+  const std::unique_ptr<Policy> lead = options.lead_policy ? options.lead_policy(setup) : nullptr;
+  const auto [min_handover, max_handover] = options.handover_steps;
+  if (lead && !(min_handover >= 0 && min_handover <= max_handover)) {
+    throw SimError("handover steps must satisfy 0 <= min <= max, got [" + std::to_string(min_handover) + ", " +
+                   std::to_string(max_handover) + "]");
+  }
   GenerateResult result;
   result.task = st.id;
   result.path = path;
-  const int max_attempts = options.max_attempts > 0 ? options.max_attempts : 2 * options.episodes + 10;
+  // A lead policy's states are harder starts (objects pushed or knocked over): more attempts.
+  const int max_attempts =
+      options.max_attempts > 0 ? options.max_attempts : (options.lead_policy ? 4 : 2) * options.episodes + 10;
   while (result.kept < options.episodes && result.attempts < max_attempts) {
     if (options.on_progress) options.on_progress(result.kept, options.episodes, st.id);
     const std::uint64_t seed = episode_seed(options.seed, task_index, result.attempts);
@@ -311,15 +319,36 @@ GenerateResult generate_demos(const Suite& suite, std::size_t task_index, const 
     auto sim = make_simulation(setup, task, seed, true, q_start);
     RolloutOptions ro;
     ro.max_steps = st.max_steps;
+    int handover = 0;
+    if (lead) {
+      handover = min_handover + static_cast<int>(splitmix64(seed ^ 0x44414747ull) %
+                                                 static_cast<std::uint64_t>(max_handover - min_handover + 1));
+      RolloutOptions lead_ro = ro;
+      lead_ro.max_steps = handover;
+      try {
+        if (run_rollout(*sim, task, *lead, lead_ro).success) {
+          ++result.lead_successes;
+          continue;
+        }
+      } catch (const SimUnstable& e) {
+        result.failures.push_back("seed " + std::to_string(seed) + ": the lead policy: " + e.what());
+        continue;
+      }
+      sim->hold();
+      sim->advance(options.handover_settle_s);
+    }
     ro.record = true;
     RolloutResult r = run_rollout(*sim, task, expert, ro);
     if (!r.success) {
-      result.failures.push_back("seed " + std::to_string(seed) + ": " + r.failure);
+      result.failures.push_back("seed " + std::to_string(seed) +
+                                (lead ? " (handover at step " + std::to_string(handover) + ")" : "") + ": " +
+                                r.failure);
       continue;
     }
     r.episode.name = "demo_" + std::to_string(result.kept);
     r.episode.seed = seed;
     writer.write(r.episode);
+    if (lead) result.handover_steps.push_back(handover);
     ++result.kept;
   }
   writer.close();

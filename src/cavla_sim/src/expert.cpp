@@ -59,6 +59,7 @@ struct ScriptedExpert::Impl {
   double grasp_height_m = 0.0;
   double grasp_yaw_rad = 0.0;
   double carry_z_m = 0.3;
+  bool backed_off = false;  // the approach of this pick has backed off upwards once
 
   Impl(const RobotModel& r, const ExpertOptions& o) : robot(r), options(o), smoother(r), reacher(r, o.seed) {}
 
@@ -184,7 +185,7 @@ struct ScriptedExpert::Impl {
 
   /// A collision-free move to `X_goal` around the other objects.
   std::optional<Trajectory> reach(const Simulation& sim, const RobotState& s, const Eigen::Isometry3d& X_goal,
-                                  const std::string& skip, double gripper) {
+                                  const std::string& skip, double gripper, ReachStatus* status = nullptr) {
     ReachRequest request;
     request.q_start = s.q;
     request.X_BE_goal = X_goal;
@@ -192,6 +193,7 @@ struct ScriptedExpert::Impl {
     request.padding_m = 0.01;
     const OccupancyMap map = obstacles(sim, skip);
     const ReachResult r = reacher.reach(request, map);
+    if (status) *status = r.status;
     if (!r.ok()) {
       failure = std::string(phase_name(phase)) + ": reach " + to_string(r.status) + ": " + r.message;
       if (r.status == ReachStatus::kStartInCollision) {
@@ -297,6 +299,18 @@ struct ScriptedExpert::Impl {
     return top + grasp_height_m + options.release_drop_m;
   }
 
+  /// Whether the open gripper is already above the grasp `X` and below the pre-grasp `X_pre`
+  /// (within 2 cm of its axis and 0.35 rad of its yaw), so that the approach is the straight
+  /// descent: where a policy handing over near the object stands.
+  bool in_grasp_column(const Simulation& sim, const RobotState& s, const Eigen::Isometry3d& X,
+                       const Eigen::Isometry3d& X_pre) const {
+    const Eigen::Vector3d p = s.X_BE.translation();
+    return sim.gripper_target_m() > 0.5 * robot.gripper_max_width_m() &&
+           (p.head<2>() - X.translation().head<2>()).norm() < 0.02 && p.z() > X.translation().z() - 0.01 &&
+           p.z() < X_pre.translation().z() + 0.02 &&
+           std::abs(wrap(yaw_of(s.X_BE.linear()) - yaw_of(X.linear()))) < 0.35;
+  }
+
   PolicyCommand next(const Observation& obs, const Simulation& sim) {
     PolicyCommand cmd;
     const RobotState& s = obs.robot;
@@ -315,7 +329,22 @@ struct ScriptedExpert::Impl {
         Eigen::Isometry3d X_pre = X;
         X_pre.translation().z() = std::max(X.translation().z() + options.approach_height_m,
                                            clear_height(sim, X.translation().head<2>(), picks[index].object));
-        move(reach(sim, s, X_pre, "", 0.0), Phase::kDescend);
+        if (in_grasp_column(sim, s, X, X_pre)) {  // already above the grasp: straight down
+          move(straight(s, X, 0.0), Phase::kClose);
+          break;
+        }
+        ReachStatus status = ReachStatus::kDirect;
+        std::optional<Trajectory> t = reach(sim, s, X_pre, "", 0.0, &status);
+        if (!t && status == ReachStatus::kStartInCollision && !backed_off) {
+          // Started against an object (a policy handed over there): back off upwards, then reach.
+          backed_off = true;
+          failure.clear();
+          Eigen::Isometry3d X_up = pose(s.X_BE.translation(), yaw_of(s.X_BE.linear()));
+          X_up.translation().z() += options.approach_height_m;
+          move(straight(s, X_up, 0.0), Phase::kApproach);
+          break;
+        }
+        move(std::move(t), Phase::kDescend);
         break;
       }
       case Phase::kDescend:
@@ -349,6 +378,7 @@ struct ScriptedExpert::Impl {
         Eigen::Isometry3d X = pose(s.X_BE.translation(), grasp_yaw_rad);
         X.translation().z() += options.approach_height_m;
         ++index;
+        backed_off = false;
         move(straight(s, X, 0.0), index < picks.size() ? Phase::kApproach : Phase::kDone);
         break;
       }
@@ -371,6 +401,7 @@ void ScriptedExpert::reset(const TaskSpec& task, const Simulation& sim) {
   s.phase = Phase::kApproach;
   s.wait_until_s = -1.0;
   s.failure.clear();
+  s.backed_off = false;
   for (const GoalAtom& g : goal_atoms(task)) {
     s.picks.push_back({g.object, g.location, g.predicate == "In", Eigen::Vector2d::Zero()});
   }
@@ -395,6 +426,19 @@ void ScriptedExpert::reset(const TaskSpec& task, const Simulation& sim) {
     for (std::size_t k = 0; k < group.size(); ++k) {
       s.picks[group[k]].offset_m(row) = (static_cast<double>(k) - 0.5 * static_cast<double>(group.size() - 1)) * pitch;
     }
+  }
+  // Taking over mid-task (a policy handed over, sim generate --lead-policy): with the first
+  // object already held, carry it on from where it is, keeping the grasp the fingers have.
+  if (!s.picks.empty() && sim.gripper_target_m() < 0.5 * s.robot.gripper_max_width_m() &&
+      sim.gripper_touches(s.picks.front().object)) {
+    const RobotState state = sim.robot_state();
+    s.grasp_height_m = state.X_BE.translation().z() - sim.object_pose(s.picks.front().object).translation().z();
+    s.grasp_yaw_rad = yaw_of(state.X_BE.linear());
+    s.carry_z_m = s.carry_height(sim);
+    const Eigen::Vector2d to_place =
+        s.place_pose(sim, 0.0).translation().head<2>() - state.X_BE.translation().head<2>();
+    // Beside the place already: lower onto it; anywhere else: lift, then transfer.
+    s.phase = to_place.norm() < 0.03 ? Phase::kLower : Phase::kLift;
   }
 }
 

@@ -274,6 +274,81 @@ TEST(ScriptedExpert, SucceedsFromANearObjectStart) {
   expect_expert_succeeds_from(task, 5, *q0);
 }
 
+namespace {
+/// One 20 Hz step of `expert` on `sim`, its commands expected to be accepted.
+void step_expert(cavla::ScriptedExpert& expert, cavla::Simulation& sim) {
+  cavla::Observation obs;
+  obs.stamp_s = sim.time_s();
+  obs.robot = sim.robot_state();
+  const cavla::PolicyCommand cmd = expert.act(obs, sim);
+  if (cmd.trajectory) {
+    EXPECT_TRUE(sim.command_trajectory(*cmd.trajectory).ok());
+  }
+  if (cmd.gripper_width_m) {
+    EXPECT_TRUE(sim.command_gripper(*cmd.gripper_width_m).ok());
+  }
+  sim.advance(0.05);
+}
+
+/// Steps `expert` until its status names `phase` (at most `max_steps`), then lets the running
+/// trajectory finish. False if the phase never came.
+bool run_expert_until(cavla::ScriptedExpert& expert, cavla::Simulation& sim, const std::string& phase,
+                      int max_steps = 400) {
+  for (int step = 0; step < max_steps && expert.status().find(phase) == std::string::npos; ++step) {
+    step_expert(expert, sim);
+  }
+  while (sim.trajectory_active()) sim.advance(0.05);
+  return expert.status().find(phase) != std::string::npos;
+}
+}  // namespace
+
+TEST(ScriptedExpert, TakingOverAboveTheGraspDescendsStraightInsteadOfReachingAgain) {
+  const cavla::TaskSpec task = cavla::load_bddl(kTestData + "/tasks/tabletop10/pick_soda_can_green.bddl");
+  auto sim = cavla::test::simulation(task, 3);
+  cavla::ScriptedExpert first(setup().robot);
+  first.reset(task, *sim);
+  ASSERT_TRUE(run_expert_until(first, *sim, "descend"));  // the arm stands at the pre-grasp
+  cavla::ScriptedExpert second(setup().robot);
+  second.reset(task, *sim);
+  EXPECT_NE(second.status().find("approach"), std::string::npos) << second.status();
+  cavla::Observation obs;
+  obs.stamp_s = sim->time_s();
+  obs.robot = sim->robot_state();
+  const cavla::PolicyCommand cmd = second.act(obs, *sim);
+  ASSERT_TRUE(cmd.trajectory.has_value());
+  EXPECT_NE(second.status().find("close"), std::string::npos)
+      << "its first move was not the descent: " << second.status();
+  cavla::RolloutOptions options;  // (its reset starts over from the same standstill)
+  options.max_steps = 600;
+  const cavla::RolloutResult r = cavla::run_rollout(*sim, task, second, options);
+  EXPECT_TRUE(r.success) << r.failure;
+}
+
+TEST(ScriptedExpert, TakingOverWithTheObjectInItsFingersCarriesItOnWithoutLettingGo) {
+  const cavla::TaskSpec task = cavla::load_bddl(kTestData + "/tasks/tabletop10/pick_soda_can_green.bddl");
+  auto sim = cavla::test::simulation(task, 3);
+  cavla::ScriptedExpert first(setup().robot);
+  first.reset(task, *sim);
+  ASSERT_TRUE(run_expert_until(first, *sim, "transfer"));  // grasped and lifted
+  ASSERT_TRUE(sim->gripper_touches("soda_can_1"));
+  cavla::ScriptedExpert second(setup().robot);
+  second.reset(task, *sim);
+  EXPECT_NE(second.status().find("lift"), std::string::npos) << second.status();
+  // Until the object is over the place, the fingers stay closed on it.
+  const double z0 = sim->object_pose("soda_can_1").translation().z();
+  bool let_go = false;
+  for (int step = 0; step < 300 && second.status().find("open") == std::string::npos; ++step) {
+    step_expert(second, *sim);
+    let_go = let_go || sim->gripper_target_m() > 0.5 * setup().robot.gripper_max_width_m();
+  }
+  EXPECT_FALSE(let_go);
+  EXPECT_GT(z0, 0.03);  // it was lifted when the second expert took over
+  cavla::RolloutOptions options;
+  options.max_steps = 300;
+  const cavla::RolloutResult r = cavla::run_rollout(*sim, task, second, options);
+  EXPECT_TRUE(r.success) << r.failure;
+}
+
 TEST(ScriptedExpert, AGraspedObjectDoesNotSlipWhenSwungAtTheAccelerationLimit) {
   for (const char* name : {"mustard_bottle", "soda_can"}) {
     const std::string bddl = kTestData + "/tasks/tabletop10/pick_" + name + "_orange.bddl";
@@ -282,20 +357,7 @@ TEST(ScriptedExpert, AGraspedObjectDoesNotSlipWhenSwungAtTheAccelerationLimit) {
     cavla::ScriptedExpert expert(setup().robot);
     expert.reset(task, *sim);
     // Let the expert grasp and lift the object; stop when it would start the transfer.
-    for (int step = 0; step < 400 && expert.status().find("transfer") == std::string::npos; ++step) {
-      cavla::Observation obs;
-      obs.stamp_s = sim->time_s();
-      obs.robot = sim->robot_state();
-      const cavla::PolicyCommand cmd = expert.act(obs, *sim);
-      if (cmd.trajectory) {
-        ASSERT_TRUE(sim->command_trajectory(*cmd.trajectory).ok());
-      }
-      if (cmd.gripper_width_m) {
-        ASSERT_TRUE(sim->command_gripper(*cmd.gripper_width_m).ok());
-      }
-      sim->advance(0.05);
-    }
-    while (sim->trajectory_active()) sim->advance(0.05);  // finish the lift
+    ASSERT_TRUE(run_expert_until(expert, *sim, "transfer")) << name;
     const std::string object = std::string(name) + "_1";
     ASSERT_TRUE(sim->gripper_touches(object)) << name << ": not grasped";
     const Eigen::Isometry3d X_EO0 = sim->robot_state().X_BE.inverse() * sim->object_pose(object);
@@ -330,4 +392,38 @@ TEST(ScriptedExpert, AGraspedObjectDoesNotSlipWhenSwungAtTheAccelerationLimit) {
                             << " mm in the TCP frame, turned " << turn_deg << " deg";
     EXPECT_LT(turn_deg, 3.0) << name;
   }
+}
+
+TEST(Evaluation, GenerateWithALeadPolicyRecordsOnlyTheExpertsPartFromTheHandover) {
+  const cavla::Suite& suite = tabletop10();
+  const auto it = std::find_if(suite.tasks.begin(), suite.tasks.end(),
+                               [](const cavla::SuiteTask& t) { return t.id == "pick_soda_can_green"; });
+  ASSERT_NE(it, suite.tasks.end());
+  const std::size_t index = static_cast<std::size_t>(it - suite.tasks.begin());
+  const cavla::BenchSetup bench = cavla::BenchSetup::load(suite);
+  const std::string dir = (std::filesystem::temp_directory_path() / "cavla_test_lead").string();
+  std::filesystem::create_directories(dir);
+  // The expert itself leads: after 30 steps (1.5 s) its arm is on the way to the object.
+  cavla::GenerateOptions options;
+  options.episodes = 1;
+  options.seed = 9;
+  options.lead_policy = [](const cavla::BenchSetup& b) { return std::make_unique<cavla::ScriptedExpert>(b.robot); };
+  options.handover_steps = {30, 30};
+  const cavla::GenerateResult r = cavla::generate_demos(suite, index, bench, dir + "/lead.hdf5", options);
+  ASSERT_EQ(r.kept, 1) << (r.failures.empty() ? "" : r.failures.front());
+  EXPECT_EQ(r.handover_steps, std::vector<int>{30});
+  EXPECT_EQ(r.lead_successes, 0);
+  const cavla::Episode demo = cavla::EpisodeReader(dir + "/lead.hdf5").read("demo_0");
+  const Eigen::VectorXd q0 = demo.joint_states.row(0).transpose();
+  EXPECT_GT((q0 - bench.robot.rest_posture()).norm(), 0.05) << "the demo starts at rest, not where the lead left";
+  EXPECT_TRUE(demo.success);
+  // A lead that meets the goals before the handover leaves nothing to label.
+  options.handover_steps = {900, 900};
+  options.max_attempts = 1;
+  const cavla::GenerateResult solved = cavla::generate_demos(suite, index, bench, dir + "/solved.hdf5", options);
+  EXPECT_EQ(solved.kept, 0);
+  EXPECT_EQ(solved.lead_successes, 1);
+  options.handover_steps = {40, 30};
+  EXPECT_THROW(cavla::generate_demos(suite, index, bench, dir + "/bad.hdf5", options), cavla::SimError);
+  std::filesystem::remove_all(dir);
 }

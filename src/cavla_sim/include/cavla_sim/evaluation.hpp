@@ -125,7 +125,7 @@ std::string to_markdown(const EvalResult& r);
 
 struct GenerateOptions {
   int episodes = 50;     ///< successful demos to keep
-  int max_attempts = 0;  ///< 0: 2 x episodes + 10
+  int max_attempts = 0;  ///< 0: 2 x episodes + 10 (4 x with a lead_policy)
   std::uint64_t seed = 0;
   /// Each demo starts at jittered_rest_posture(robot, its seed, start_jitter_rad), so that the
   /// arm's pose alone does not tell which way a demo goes (ARCHITECTURE.md, "Start poses").
@@ -134,13 +134,24 @@ struct GenerateOptions {
   /// rest, and any whose IK fails, start at the jittered rest posture.
   double near_object_fraction = 0.0;
   NearObjectStart near_object;
+  /// DAgger (ARCHITECTURE.md, "Demos from the policy's states"). Set: each attempt first runs
+  /// this policy (made once) from the attempt's start for a seeded number of control steps,
+  /// uniform in handover_steps, then the arm holds for handover_settle_s and the expert takes
+  /// over from the state the policy reached. Only the expert's part is recorded, so the demo
+  /// labels the policy's own states. An attempt whose lead policy already succeeds records
+  /// nothing (GenerateResult::lead_successes).
+  PolicyFactory lead_policy;
+  std::array<int, 2> handover_steps{20, 300};
+  double handover_settle_s = 0.3;
   ProgressCallback on_progress;
 };
 
 struct GenerateResult {
   std::string task, path;
   int attempts = 0, kept = 0;
-  int near_object_starts = 0;  ///< attempts that started at near_object_start
+  int near_object_starts = 0;       ///< attempts that started at near_object_start
+  int lead_successes = 0;           ///< attempts whose lead policy met the goals before the handover
+  std::vector<int> handover_steps;  ///< per kept demo, the lead policy's steps before it
   double success_rate = 0.0;
   double wall_s = 0.0;
   std::vector<std::string> failures;

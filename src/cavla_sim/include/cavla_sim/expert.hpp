@@ -6,6 +6,12 @@
 /// cavla_waypoints' WaypointSmoother; the transfer between objects is planned by its Reacher
 /// around the other objects (ground-truth boxes from the bench as the occupancy map).
 /// It plans each segment from the arm's measured state when the previous one has ended.
+///
+/// It can take over mid-task, from wherever a policy left the arm (DAgger's labels, `sim
+/// generate --lead-policy`): with the open gripper already above the grasp it descends
+/// straight; started against an object it backs off upwards once before reaching; with the
+/// first object already in the closed fingers it carries it on (lowering straight when it is
+/// already beside the place).
 
 #include <cavla_waypoints/reach.hpp>
 #include <cavla_waypoints/smoother.hpp>
