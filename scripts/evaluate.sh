@@ -202,8 +202,10 @@ def convergence(metrics, column, limit):
 
 def metrics_of(ckpt_file):
     ckpt = open(ckpt_file).read().strip()
-    # a run's checkpoint/ sits beside its metrics.csv; the bundled default keeps it inside
-    for m in (os.path.join(os.path.dirname(ckpt), "metrics.csv"), os.path.join(ckpt, "metrics.csv")):
+    # a run's checkpoint/ sits beside its metrics.csv; the bundled default keeps it inside, with
+    # its training from scratch (round 0, before DAgger's fine-tuning) as metrics_round0.csv
+    for m in (os.path.join(os.path.dirname(ckpt), "metrics.csv"), os.path.join(ckpt, "metrics_round0.csv"),
+              os.path.join(ckpt, "metrics.csv")):
         if os.path.exists(m):
             return m
     return ""
@@ -243,6 +245,8 @@ if pipe:
     rate = {"loop_step_ms_p50": step["p50"], "loop_step_ms_p99": step["p99"],
             "rate_hz_p50": 1000.0 / step["p50"], "rate_hz_p99": 1000.0 / step["p99"]}
 
+full_ckpt = f"{out}/split0/full/checkpoint.txt"
+bundled_full = os.path.exists(full_ckpt) and open(full_ckpt).read().strip() == "test_data/models/default"
 paper = {"diffusion_policy": [84.2, 46.0, 21.8], "openvla_oft": [88.6, 54.4, 30.2], "3d_cavla": [90.0, 60.0, 38.0]}
 protocol = {"suite": "tabletop10", "splits": splits, "trials_per_task": trials, "demos_per_task": demos,
             "training_steps": steps, "evaluation_seed": 3000, "demo_seed": 1001, "libero_trials_per_task": libero_trials,
@@ -263,7 +267,11 @@ md = ["# Results on the bench", "",
       "successes/trials. The paper's rows are its real-robot numbers, for comparison only.", "",
       f"Protocol of this run: tabletop10, **{splits} of 5 splits**, {trials} closed-loop trials per task, "
       f"{demos} demos per seen task, training steps: {steps}, evaluation seed 3000 (demos 1001). "
-      f"This invocation took {int(wall) // 60} min (a resumed run reuses the trainings and evaluations it finds).", "",
+      f"This invocation took {int(wall) // 60} min (a resumed run reuses the trainings and evaluations it finds)."
+      + (" Split 0's full model is the bundled default: trained like the others, then fine-tuned after DAgger "
+         "rounds (expert demos from its own states, `scripts/train_default.sh`, test_data/models/default/README.md); "
+         "the other models have no DAgger, so the comparison with them is not like for like."
+         if bundled_full else ""), "",
       "| model | seen | similar | unseen |", "|---|---|---|---|"]
 for m in ("full", "baseline", "no_cot", "no_depth", "no_roi"):
     md.append(f"| {names[m]} | " + " | ".join(cell(table.get(m, {}).get(c)) for c in ("seen", "similar", "unseen")) + " |")

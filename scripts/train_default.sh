@@ -145,6 +145,7 @@ for f in model.json weights.pt depth.yaml adapters.pt vision_encoder.pt; do
   [ -f "$final/checkpoint/$f" ] && cp "$final/checkpoint/$f" "$target/"
 done
 cp "$final/train.json" "$final/loss.png" "$final/metrics.csv" "$target/"
+cp "$out/model/metrics.csv" "$target/metrics_round0.csv"  # training from scratch: evaluate.sh's convergence
 /usr/bin/python3 - "$target" "$out" "$dagger_rounds" "$((generated - start))" "$((trained - generated))" "$reused" \
   "$model_reused" "$demo_episodes" "${demo_args[*]}" "$dagger_episodes" "$dagger_steps" <<'PY'
 import json, sys
