@@ -707,9 +707,9 @@ TEST(CavlaCli, SimGenerateWithALeadPolicyRecordsTheExpertFromWhereTheCheckpointL
   REQUIRE_CORE();
   const std::string dir = (fs::path(::testing::TempDir()) / "sim_generate_lead").string();
   fs::remove_all(dir);
-  CliRun r =
-      cavla("sim generate --suite " + kTabletop10 + " --tasks pick_soda_can_green --episodes-per-task 1 --seed 4" +
-            " --lead-policy " + kDefaultModel + " --handover 8,8 --out " + dir);
+  CliRun r = cavla("sim generate --suite " + kTabletop10 +
+                   " --tasks pick_soda_can_green --episodes-per-task 1 --seed 4" + " --lead-policy " + kDefaultModel +
+                   " --lexicon " + std::string(CAVLA_CONFIG_DIR) + "/lexicon.yaml --handover 8,8 --out " + dir);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto report = nlohmann::json::parse(r.out);
   EXPECT_EQ(report["lead_policy"], kDefaultModel);
