@@ -15,7 +15,7 @@
 # The evaluation seeds (scripts/evaluate.sh: 3000, and 2000 for development) are apart from
 # these and from the config's seed.
 # Expected time on this 2-core machine: demos about 10 min, training about 46 min, then per
-# DAgger round about 23 min of demos and 20 min of fine-tuning (the last run's figures:
+# DAgger round about 32 min of demos and 28 min of fine-tuning (the last run's figures:
 # test_data/models/default/README.md).
 #
 #   ./scripts/train_default.sh [--steps N] [--keep-demos] [--keep-model] [--dagger-rounds N]
@@ -62,6 +62,18 @@ PY
 start=$(date +%s)
 reused=0
 join() { local IFS=,; echo "$*"; }
+# `sim generate` over the seen tasks in two processes, one per core: DIR/part0 and DIR/part1,
+# logs LOG_0.log (in the background) and LOG_1.log (shown).
+generate_halves() {
+  local dir=$1 log=$2 first
+  shift 2
+  "$cavla" sim generate --suite "$suite" --tasks "$(join "${seen[@]:0:4}")" --out "$dir/part0" "$@" \
+    >"${log}_0.log" 2>&1 &
+  first=$!
+  "$cavla" sim generate --suite "$suite" --tasks "$(join "${seen[@]:4}")" --out "$dir/part1" "$@" 2>&1 |
+    tee "${log}_1.log"
+  wait "$first" || { echo "train_default.sh: the first generator failed, see ${log}_0.log" >&2; exit 1; }
+}
 dagger_episodes=20
 dagger_steps=2000
 dagger_rounds=${dagger_rounds_arg:-1}
@@ -78,12 +90,7 @@ complete() {  # both halves written, with these settings
 if [ "$keep" -eq 0 ] || ! complete; then
   rm -rf "$demos"
   mkdir -p "$demos"
-  "$cavla" sim generate --suite "$suite" --episodes-per-task "$demo_episodes" "${demo_args[@]}" \
-    --tasks "$(join "${seen[@]:0:4}")" --out "$demos/part0" >"$out/generate0.log" 2>&1 &
-  first=$!
-  "$cavla" sim generate --suite "$suite" --episodes-per-task "$demo_episodes" "${demo_args[@]}" \
-    --tasks "$(join "${seen[@]:4}")" --out "$demos/part1" 2>&1 | tee "$out/generate1.log"
-  wait "$first" || { echo "train_default.sh: the first generator failed, see $out/generate0.log" >&2; exit 1; }
+  generate_halves "$demos" "$out/generate" --episodes-per-task "$demo_episodes" "${demo_args[@]}"
 else
   reused=1
 fi
@@ -119,12 +126,8 @@ for round in $(seq 1 "$dagger_rounds"); do
     round_start=$(date +%s)
     rm -rf "$dagger" "$model"
     mkdir -p "$dagger"
-    OMP_NUM_THREADS=1 "$cavla" sim generate --suite "$suite" --episodes-per-task "$dagger_episodes" "${dagger_args[@]}" \
-      --tasks "$(join "${seen[@]:0:4}")" --out "$dagger/part0" >"$out/dagger${round}_0.log" 2>&1 &
-    first=$!
-    OMP_NUM_THREADS=1 "$cavla" sim generate --suite "$suite" --episodes-per-task "$dagger_episodes" "${dagger_args[@]}" \
-      --tasks "$(join "${seen[@]:4}")" --out "$dagger/part1" 2>&1 | tee "$out/dagger${round}_1.log"
-    wait "$first" || { echo "train_default.sh: the first DAgger generator failed, see $out/dagger${round}_0.log" >&2; exit 1; }
+    OMP_NUM_THREADS=1 generate_halves "$dagger" "$out/dagger$round" --episodes-per-task "$dagger_episodes" \
+      "${dagger_args[@]}"
     aggregated=$(date +%s)
     echo "DAgger round $round demos: $((aggregated - round_start)) s"
     "$cavla" train --config configs/train/default.yaml --finetune-from "$previous" --steps "$dagger_steps" \
