@@ -6,7 +6,7 @@
 #      of them just above and beside the object; two processes, one per core);
 #   2. training: `cavla train --config configs/train/default.yaml` on them (its seed is in the
 #      config; 10% of the demos are held out for validation);
-#   3. DAgger, for each round r (1 by default): the previous model (round 0: stage 2's) drives
+#   3. DAgger, for each round r (2 by default): the previous model (round 0: stage 2's) drives
 #      each seen task from near the rest posture (seed 1001 + r) and hands over to the expert
 #      after a seeded 10-400 steps; the expert's demo from there is kept (`sim generate
 #      --lead-policy`, 20 per task), labelling the states the policy reaches; then that model is
@@ -15,15 +15,15 @@
 # The evaluation seeds (scripts/evaluate.sh: 3000, and 2000 for development) are apart from
 # these and from the config's seed.
 # Expected time on this 2-core machine: demos about 10 min, training about 46 min, then per
-# DAgger round about 32 min of demos and 28 min of fine-tuning (the last run's figures:
-# test_data/models/default/README.md).
+# DAgger round 26-32 min of demos and 28 min of fine-tuning when nothing else runs (round 2's
+# 49 min in test_data/models/default/README.md had builds beside it): about 3 h in all.
 #
 #   ./scripts/train_default.sh [--steps N] [--keep-demos] [--keep-model] [--dagger-rounds N]
 #     --steps N          override the config's optimizer steps of stage 2 (a quicker, weaker model)
 #     --keep-demos       reuse runs/train_default/demos when it is complete
 #     --keep-model       with --keep-demos, also reuse stage 2's model and the DAgger rounds that
 #                        are complete (each only when everything before it was reused)
-#     --dagger-rounds N  DAgger rounds (default 1)
+#     --dagger-rounds N  DAgger rounds (default 2)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -76,7 +76,7 @@ generate_halves() {
 }
 dagger_episodes=20
 dagger_steps=2000
-dagger_rounds=${dagger_rounds_arg:-1}
+dagger_rounds=${dagger_rounds_arg:-2}
 case "$dagger_rounds" in
   ''|*[!0-9]*) echo "train_default.sh: --dagger-rounds needs a whole number, got '$dagger_rounds'" >&2; exit 2 ;;
 esac
