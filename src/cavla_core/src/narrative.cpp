@@ -205,6 +205,19 @@ std::string Narrative::text() const {
   return out;
 }
 
+std::vector<Narrative> Narrative::subtasks() const {
+  std::vector<Narrative> out;
+  bool located = false;  // the current part has its "locate" step
+  for (const std::string& step : steps) {
+    const bool locate = step.rfind("locate ", 0) == 0;
+    if (out.empty() || (locate && located)) out.push_back(Narrative{instruction, {}, source, {}});
+    located = located || locate;
+    out.back().steps.push_back(step);
+  }
+  if (out.size() <= 1) return {*this};
+  return out;
+}
+
 Narrative Decomposer::narrate(const std::string& instruction, const NarrativeContext& context) {
   Narrative n;
   n.instruction = instruction;

@@ -206,3 +206,23 @@ TEST(ParseSteps, ReadsLinesArrowsNumbersAndBullets) {
   EXPECT_EQ(cavla::parse_steps("a -> b ->c"), (std::vector<std::string>{"a", "b", "c"}));
   EXPECT_TRUE(cavla::parse_steps("  \n ").empty());
 }
+
+TEST(Narrative, SplitsACompoundIntoOneSubtaskPerMotionAndLeavesASingleMotionWhole) {
+  cavla::Decomposer d;
+  const cavla::Narrative both = d.narrate("Place both the sugar box and the soda can in the green area");
+  const std::vector<cavla::Narrative> parts = both.subtasks();
+  ASSERT_EQ(parts.size(), 2u) << both.text();
+  // Each part reads exactly as the narrative of that single pick-and-place.
+  EXPECT_EQ(parts[0].text(), d.narrate("pick up the sugar box and place it in the green area").text());
+  EXPECT_EQ(parts[1].text(), d.narrate("pick up the soda can and place it in the green area").text());
+  EXPECT_EQ(parts[1].instruction, both.instruction);
+  const cavla::Narrative one = d.narrate("pick up the ketchup and place it in the basket");
+  ASSERT_EQ(one.subtasks().size(), 1u);
+  EXPECT_EQ(one.subtasks()[0].text(), one.text());
+  // Steps before the first "locate" stay with the first motion; no steps give the narrative itself.
+  const cavla::Narrative odd{
+      "x", {"look around", "locate the mug", "grasp the mug", "locate the cup", "grasp the cup"}, "cache", {}};
+  ASSERT_EQ(odd.subtasks().size(), 2u);
+  EXPECT_EQ(odd.subtasks()[0].steps.size(), 3u);
+  EXPECT_EQ(cavla::Narrative{}.subtasks().size(), 1u);
+}

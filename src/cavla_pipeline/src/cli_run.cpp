@@ -264,6 +264,7 @@ void add_run_verb(CLI::App& app) {
       }
       if (cmd.reach) line["reach"] = to_string(*cmd.reach);
       line["gripper_width_m"] = cmd.gripper_width_m;
+      line["subtask"] = cmd.subtask;
       line["time_scale"] = cmd.time_scale;
       line["solver_iterations"] = cmd.solver_iterations;
       log << line.dump() << std::endl;  // flushed: a crash loses no step

@@ -1,6 +1,7 @@
 #include "learned_policy.hpp"
 
 #include <algorithm>
+#include <cctype>
 
 #include <cavla_common/logging.hpp>
 #include <cavla_depth/point_cloud.hpp>
@@ -40,6 +41,12 @@ constexpr double kLoopStepBudgetS = 0.050;
 constexpr double kLoopOutsideSmoothingS = 0.008;
 /// Smoothing is never given less than this (s); it then times out and the running trajectory goes on.
 constexpr double kLoopMinSmoothingBudgetS = 0.005;
+/// After this many steps in a row whose smoothing from a standstill ran out of time, the next
+/// gets kStandstillSmoothingBudgetS (s) whatever the step's budget: the arm holds, so a late
+/// step delays nothing, while on a slow machine warm starts alone did not catch up (17 to 19
+/// Ipopt iterations every step, 60 steps refused in a row).
+constexpr int kStandstillTimeoutsBeforeLonger = 2;
+constexpr double kStandstillSmoothingBudgetS = 0.060;
 
 /// Obstacles: the static camera's points more than this above the base frame's z = 0, the
 /// table top the arm is mounted on (m). The table itself is the workspace floor's business.
@@ -60,6 +67,20 @@ constexpr double kReachBudgetS = 0.2;
 /// within each chunk, and in the closed loop a policy that stops just short of where it would
 /// close keeps predicting the close a few steps ahead, never at the first waypoint.
 constexpr std::size_t kGripperLookahead = 2;
+
+/// A compound's motion is done once its object lies released in its place: the tracked centroids
+/// within this of each other along x and y (m; the bench's areas are 14 cm wide) ...
+constexpr double kPlacedToleranceM = 0.06;
+/// ... with the gripper commanded open and its fingers at least this fraction of their full
+/// opening apart (the arm must not leave while they still touch the object) ...
+constexpr double kReleasedOpening = 0.9;
+/// ... for this many steps in a row (0.25 s at 20 Hz: the object has settled).
+constexpr int kPlacedSteps = 5;
+
+std::string lower_case(std::string s) {
+  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return s;
+}
 
 double gripper_command(const ActionChunk& chunk) {
   return chunk.waypoints.at(std::min(kGripperLookahead, chunk.waypoints.size() - 1)).gripper;
@@ -110,8 +131,18 @@ struct PolicyStep::Impl {
   WaypointSmoother smoother;
   Reacher reacher;
   BackProjector projector;
-  TaskContext task;
+  TaskContext task;  ///< what the policy reads: the current subtask's
   std::unique_ptr<TaskRoi> roi;
+  /// A compound runs one motion at a time (Narrative::subtasks): the policy reads the current
+  /// one's steps, ROI and entities (its object, then its place), as it was trained on single
+  /// motions; the next starts once that object lies released in its place. Entities are
+  /// indices into roi->names(); a single motion has one subtask of every entity.
+  std::vector<Narrative> subtasks;
+  std::vector<std::vector<std::size_t>> subtask_entities;
+  std::size_t subtask = 0;
+  int placed_steps = 0;                                     ///< in a row, of the current motion
+  bool gripper_closed = false;                              ///< the last chunk's command
+  std::vector<std::optional<Eigen::Vector3f>> positions_B;  ///< of roi->names(), this step
   // The trajectory sent last and the state stamp it started from: the next one starts from its
   // state at the next stamp, so that overlapping chunks join with continuous velocity and
   // acceleration (and Ipopt starts warm).
@@ -122,23 +153,59 @@ struct PolicyStep::Impl {
   /// up across steps instead of the arm holding while each step starts cold again.
   std::optional<CubicBSpline> unfinished;
   Eigen::VectorXd unfinished_from_q;
+  int standstill_timeouts = 0;  ///< such steps in a row
   /// While a reach around an obstacle runs (until this stamp), the policy's chunks wait.
   std::optional<double> reaching_until_s;
 
+  /// Plans with OMPL from the arm at rest to `q_goal` around the map's obstacles and sends
+  /// that; the policy's chunks wait until its last period. Moving, it holds first (OMPL's
+  /// trajectory starts at rest), refusing with `holding`. `why` begins the log lines and the
+  /// other refusals ("blocked", "between motions").
   StepCommand reach_around(StepCommand out, const PolicyInput& in, const Eigen::VectorXd& q_goal,
-                           const OccupancyMap& map);
+                           const OccupancyMap& map, const std::string& why, const std::string& holding);
+  /// After a compound's motion: back to the rest posture, where the demos start, before the
+  /// next (from just above what it released, the policy would grasp that again).
+  bool return_to_rest = false;
+  void begin_subtask(std::size_t i);
+  /// This step's check of the current motion's object in its place (counts placed_steps).
+  bool motion_done(const RobotState& state);
 };
 
+void PolicyStep::Impl::begin_subtask(std::size_t i) {
+  subtask = i;
+  placed_steps = 0;
+  return_to_rest = i > 0;
+  task = TaskContext{task.instruction, subtasks[i], std::nullopt, {}};
+  std::vector<std::string> focus;
+  if (subtasks.size() > 1) {
+    for (std::size_t k : subtask_entities[i]) focus.push_back(roi->names()[k]);
+    logger()->info("subtask {} of {}: {}", i + 1, subtasks.size(), subtasks[i].text());
+  }
+  roi->set_focus(std::move(focus));
+  policy.set_task(task);
+}
+
+bool PolicyStep::Impl::motion_done(const RobotState& state) {
+  const std::vector<std::size_t>& ids = subtask_entities[subtask];
+  if (ids.size() < 2 || positions_B.size() != roi->names().size()) return false;
+  const auto& p_object = positions_B[ids.front()];
+  const auto& p_place = positions_B[ids.back()];
+  const bool placed = !gripper_closed && state.gripper_width_m >= kReleasedOpening * robot.gripper_max_width_m() &&
+                      p_object && p_place &&
+                      (p_object->head<2>() - p_place->head<2>()).cwiseAbs().maxCoeff() < kPlacedToleranceM;
+  placed_steps = placed ? placed_steps + 1 : 0;
+  return placed_steps >= kPlacedSteps;
+}
+
 StepCommand PolicyStep::Impl::reach_around(StepCommand out, const PolicyInput& in, const Eigen::VectorXd& q_goal,
-                                           const OccupancyMap& map) {
+                                           const OccupancyMap& map, const std::string& why,
+                                           const std::string& holding) {
   last.reset();
   const bool at_rest = in.robot.dq.size() != in.robot.q.size() || in.robot.dq.cwiseAbs().maxCoeff() < kAtRestRadS;
   if (!at_rest) {
-    logger()->debug("blocked at t = {:.2f} s while moving: holding", in.robot.stamp_s);
+    logger()->debug("{} at t = {:.2f} s while moving: holding", why, in.robot.stamp_s);
     // OMPL's trajectory starts at rest: hold now (the controller stops the arm), plan next step.
-    out.refusal =
-        "blocked: the arm's way to the chunk passes within 1 cm of an obstacle in the point cloud; "
-        "holding to plan around it";
+    out.refusal = why + ": " + holding;
     return out;
   }
   ReachRequest request;
@@ -149,16 +216,16 @@ StepCommand PolicyStep::Impl::reach_around(StepCommand out, const PolicyInput& i
   request.check_end_effector = false;
   const ReachResult r = reacher.reach(request, map);
   out.reach = r.status;
-  logger()->debug("blocked at t = {:.2f} s: reach {} in {:.1f} ms{}", in.robot.stamp_s, to_string(r.status),
+  logger()->debug("{} at t = {:.2f} s: reach {} in {:.1f} ms{}", why, in.robot.stamp_s, to_string(r.status),
                   r.total_time_ms, r.message.empty() ? "" : ": " + r.message);
   if (!r.ok()) {
-    out.refusal = std::string("blocked: reach: ") + to_string(r.status) + ": " + r.message;
+    out.refusal = why + ": reach: " + to_string(r.status) + ": " + r.message;
     return out;
   }
   const Eigen::VectorXd zero = Eigen::VectorXd::Zero(in.robot.q.size());
   const ValidationResult v = validate_trajectory(r.trajectory, robot.limits(), JointStart{in.robot.q, zero, zero});
   if (!v.valid) {
-    out.refusal = "blocked: reach: validation: " + v.message();
+    out.refusal = why + ": reach: validation: " + v.message();
     return out;
   }
   out.trajectory = r.trajectory;
@@ -182,11 +249,35 @@ void PolicyStep::reset(const TaskSpec& task) {
   NarrativeContext context;
   for (const auto& x : e.objects) context.objects.push_back(x.span.text);
   for (const auto& x : e.locations) context.locations.push_back(x.span.text);
-  m.task = TaskContext{task.language, m.narrator.narrate(task.language, context), std::nullopt, {}};
+  const Narrative narrative = m.narrator.narrate(task.language, context);
   RoiOptions options;
   options.grid_rows = options.grid_cols = m.policy.info().model.static_grid;
-  m.roi = std::make_unique<TaskRoi>(m.catalog, m.robot, entity_instances(e, task), instance_types(task), options);
-  m.policy.set_task(m.task);
+  const std::vector<std::string> names = entity_instances(e, task);
+  m.roi = std::make_unique<TaskRoi>(m.catalog, m.robot, names, instance_types(task), options);
+  std::vector<std::size_t> every(names.size());
+  for (std::size_t k = 0; k < names.size(); ++k) every[k] = k;
+  m.subtasks = narrative.subtasks();
+  m.subtask_entities.clear();
+  for (const Narrative& sub : m.subtasks) {
+    // The entities the subtask's steps name, objects first (a compound names each once).
+    const std::string text = lower_case(sub.text());
+    std::vector<std::size_t> ids;
+    for (const auto* list : {&e.objects, &e.locations}) {
+      for (const Entity& x : *list) {
+        if (text.find(lower_case(x.span.text)) == std::string::npos) continue;
+        const auto k =
+            static_cast<std::size_t>(std::find(names.begin(), names.end(), entity_instance(x, task)) - names.begin());
+        if (k < names.size() && std::find(ids.begin(), ids.end(), k) == ids.end()) ids.push_back(k);
+      }
+    }
+    m.subtask_entities.push_back(m.subtasks.size() > 1 && !ids.empty() ? ids : every);
+  }
+  m.task.instruction = task.language;
+  m.gripper_closed = false;
+  m.positions_B.clear();
+  m.reaching_until_s.reset();
+  m.standstill_timeouts = 0;
+  m.begin_subtask(0);
   m.last.reset();
 }
 
@@ -201,26 +292,39 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
   const auto camera = in.cameras.find(model.static_camera);
   const bool sees = frame != in.frames.end() && camera != in.cameras.end();
   std::optional<RoiMask> roi;  // also what is not an obstacle
+  std::optional<Eigen::MatrixXf> roi_weights;
   if (sees && (model.use_roi || smooth)) {
     TaskRoi::Step r = m.roi->step(frame->second, camera->second, in.robot.q);
     roi = std::move(r.roi);
-    m.task.entity_positions_B = std::move(r.entity_positions_B);
+    roi_weights = r.focus_roi ? r.focus_roi->patch_weights : roi->patch_weights;
+    m.positions_B = std::move(r.entity_positions_B);
+    // The next motion from this step on (its focused ROI from the next frame).
+    if (m.subtask + 1 < m.subtasks.size() && m.motion_done(in.robot)) m.begin_subtask(m.subtask + 1);
+    m.task.entity_positions_B.clear();
+    for (std::size_t k : m.subtask_entities[m.subtask]) m.task.entity_positions_B.push_back(m.positions_B[k]);
     if (logger()->should_log(spdlog::level::debug)) {
       std::string where;
-      for (std::size_t i = 0; i < m.task.entity_positions_B.size(); ++i) {
-        const auto& p = m.task.entity_positions_B[i];
+      for (std::size_t i = 0; i < m.positions_B.size(); ++i) {
+        const auto& p = m.positions_B[i];
         where += (i ? ", " : "") + m.roi->names()[i] +
                  (p ? fmt::format(" ({:.3f}, {:.3f}, {:.3f})", p->x(), p->y(), p->z()) : std::string(" unseen"));
       }
       logger()->debug("entities at t = {:.2f} s: {}", in.robot.stamp_s, where);
     }
   }
-  if (model.use_roi && roi) m.task.roi_weights = roi->patch_weights;
+  if (model.use_roi && roi_weights) m.task.roi_weights = std::move(roi_weights);
   out.times.roi_ms = ms_since(t0);
   out.chunk = m.policy.act(in, m.task);
+  m.gripper_closed = gripper_command(out.chunk) >= 0.5;
+  if (logger()->should_log(spdlog::level::debug)) {
+    std::string g;
+    for (const Waypoint& w : out.chunk.waypoints) g += fmt::format(" {:.2f}", w.gripper);
+    logger()->debug("chunk at t = {:.2f} s: gripper{}", in.robot.stamp_s, g);
+  }
   out.times.depth_ms = m.policy.last_times().depth_ms;
   out.times.network_ms = m.policy.last_times().network_ms;
-  out.gripper_width_m = gripper_command(out.chunk) >= 0.5 ? 0.0 : m.robot.gripper_max_width_m();
+  out.gripper_width_m = m.gripper_closed ? 0.0 : m.robot.gripper_max_width_m();
+  out.subtask = m.subtask;
   if (!smooth) return out;
   if (m.reaching_until_s) {
     if (in.robot.stamp_s < *m.reaching_until_s) {
@@ -229,6 +333,22 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
       return out;
     }
     m.reaching_until_s.reset();
+  }
+  const bool sees_roi = sees && roi && roi->coverage != RoiCoverage::kEmpty &&
+                        roi->mask.width == frame->second.depth.width && roi->mask.height == frame->second.depth.height;
+  if (m.return_to_rest) {
+    // Around what the camera sees outside every entity's ROI (an empty map without it). Moving,
+    // the step holds first; a way OMPL does not find leaves the policy to go on from here.
+    t0 = std::chrono::steady_clock::now();
+    const OccupancyMap map =
+        sees_roi ? obstacle_map(m.projector, frame->second, camera->second, roi->mask, m.robot, in.robot.q)
+                 : OccupancyMap::from_points({}, kObstacleVoxelM);
+    StepCommand r = m.reach_around(std::move(out), in, m.robot.rest_posture(), map, "between motions",
+                                   "holding to plan the way back to the rest posture");
+    r.times.reach_ms = ms_since(t0);
+    if (r.trajectory || r.reach) m.return_to_rest = false;
+    if (r.reach && !r.trajectory) logger()->info("no way back to the rest posture ({}): the policy goes on", r.refusal);
+    return r;
   }
   // Closed loop: each step's chunk replaces the running trajectory.
   t0 = std::chrono::steady_clock::now();
@@ -274,13 +394,14 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
   // name. OMPL then plans around it to the chunk's last target.
   // Without the task's entities (nothing detected: the ROI is the whole image) every point
   // could be the target, so there is no telling obstacles apart and no check.
-  if (sees && roi->coverage != RoiCoverage::kEmpty && roi->mask.width == frame->second.depth.width &&
-      roi->mask.height == frame->second.depth.height) {
+  if (sees_roi) {
     t0 = std::chrono::steady_clock::now();
     const OccupancyMap map = obstacle_map(m.projector, frame->second, camera->second, roi->mask, m.robot, in.robot.q);
     const CollisionChecker checker(m.robot, map, kObstaclePaddingM, /*check_end_effector=*/false);
     if (checker.path_collides(request.current.position, request.joint_targets, kBlockedCheckStepRad)) {
-      StepCommand r = m.reach_around(std::move(out), in, request.joint_targets.back(), map);
+      StepCommand r = m.reach_around(std::move(out), in, request.joint_targets.back(), map, "blocked",
+                                     "the arm's way to the chunk passes within 1 cm of an obstacle in the point "
+                                     "cloud; holding to plan around it");
       r.times.reach_ms = ms_since(t0);
       return r;
     }
@@ -291,6 +412,9 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
   request.options.max_time_scale = kLoopMaxTimeScale;
   request.options.time_budget_s = std::clamp(kLoopStepBudgetS - kLoopOutsideSmoothingS - ms_since(step_start) / 1000.0,
                                              kLoopMinSmoothingBudgetS, kLoopSmoothingBudgetS);
+  if (!m.last && m.standstill_timeouts >= kStandstillTimeoutsBeforeLonger) {
+    request.options.time_budget_s = kStandstillSmoothingBudgetS;
+  }
   request.options.monotone_barrier = true;
   // The loop replans every step: a trajectory that heads for the chunk within a few centimetres
   // moves the arm, and the next chunk corrects it; refusing it holds the arm where the policy
@@ -314,6 +438,7 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
       m.unfinished = r.spline;
       m.unfinished_from_q = request.current.position;
     }
+    m.standstill_timeouts = r.status == SmoothingStatus::kTimedOut && !m.last ? m.standstill_timeouts + 1 : 0;
     m.last.reset();  // the controller stops at the end of what it has: start afresh
     return out;
   }
@@ -330,6 +455,7 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
   }
   out.trajectory = r.trajectory;
   m.last = r;
+  m.standstill_timeouts = 0;
   m.last_stamp_s = in.robot.stamp_s;
   return out;
 }
@@ -355,7 +481,10 @@ class LearnedPolicy : public Policy {
     }
     StepCommand s = step_.step(in);
     PolicyCommand cmd;
-    if (s.trajectory) cmd.trajectory = std::move(*s.trajectory);  // else the controller keeps what it has
+    if (s.trajectory) cmd.trajectory = std::move(*s.trajectory);
+    // A refusal holds the arm, as `cavla run` does over DDS; a step that keeps the running
+    // trajectory (a reach under way, smoothing late) does not.
+    cmd.hold = !s.trajectory && !s.keep_running;
     cmd.gripper_width_m = s.gripper_width_m;
     return cmd;
   }

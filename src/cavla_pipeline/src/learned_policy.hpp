@@ -38,7 +38,8 @@ struct StepCommand {
   bool keep_running = false;
   /// Set when the way was blocked and OMPL was asked to plan around the obstacle.
   std::optional<ReachStatus> reach;
-  double gripper_width_m = 0.0;  ///< from the chunk's first waypoint
+  double gripper_width_m = 0.0;  ///< from the chunk's third waypoint (kGripperLookahead)
+  std::size_t subtask = 0;       ///< the motion of a compound this step ran, from 0 (Narrative::subtasks)
   double time_scale = 1.0;       ///< > 1 when the smoother slowed the chunk down
   int solver_iterations = 0;     ///< Ipopt's, over every attempt
   StageTimes times;

@@ -5,19 +5,23 @@
 
 namespace cavla::cli {
 
+std::string entity_instance(const Entity& x, const TaskSpec& task) {
+  if (task.find_object(x.instance) != nullptr || task.find_fixture(x.instance) != nullptr) return x.instance;
+  std::string name = x.instance;
+  for (const auto* instances : {&task.objects, &task.fixtures}) {
+    for (const auto& i : *instances) {
+      if (name.rfind(i.name + "_", 0) == 0) name = i.name;
+    }
+  }
+  return name;
+}
+
 std::vector<std::string> entity_instances(const Entities& e, const TaskSpec& task) {
   std::vector<std::string> out;
   for (const auto* list : {&e.objects, &e.locations}) {
     for (const Entity& x : *list) {
-      std::string name = x.instance;
-      if (task.find_object(name) == nullptr && task.find_fixture(name) == nullptr) {
-        for (const auto* instances : {&task.objects, &task.fixtures}) {
-          for (const auto& i : *instances) {
-            if (name.rfind(i.name + "_", 0) == 0) name = i.name;
-          }
-        }
-      }
-      if (std::find(out.begin(), out.end(), name) == out.end()) out.push_back(name);
+      std::string name = entity_instance(x, task);
+      if (std::find(out.begin(), out.end(), name) == out.end()) out.push_back(std::move(name));
     }
   }
   return out;
@@ -68,6 +72,14 @@ TaskRoi::Step TaskRoi::step(const RgbdFrame& frame, const CameraModel& camera,
     parts.push_back(&gripper);
   }
   s.roi = make_roi_mask(camera.width, camera.height, parts, options_);
+  if (!focus_.empty()) {
+    std::vector<const Mask*> focused;
+    for (const Detection& d : s.detections.found) {
+      if (std::find(focus_.begin(), focus_.end(), d.instance) != focus_.end()) focused.push_back(&d.mask);
+    }
+    if (q) focused.push_back(&gripper);
+    s.focus_roi = make_roi_mask(camera.width, camera.height, focused, options_);
+  }
   s.entity_positions_B = entity_positions_B(s.detections, names_, frame.depth, camera);
   return s;
 }

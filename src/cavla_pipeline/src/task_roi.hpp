@@ -20,6 +20,9 @@ namespace cavla::cli {
 /// "basket_1_contain_region" stands for its instance).
 std::vector<std::string> entity_instances(const Entities& e, const TaskSpec& task);
 
+/// The scene instance one entity names (entity_instances' element for it).
+std::string entity_instance(const Entity& x, const TaskSpec& task);
+
 /// Each of `names`' mask centroid in the base frame (mask_centroid_B), in that order; none for
 /// a name not detected or without depth: the policy's ROI entities (TaskContext::entity_positions_B).
 std::vector<std::optional<Eigen::Vector3f>> entity_positions_B(const Detections& d,
@@ -36,15 +39,21 @@ class TaskRoi {
     Detections detections;
     RoiMask roi;
     std::vector<std::optional<Eigen::Vector3f>> entity_positions_B;  ///< of names(), in order
+    /// With a focus (set_focus): the ROI of the focused entities and the gripper alone; `roi`
+    /// keeps every entity (what is not an obstacle).
+    std::optional<RoiMask> focus_roi;
     double track_ms = 0.0;  ///< the detection (first frame) or tracking update alone
   };
   Step step(const RgbdFrame& frame, const CameraModel& camera, const std::optional<Eigen::VectorXd>& q);
   const std::vector<std::string>& names() const { return names_; }
+  /// Narrows Step::focus_roi to these of names() (a compound's current motion); empty: no focus.
+  void set_focus(std::vector<std::string> names) { focus_ = std::move(names); }
 
  private:
   const AppearanceCatalog& catalog_;
   const RobotModel& robot_;
   std::vector<std::string> names_;
+  std::vector<std::string> focus_;
   std::map<std::string, std::string> types_;
   RoiOptions options_;
   EntityTracker tracker_;

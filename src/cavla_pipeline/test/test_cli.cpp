@@ -721,3 +721,44 @@ TEST(CavlaCli, SimGenerateWithALeadPolicyRecordsTheExpertFromWhereTheCheckpointL
   EXPECT_NE(bad.exit_code, 0);
   EXPECT_NE(bad.err.find("--handover"), std::string::npos) << bad.err;
 }
+
+TEST(CavlaCli, SimEvalRunsACompoundOneMotionAtATimeAndStartsTheNextOnceTheFirstObjectLiesInItsPlace) {
+  REQUIRE_CORE();
+  // "Place both the sugar box and the mustard bottle in the orange area", with the sugar box
+  // already in the orange area: the first motion is done from the start (the gripper open, the
+  // tracked box inside the area), so the loop turns to the mustard bottle within a few steps,
+  // after taking the arm back to its rest posture.
+  const fs::path dir = fs::path(::testing::TempDir()) / ("cavla_compound_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir / "tasks");
+  const std::string tasks = kData + "/tasks/tabletop10";
+  std::ifstream in(tasks + "/both_sugar_box_mustard_bottle_orange.bddl");
+  std::string bddl((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string init = "(On sugar_box_1 main_table_object_region)";
+  ASSERT_NE(bddl.find(init), std::string::npos);
+  bddl.replace(bddl.find(init), init.size(), "(On sugar_box_1 main_table_orange_area_region)");
+  std::ofstream(dir / "tasks/first_placed.bddl") << bddl;
+  const std::string c = CAVLA_CONFIG_DIR;
+  std::ofstream(dir / "suite.yaml") << "name: first_placed\nrobot: " << c << "/robots/panda.yaml\ncameras: " << c
+                                    << "/cameras/tabletop.yaml\ncatalog: " << c
+                                    << "/sim/objects.yaml\ntasks_dir: " << (dir / "tasks").string()
+                                    << "\nmax_steps: 40\ntasks:\n"
+                                    << "  - {id: first_placed, bddl: first_placed.bddl, kind: compound}\n"
+                                    << "splits:\n  - {name: s0, seen: [], unseen: [], similar: [first_placed]}\n";
+  const CliRun r =
+      cavla("--log-level debug sim eval --policy " + kDefaultModel + " --lexicon " + c + "/lexicon.yaml --suite " +
+            (dir / "suite.yaml").string() + " --split similar --trials 1 --seed 1 --out " + (dir / "eval").string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  // Each motion reads as the narrative of that single pick-and-place, which the policy was trained on.
+  EXPECT_NE(r.err.find("subtask 1 of 2: locate the sugar box -> grasp the sugar box -> lift the sugar box -> move "
+                       "over the orange area -> lower the sugar box into the orange area -> release the sugar box"),
+            std::string::npos)
+      << r.err;
+  const auto second = r.err.find("subtask 2 of 2: locate the mustard bottle");
+  ASSERT_NE(second, std::string::npos) << r.err;
+  // Then back to the rest posture, where the demos start, before the policy goes on.
+  EXPECT_NE(r.err.find("between motions at t = ", second), std::string::npos) << r.err.substr(second);
+  EXPECT_TRUE(r.err.find(": reach direct", second) != std::string::npos ||
+              r.err.find(": reach planned", second) != std::string::npos)
+      << r.err.substr(second);
+}

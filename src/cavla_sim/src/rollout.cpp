@@ -83,6 +83,7 @@ RolloutResult run_rollout(Simulation& sim, const TaskSpec& task, Policy& policy,
       break;
     }
     const PolicyCommand cmd = policy.act(obs, sim);
+    if (cmd.hold && !cmd.trajectory) sim.hold();
     for (const CommandResult& c : {cmd.trajectory ? sim.command_trajectory(*cmd.trajectory) : CommandResult{},
                                    cmd.gripper_width_m ? sim.command_gripper(*cmd.gripper_width_m) : CommandResult{}}) {
       if (c.ok()) continue;

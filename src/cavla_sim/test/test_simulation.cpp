@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cavla_sim/errors.hpp>
+#include <cavla_sim/rollout.hpp>
 #include <cmath>
 
 #include "bench_fixture.hpp"
@@ -96,7 +97,7 @@ TEST(Simulation, RefusesTrajectoriesThatStartAwayLeaveTheLimitsOrNameOtherJoints
 TEST(Simulation, ANewTrajectoryReplacesTheRunningOneFromTheCurrentTime) {
   auto sim = cavla::test::simulation(empty_table());
   const Eigen::VectorXd q0 = sim->robot_state().q;
-  ASSERT_TRUE(sim->command_trajectory(min_jerk(q0, Eigen::VectorXd::Constant(7, 0.4), 2.0)).ok());
+  ASSERT_TRUE(sim->command_trajectory(min_jerk(q0, Eigen::VectorXd::Constant(7, 0.3), 2.0)).ok());
   sim->advance(0.3);
   // Take over at rest where the arm is now and go back to q0.
   const Eigen::VectorXd q1 = sim->robot_state().q;
@@ -173,4 +174,45 @@ TEST(Simulation, ThrowsSimUnstableNamingTheTimeWhenThePhysicsBlowsUp) {
   } catch (const cavla::SimUnstable& e) {
     EXPECT_NE(std::string(e.what()).find("went unstable at t = "), std::string::npos) << e.what();
   }
+}
+
+namespace {
+/// Sends one slow 2 s move at its first step, then asks for a hold at step `hold_at` (or never).
+class MoveThenHold : public cavla::Policy {
+ public:
+  explicit MoveThenHold(int hold_at) : hold_at_(hold_at) {}
+  std::string name() const override { return "move_then_hold"; }
+  bool needs_images() const override { return false; }
+  void reset(const cavla::TaskSpec&, const cavla::Simulation&) override { step_ = 0; }
+  cavla::PolicyCommand act(const cavla::Observation& obs, const cavla::Simulation&) override {
+    cavla::PolicyCommand cmd;
+    if (step_ == 0) cmd.trajectory = min_jerk(obs.robot.q, Eigen::VectorXd::Constant(7, 0.3), 2.0);
+    cmd.hold = step_ == hold_at_;
+    ++step_;
+    return cmd;
+  }
+
+ private:
+  int hold_at_;
+  int step_ = 0;
+};
+
+/// How far the arm moved from its start after a rollout of `steps` steps of `policy`.
+double moved_rad(cavla::Policy& policy, int steps) {
+  auto sim = cavla::test::simulation(empty_table());
+  const Eigen::VectorXd q0 = sim->robot_state().q;
+  cavla::RolloutOptions options;
+  options.max_steps = steps;
+  cavla::run_rollout(*sim, empty_table(), policy, options);
+  return (sim->robot_state().q - q0).cwiseAbs().maxCoeff();
+}
+}  // namespace
+
+TEST(Rollout, AHoldCommandStopsTheRunningTrajectoryWhereTheArmIs) {
+  // 30 steps at 20 Hz = 1.5 s of the 2 s move: most of its 0.3 rad without a hold.
+  MoveThenHold never(-1);
+  EXPECT_GT(moved_rad(never, 30), 0.18);
+  // A hold at step 4 (0.2 s in, under a hundredth of a radian) stops it there.
+  MoveThenHold early(4);
+  EXPECT_LT(moved_rad(early, 30), 0.05);
 }

@@ -38,6 +38,12 @@ struct Narrative {
 
   /// The steps joined by " -> ": what the policy's text encoder reads.
   std::string text() const;
+
+  /// The narrative cut before each "locate ..." step after the first: one narrative per motion
+  /// of a compound ("place both the X and the Y in Z" gives X's six steps, then Y's), each with
+  /// this instruction, source and no warnings. One with a single motion (or no "locate" step)
+  /// gives itself. The deployed loop feeds a policy trained on single motions one at a time.
+  std::vector<Narrative> subtasks() const;
 };
 
 class NarrativeProvider {

@@ -24,6 +24,9 @@ struct Observation {
 struct PolicyCommand {
   std::optional<Trajectory> trajectory;  ///< replaces the running one from now
   std::optional<double> gripper_width_m;
+  /// Without a trajectory: stop the running one and hold the posture (a refused step), as the
+  /// deployed loop's controller does; otherwise the running trajectory goes on.
+  bool hold = false;
 };
 
 class Policy {
