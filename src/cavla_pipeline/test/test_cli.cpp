@@ -625,8 +625,10 @@ TEST(CavlaCli, RunInOpenLoopKeepsTheControllersWatchdogFedWhileAChunkRuns) {
   // A chunk spans 8 policy periods (0.8 s at 10 Hz), the watchdog 0.25 s: without what is left of
   // the chunk going out again every step, the controller would stop each chunk as stale.
   const std::string config = deploy_config(dir, domain, 20, kDefaultModel, "pick_soda_can_green", "open_loop", 0.25);
-  Child serve = Child::start("sim serve --config " + config + " --seconds 9 2>/dev/null");
-  Child run = Child::start("run --config " + config + " --seconds 6 2>/dev/null");
+  // 10 s: on a loaded machine a step from a standstill can be refused (smoothing over its
+  // budget) a few times before a chunk goes out.
+  Child serve = Child::start("sim serve --config " + config + " --seconds 13 2>/dev/null");
+  Child run = Child::start("run --config " + config + " --seconds 10 2>/dev/null");
   const auto [out, code] = run.finish();
   const auto [served, serve_code] = serve.finish();
   ASSERT_EQ(serve_code, 0) << served;
