@@ -21,13 +21,16 @@
 # full model is the bundled default (test_data/models/default, from train_default.sh) unless
 # --steps is given.
 #
-# Expected time on this 2-core machine, per split at the full protocol: demos 15 min (once for
-# all splits' tasks: 30 min), 5 trainings x 35 min, and 5 models x 19 tasks x 10 trials of
-# closed-loop episodes at 15 to 45 s each: about 3 h of training and 8 h of evaluation. The
-# options below scale it down; docs/results.md states the protocol that produced it.
+# Expected time on this 2-core machine, per split at the full protocol: demos 10.5 min for
+# split0's 7 tasks (two generators at a time; once for all splits' 10 tasks: about 15 min),
+# 5 trainings x 32-36 min, and 5 models x 19 tasks x 10 trials of closed-loop episodes at 15 to
+# 45 s each: about 3 h of training and 8 h of evaluation. Measured: `--splits 1 --trials 3
+# --models full,baseline --libero-trials 0` took 83 min from nothing (demos 10.5, the full
+# model's evaluation 22, the baseline's training 32 and evaluation 16). The options below scale
+# it down; docs/results.md states the protocol that produced it.
 #
 #   ./scripts/evaluate.sh [--splits N] [--trials N] [--models LIST] [--steps N] [--demos N]
-#                         [--tasks-per-split N] [--libero-trials N] [--l1-threshold X]
+#                         [--max-steps N] [--libero-trials N] [--l1-threshold X]
 #     --splits N          how many of the 5 splits, from split0 (default 5)
 #     --trials N          closed-loop trials per task (default 10)
 #     --models LIST       comma-separated among full,baseline,no_cot,no_depth,no_roi (default all)
@@ -58,7 +61,7 @@ while [ $# -gt 0 ]; do
     --out) out=$2; shift ;;
     --results) results=$2; shift ;;
     --position-threshold-cm) pos_threshold=$2; shift ;;
-    -h|--help) sed -n '2,40p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,44p' "$0"; exit 0 ;;
     *) echo "evaluate.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
   esac
   shift
@@ -106,11 +109,20 @@ for task in $tasks_needed; do
   if [ "$demos" = "$demo_episodes" ] && train_default_demos part1; then
     ln -sf "$(realpath runs/train_default/demos/part1/$task.hdf5)" "$demo_dir/$task.hdf5"; continue
   fi
+  # One generator per core: sim generate runs on one thread.
+  while [ "$(jobs -rp | wc -l)" -ge "$(nproc)" ]; do wait -n || true; done
   log "demos: $task x $demos"
-  "$cavla" sim generate --suite "$suite" --episodes-per-task "$demos" "${demo_args[@]}" \
-    --tasks "$task" --out "$demo_dir/gen_$task" >/dev/null
-  mv "$demo_dir/gen_$task/$task.hdf5" "$demo_dir/$task.hdf5"
-  rm -rf "$demo_dir/gen_$task"
+  (
+    "$cavla" sim generate --suite "$suite" --episodes-per-task "$demos" "${demo_args[@]}" \
+      --tasks "$task" --out "$demo_dir/gen_$task" >"$demo_dir/gen_$task.log" 2>&1 ||
+      { echo "evaluate.sh: sim generate failed for $task, see $demo_dir/gen_$task.log" >&2; exit 1; }
+    mv "$demo_dir/gen_$task/$task.hdf5" "$demo_dir/$task.hdf5"
+    rm -rf "$demo_dir/gen_$task" "$demo_dir/gen_$task.log"
+  ) &
+done
+wait
+for task in $tasks_needed; do
+  [ -f "$demo_dir/$task.hdf5" ] || { echo "evaluate.sh: no demos of $task in $demo_dir" >&2; exit 1; }
 done
 
 for ((s = 0; s < splits; s++)); do
