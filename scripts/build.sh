@@ -18,7 +18,7 @@ while [ $# -gt 0 ]; do
     --sanitize) sanitize=1 ;;
     --print-dirs) print_dirs=1 ;;
     --) shift; extra=("$@"); break ;;
-    -h|--help) sed -n '2,10p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,/^[^#]/{/^#/p}' "$0"; exit 0 ;;  # the header comment
     *) echo "build.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
   esac
   shift

@@ -61,7 +61,7 @@ while [ $# -gt 0 ]; do
     --out) out=$2; shift ;;
     --results) results=$2; shift ;;
     --position-threshold-cm) pos_threshold=$2; shift ;;
-    -h|--help) sed -n '2,44p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,/^[^#]/{/^#/p}' "$0"; exit 0 ;;  # the header comment
     *) echo "evaluate.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
   esac
   shift

@@ -37,7 +37,7 @@ while [ $# -gt 0 ]; do
     --keep-demos) keep=1 ;;
     --keep-model) keep_model=1 ;;
     --dagger-rounds) dagger_rounds_arg="$2"; shift ;;
-    -h|--help) sed -n '2,27p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,/^[^#]/{/^#/p}' "$0"; exit 0 ;;  # the header comment
     *) echo "train_default.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
   esac
   shift
