@@ -58,7 +58,9 @@ void add_pipeline_bench_verb(CLI::App& bench) {
     const EpisodeFileInfo& info = reader.info();
     const Episode e = reader.read(0);
     if (info.bddl_file_content.empty()) throw InvalidArgument(a->episode + ": no BDDL task in the file");
-    PolicyStep step(setup.robot, a->checkpoint, suite.catalog_path, a->lexicon);
+    // The deployed loop's rate (configs/deploy: 20 Hz), which the 50 ms target is the period of.
+    const double period_s = 0.05;
+    PolicyStep step(setup.robot, a->checkpoint, suite.catalog_path, a->lexicon, period_s);
     step.reset(parse_bddl(info.bddl_file_content, info.bddl_file_name));
     const ModelOptions& model = step.policy().info().model;
 
@@ -88,7 +90,7 @@ void add_pipeline_bench_verb(CLI::App& bench) {
     const int warmup = 5;
     for (int i = 0; i < a->steps + warmup; ++i) {
       const int t = i % e.length();
-      const double stamp = 1.0 + i * 0.05;
+      const double stamp = 1.0 + i * period_s;
       PolicyInput recorded = recorded_input(info, e, model.cameras, t);
       recorded.robot.stamp_s = stamp;
       const auto t_frames = clock::now();

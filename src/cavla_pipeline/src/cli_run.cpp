@@ -114,7 +114,7 @@ void add_run_verb(CLI::App& app) {
     const TaskSpec task = load_bddl(suite.task(c.task).bddl_path);
     const BenchSetup setup = BenchSetup::load(suite);
     const RobotModel& robot = setup.robot;
-    PolicyStep step(robot, c.checkpoint, suite.catalog_path, c.lexicon);
+    PolicyStep step(robot, c.checkpoint, suite.catalog_path, c.lexicon, 1.0 / c.rate_hz);
     step.reset(task);
     const ModelOptions& model = step.policy().info().model;
     auto calibration = [&](const std::string& cam) -> const CameraModel& {

@@ -116,7 +116,7 @@ PolicyFactory policy_factory(const std::string& policy, const Suite& suite, cons
   }
 #ifdef CAVLA_HAVE_CORE
   if (fs::is_directory(policy) || fs::is_regular_file(policy))
-    return learned_policy_factory(policy, suite.catalog_path, lexicon);
+    return learned_policy_factory(policy, suite.catalog_path, lexicon, RolloutOptions{}.control_period_s);
   throw InvalidArgument("unknown policy '" + policy +
                         "': give 'expert' or a checkpoint directory or its TorchScript export");
 #else

@@ -13,6 +13,7 @@
 #include <cavla_waypoints/smoother.hpp>
 #include <cavla_waypoints/validator.hpp>
 #include <chrono>
+#include <cmath>
 
 #include "task_roi.hpp"
 
@@ -31,10 +32,6 @@ constexpr double kLoopMaxTimeScale = 20.0;
 /// Smoothing's share of the 50 ms step (s) at most: past it the running trajectory goes on, or
 /// the arm holds.
 constexpr double kLoopSmoothingBudgetS = 0.025;
-/// The whole step, frames in to trajectory published (s): smoothing gets what the step's
-/// earlier stages left of it, less kLoopOutsideSmoothingS, so that a slow network or ROI
-/// shortens smoothing instead of making the step late.
-constexpr double kLoopStepBudgetS = 0.050;
 /// What a step spends outside PolicyStep's stages before smoothing: taking the frames in
 /// (p99 about 4 ms), Ipopt's overshoot of its deadline (one iteration, about 1.5 ms), validation
 /// and publishing (under 1 ms), with a margin (s).
@@ -42,9 +39,10 @@ constexpr double kLoopOutsideSmoothingS = 0.008;
 /// Smoothing is never given less than this (s); it then times out and the running trajectory goes on.
 constexpr double kLoopMinSmoothingBudgetS = 0.005;
 /// After this many steps in a row whose smoothing from a standstill ran out of time, the next
-/// gets kStandstillSmoothingBudgetS (s) whatever the step's budget: the arm holds, so a late
-/// step delays nothing, while on a slow machine warm starts alone did not catch up (17 to 19
-/// Ipopt iterations every step, 60 steps refused in a row).
+/// may take up to kStandstillSmoothingBudgetS (s) in place of kLoopSmoothingBudgetS, as far as
+/// the loop's period allows: on a slow machine warm starts alone did not catch up (17 to 19
+/// Ipopt iterations every step, 60 steps refused in a row at 10 Hz). Never past the period: a
+/// late step is a late step, even with the arm at rest (p99 of 85 ms at 20 Hz when it was).
 constexpr int kStandstillTimeoutsBeforeLonger = 2;
 constexpr double kStandstillSmoothingBudgetS = 0.060;
 
@@ -116,13 +114,21 @@ OccupancyMap obstacle_map(BackProjector& projector, const RgbdFrame& frame, cons
 }  // namespace
 
 struct PolicyStep::Impl {
-  Impl(const RobotModel& r, const std::string& checkpoint, const std::string& catalog, const std::string& lexicon)
-      : robot(r),
+  Impl(const RobotModel& r, const std::string& checkpoint, const std::string& catalog, const std::string& lexicon,
+       double period)
+      : period_s(period),
+        robot(r),
         policy(CavlaPolicy::load(checkpoint)),
         catalog(AppearanceCatalog::load(catalog)),
         extractor(Lexicon::load(lexicon)),
         smoother(r),
-        reacher(r) {}
+        reacher(r) {
+    if (!(period_s > 0.0) || !std::isfinite(period_s)) {
+      throw InvalidArgument("PolicyStep: period_s = " + std::to_string(period_s) + ": expected > 0 (s)");
+    }
+  }
+  /// The loop's period (s): a step's whole budget, frames in to trajectory published.
+  double period_s;
   const RobotModel& robot;
   CavlaPolicy policy;
   AppearanceCatalog catalog;
@@ -235,8 +241,8 @@ StepCommand PolicyStep::Impl::reach_around(StepCommand out, const PolicyInput& i
 }
 
 PolicyStep::PolicyStep(const RobotModel& robot, const std::string& checkpoint, const std::string& catalog_path,
-                       const std::string& lexicon_path)
-    : impl_(std::make_unique<Impl>(robot, checkpoint, catalog_path, lexicon_path)) {}
+                       const std::string& lexicon_path, double period_s)
+    : impl_(std::make_unique<Impl>(robot, checkpoint, catalog_path, lexicon_path, period_s)) {}
 PolicyStep::~PolicyStep() = default;
 
 const CavlaPolicy& PolicyStep::policy() const { return impl_->policy; }
@@ -410,11 +416,12 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
   // A chunk that starts far from the arm (after a hold, or when the policy jumps ahead) is
   // reached slowly rather than refused: only its first period runs before the next replan.
   request.options.max_time_scale = kLoopMaxTimeScale;
-  request.options.time_budget_s = std::clamp(kLoopStepBudgetS - kLoopOutsideSmoothingS - ms_since(step_start) / 1000.0,
-                                             kLoopMinSmoothingBudgetS, kLoopSmoothingBudgetS);
-  if (!m.last && m.standstill_timeouts >= kStandstillTimeoutsBeforeLonger) {
-    request.options.time_budget_s = kStandstillSmoothingBudgetS;
-  }
+  // Smoothing gets what the step's earlier stages left of the period, less what comes after
+  // it, so that a slow network or ROI shortens smoothing instead of making the step late.
+  const bool catching_up = !m.last && m.standstill_timeouts >= kStandstillTimeoutsBeforeLonger;
+  request.options.time_budget_s =
+      std::clamp(m.period_s - kLoopOutsideSmoothingS - ms_since(step_start) / 1000.0, kLoopMinSmoothingBudgetS,
+                 catching_up ? kStandstillSmoothingBudgetS : kLoopSmoothingBudgetS);
   request.options.monotone_barrier = true;
   // The loop replans every step: a trajectory that heads for the chunk within a few centimetres
   // moves the arm, and the next chunk corrects it; refusing it holds the arm where the policy
@@ -465,8 +472,8 @@ namespace {
 class LearnedPolicy : public Policy {
  public:
   LearnedPolicy(const BenchSetup& setup, const std::string& checkpoint, const std::string& catalog,
-                const std::string& lexicon)
-      : step_(setup.robot, checkpoint, catalog, lexicon), name_("checkpoint:" + checkpoint) {}
+                const std::string& lexicon, double period_s)
+      : step_(setup.robot, checkpoint, catalog, lexicon, period_s), name_("checkpoint:" + checkpoint) {}
 
   std::string name() const override { return name_; }
   void reset(const TaskSpec& task, const Simulation&) override { step_.reset(task); }
@@ -497,10 +504,10 @@ class LearnedPolicy : public Policy {
 }  // namespace
 
 PolicyFactory learned_policy_factory(const std::string& checkpoint, const std::string& catalog_path,
-                                     const std::string& lexicon_path) {
+                                     const std::string& lexicon_path, double period_s) {
   CavlaPolicy::load(checkpoint);  // a bad checkpoint fails here, before any episode
   return [=](const BenchSetup& setup) -> std::unique_ptr<Policy> {
-    return std::make_unique<LearnedPolicy>(setup, checkpoint, catalog_path, lexicon_path);
+    return std::make_unique<LearnedPolicy>(setup, checkpoint, catalog_path, lexicon_path, period_s);
   };
 }
 
@@ -508,7 +515,8 @@ RowMatrixXd predict_waypoints(const std::string& checkpoint, const EpisodeFileIn
                               const RobotModel& robot, const std::string& catalog_path,
                               const std::string& lexicon_path) {
   if (info.bddl_file_content.empty()) throw InvalidArgument("the episode has no BDDL task (its entities name the ROI)");
-  PolicyStep step(robot, checkpoint, catalog_path, lexicon_path);
+  // No smoothing here, so the period only has to be valid: the bench records at its control rate.
+  PolicyStep step(robot, checkpoint, catalog_path, lexicon_path, RolloutOptions{}.control_period_s);
   step.reset(parse_bddl(info.bddl_file_content, info.bddl_file_name));
   const ModelOptions& m = step.policy().info().model;
   RowMatrixXd out = e.waypoints;

@@ -47,9 +47,11 @@ struct StepCommand {
 
 class PolicyStep {
  public:
-  /// `checkpoint`: a checkpoint directory or its TorchScript export.
+  /// `checkpoint`: a checkpoint directory or its TorchScript export. `period_s`: the loop's
+  /// period (s, > 0), the time a step has from frames in to trajectory published; smoothing
+  /// gets what the earlier stages leave of it.
   PolicyStep(const RobotModel& robot, const std::string& checkpoint, const std::string& catalog_path,
-             const std::string& lexicon_path);
+             const std::string& lexicon_path, double period_s);
   ~PolicyStep();
   /// Once per task: entities, the narrative, and a fresh ROI tracker.
   void reset(const TaskSpec& task);
@@ -69,9 +71,10 @@ class PolicyStep {
   std::unique_ptr<Impl> impl_;
 };
 
-/// A factory of bench policies for `checkpoint` (a CavlaPolicy directory or its export).
+/// A factory of bench policies for `checkpoint` (a CavlaPolicy directory or its export), called
+/// every `period_s` (s) of simulated time.
 PolicyFactory learned_policy_factory(const std::string& checkpoint, const std::string& catalog_path,
-                                     const std::string& lexicon_path);
+                                     const std::string& lexicon_path, double period_s);
 
 /// Open-loop prediction along a recorded demo: at every step the policy reads the recorded
 /// frames and state and predicts a chunk; row t + 1 is its first waypoint (row 0 is the
