@@ -217,6 +217,7 @@ EpisodeRunner dds_episode_runner(const DdsEpisodeOptions& o) {
     RolloutResult r;
     std::optional<double> first;  // simulated time of the first accepted trajectory: the budget starts
     bool exited = false;
+    GoalProgress progress(sim, task);
     ServeLimits limits;
     limits.seconds = budget_s + o.startup_timeout_s;
     if (on_frames)
@@ -224,6 +225,7 @@ EpisodeRunner dds_episode_runner(const DdsEpisodeOptions& o) {
     limits.done = [&](double t, std::size_t accepted) {
       if (!first && accepted > 0) first = t;
       if (child.exited()) return exited = true;
+      progress.observe(sim);
       bool done = false;
       if (!first) {
         done = t > o.startup_timeout_s;
@@ -247,7 +249,8 @@ EpisodeRunner dds_episode_runner(const DdsEpisodeOptions& o) {
       r.failure =
           "no trajectory from cavla run within " + std::to_string(o.startup_timeout_s) + " s: see " + stem + ".log";
     } else {
-      r.failure = "no success within " + std::to_string(ro.max_steps) + " steps";
+      // The holds are the policy side's: its log counts them.
+      r.failure = "no success within " + std::to_string(ro.max_steps) + " steps: " + progress.describe(r.goals);
     }
     return r;
   };

@@ -1,7 +1,9 @@
 #include "cavla_sim/rollout.hpp"
 
+#include <algorithm>
 #include <cavla_common/rotation.hpp>
 #include <cmath>
+#include <cstdio>
 
 namespace cavla {
 namespace {
@@ -59,6 +61,41 @@ struct Recorder {
 
 }  // namespace
 
+GoalProgress::GoalProgress(const Simulation& sim, const TaskSpec& task) {
+  for (const Condition* atom : task.goal.atoms()) {
+    if (atom->arguments.empty() || !task.find_object(atom->arguments.front())) continue;
+    const std::string& name = atom->arguments.front();
+    if (std::any_of(objects_.begin(), objects_.end(), [&](const Object& o) { return o.name == name; })) continue;
+    const Eigen::Vector3d p = sim.object_pose(name).translation();
+    objects_.push_back({name, p, p, 0.0, false});
+  }
+}
+
+void GoalProgress::observe(const Simulation& sim) {
+  for (Object& o : objects_) {
+    o.p_B = sim.object_pose(o.name).translation();
+    o.max_lift_m = std::max(o.max_lift_m, o.p_B.z() - o.p0_B.z());
+    o.touched = o.touched || sim.gripper_touches(o.name);
+  }
+}
+
+std::string GoalProgress::describe(const GoalReport& goals) const {
+  std::string out;
+  auto add = [&](const std::string& s) { out += (out.empty() ? "" : "; ") + s; };
+  bool all_hold = true;
+  for (const PredicateValue& p : goals.predicates) {
+    if (!p.holds) add(p.atom + " does not hold"), all_hold = false;
+  }
+  if (all_hold && !goals.objects_at_rest) add("the goals hold but the objects are not at rest");
+  for (const Object& o : objects_) {
+    char line[160];
+    std::snprintf(line, sizeof line, "%s %s, lifted %.1f cm at most, ends %.1f cm from its start", o.name.c_str(),
+                  o.touched ? "touched" : "never touched", 100.0 * o.max_lift_m, 100.0 * (o.p_B - o.p0_B).norm());
+    add(line);
+  }
+  return out;
+}
+
 RolloutResult run_rollout(Simulation& sim, const TaskSpec& task, Policy& policy, const RolloutOptions& options,
                           const FrameCallback& on_frames) {
   RolloutResult result;
@@ -67,7 +104,10 @@ RolloutResult run_rollout(Simulation& sim, const TaskSpec& task, Policy& policy,
   Recorder recorder;
   const int substeps = std::max(1, static_cast<int>(std::lround(options.control_period_s / sim.timestep_s())));
   double finished_at = -1.0;
+  GoalProgress progress(sim, task);
+  int held = 0;  // steps the policy asked to hold the arm
   for (int step = 0; step < options.max_steps; ++step) {
+    progress.observe(sim);
     Observation obs;
     obs.stamp_s = sim.time_s();
     obs.robot = sim.robot_state();
@@ -83,7 +123,7 @@ RolloutResult run_rollout(Simulation& sim, const TaskSpec& task, Policy& policy,
       break;
     }
     const PolicyCommand cmd = policy.act(obs, sim);
-    if (cmd.hold && !cmd.trajectory) sim.hold();
+    if (cmd.hold && !cmd.trajectory) sim.hold(), ++held;
     for (const CommandResult& c : {cmd.trajectory ? sim.command_trajectory(*cmd.trajectory) : CommandResult{},
                                    cmd.gripper_width_m ? sim.command_gripper(*cmd.gripper_width_m) : CommandResult{}}) {
       if (c.ok()) continue;
@@ -96,14 +136,16 @@ RolloutResult run_rollout(Simulation& sim, const TaskSpec& task, Policy& policy,
     if (policy.finished() && !sim.trajectory_active()) {
       if (finished_at < 0.0) finished_at = sim.time_s();
       if (sim.time_s() - finished_at > options.settle_s) {
-        result.failure = "the policy finished but the goals do not hold";
+        result.failure = "the policy finished but the goals do not hold: " + progress.describe(result.goals);
         break;
       }
     }
     sim.step(substeps);
   }
   if (!result.success && result.failure.empty()) {
-    result.failure = "no success within " + std::to_string(options.max_steps) + " steps";
+    result.failure = "no success within " + std::to_string(options.max_steps) +
+                     " steps: " + progress.describe(result.goals) + "; the arm held at " + std::to_string(held) +
+                     " of them";
   }
   if (options.record) result.episode = recorder.episode(result.success);
   return result;

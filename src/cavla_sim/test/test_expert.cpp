@@ -132,6 +132,51 @@ TEST(Rollout, SameSeedGivesTheSameEpisodeByteForByte) {
   EXPECT_NE(hash_arrays(a.episode), hash_arrays(c.episode));
 }
 
+namespace {
+/// Asks to hold the arm at every step.
+class AlwaysHold : public cavla::Policy {
+ public:
+  std::string name() const override { return "always_hold"; }
+  bool needs_images() const override { return false; }
+  void reset(const cavla::TaskSpec&, const cavla::Simulation&) override {}
+  cavla::PolicyCommand act(const cavla::Observation&, const cavla::Simulation&) override {
+    cavla::PolicyCommand cmd;
+    cmd.hold = true;
+    return cmd;
+  }
+};
+
+/// The "lifted X cm at most" figure of a failure message, or -1.
+double lifted_cm(const std::string& failure) {
+  const auto at = failure.find("lifted ");
+  return at == std::string::npos ? -1.0 : std::stod(failure.substr(at + 7));
+}
+}  // namespace
+
+TEST(Rollout, AnEpisodeOutOfStepsSaysWhatBecameOfItsGoalObjectsAndHowOftenTheArmHeld) {
+  const std::string bddl = kTestData + "/tasks/tabletop10/pick_soda_can_green.bddl";
+  const cavla::TaskSpec task = cavla::load_bddl(bddl);
+  {
+    auto sim = cavla::test::simulation(task, 3);
+    AlwaysHold hold;
+    cavla::RolloutOptions options;
+    options.max_steps = 10;
+    const cavla::RolloutResult r = cavla::run_rollout(*sim, task, hold, options);
+    ASSERT_FALSE(r.success);
+    EXPECT_EQ(r.failure,
+              "no success within 10 steps: (On soda_can_1 green_area_1) does not hold; soda_can_1 never touched, "
+              "lifted 0.0 cm at most, ends 0.0 cm from its start; the arm held at 10 of them");
+  }
+  // The expert stopped a second before it would succeed has grasped and carried the can.
+  const cavla::RolloutResult full = expert_episode(bddl, 3);
+  ASSERT_TRUE(full.success) << full.failure;
+  const cavla::RolloutResult cut = expert_episode(bddl, 3, false, full.steps - 20);
+  ASSERT_FALSE(cut.success);
+  EXPECT_NE(cut.failure.find("soda_can_1 touched"), std::string::npos) << cut.failure;
+  EXPECT_GT(lifted_cm(cut.failure), 2.0) << cut.failure;
+  EXPECT_NE(cut.failure.find("the arm held at 0 of them"), std::string::npos) << cut.failure;
+}
+
 TEST(Suite, Tabletop10HasFiveSplitsOfSevenSeenAndThreeUnseen) {
   const cavla::Suite& s = tabletop10();
   EXPECT_EQ(s.tasks.size(), 30u);

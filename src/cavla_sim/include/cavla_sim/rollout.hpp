@@ -18,6 +18,7 @@
 #include <functional>
 #include <map>
 #include <string>
+#include <vector>
 
 #include "cavla_sim/policy.hpp"
 #include "cavla_sim/simulation.hpp"
@@ -34,12 +35,48 @@ struct RolloutOptions {
 
 struct RolloutResult {
   bool success = false;
-  int steps = 0;        ///< control steps taken
-  std::string failure;  ///< why it failed (policy failure, budget), empty on success
-  GoalReport goals;     ///< at the last step
+  int steps = 0;  ///< control steps taken
+  /// Why it failed, empty on success. An episode out of steps says what became of its goal
+  /// objects (GoalProgress::describe) and how many steps the policy held the arm.
+  std::string failure;
+  GoalReport goals;  ///< at the last step
   int refused_commands = 0;
   std::string first_refusal;  ///< the controller's message for the first refused command
   Episode episode;            ///< when recording
+};
+
+/// What an episode did to the objects its goal moves (each goal atom's first argument), for
+/// the message of an episode that fails: whether the fingers touched each one, how high it was
+/// lifted and where it ended.
+///
+/// @code
+///   cavla::GoalProgress progress(sim, task);
+///   // every control step:
+///   progress.observe(sim);
+///   // at the end:
+///   failure += ": " + progress.describe(sim.evaluate_goals(task));
+///   // "(On soda_can_1 green_area_1) does not hold; soda_can_1 touched, lifted 6.1 cm at most,
+///   //  ends 14.2 cm from its start"
+/// @endcode
+class GoalProgress {
+ public:
+  /// Where each goal object starts.
+  GoalProgress(const Simulation& sim, const TaskSpec& task);
+  /// Once per control step.
+  void observe(const Simulation& sim);
+  /// The goal atoms that do not hold in `goals` (or that the objects are not at rest), then
+  /// each goal object's touched, highest lift (cm above its start) and distance from its start.
+  std::string describe(const GoalReport& goals) const;
+
+ private:
+  struct Object {
+    std::string name;
+    Eigen::Vector3d p0_B;     ///< at the start (m)
+    Eigen::Vector3d p_B;      ///< at the last observe (m)
+    double max_lift_m = 0.0;  ///< the highest above p0_B's z
+    bool touched = false;     ///< by the fingers, at any observed step
+  };
+  std::vector<Object> objects_;
 };
 
 /// Called at every control step with the frames rendered for it (none unless the rollout renders).
