@@ -102,10 +102,11 @@ mkdir -p "$out/depth"
 step "The default policy deployed on the bench over DDS: per episode, this process serves the
     bench as an external controller in real time and \`cavla run\` is the policy side (ROI
     tracking, chunks, IK and Ipopt smoothing, validation every step) -> $out/policy_eval/"
-# A few episodes per split of split0: seen, unseen and one similar compound; 400 steps (20 s) each.
+# A few episodes per split of split0: seen, unseen and one similar compound, each with the
+# suite's step budget (500 steps, 25 s; 900 for the compound, which has two motions to make).
 "$cavla" sim eval --policy "$model" --transport dds --suite configs/suites/tabletop10.yaml --split all \
   --tasks pick_soda_can_green,pick_sugar_box_orange,pick_can_of_peas_green,pick_mustard_bottle_green,both_sugar_box_soda_can_green \
-  --trials 1 --seed 2000 --video 1 --max-steps 400 --out "$out/policy_eval" > /dev/null
+  --trials 1 --seed 2000 --video 1 --out "$out/policy_eval" > /dev/null
 cat "$out/policy_eval/results.md"
 
 step "Report -> $out/report.md"

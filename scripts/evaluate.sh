@@ -26,8 +26,10 @@
 # 5 trainings x 32-36 min, and 5 models x 19 tasks x 10 trials of closed-loop episodes at 15 to
 # 45 s each: about 3 h of training and 8 h of evaluation. Measured: `--splits 1 --trials 3
 # --models full,baseline --libero-trials 0` took 83 min from nothing (demos 10.5, the full
-# model's evaluation 22, the baseline's training 32 and evaluation 16). The options below scale
-# it down; docs/results.md states the protocol that produced it.
+# model's evaluation 22, the baseline's training 32 and evaluation 16); adding no_roi to the
+# same run, with the demos and the baseline's training reused, 115 min (no_roi's training 53,
+# its evaluation 22). The options below scale it down; docs/results.md states the protocol
+# that produced it.
 #
 #   ./scripts/evaluate.sh [--splits N] [--trials N] [--models LIST] [--steps N] [--demos N]
 #                         [--max-steps N] [--libero-trials N] [--l1-threshold X]
