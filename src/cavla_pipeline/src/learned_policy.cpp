@@ -29,8 +29,8 @@ constexpr double kLoopWaypointErrorM = 0.05;
 constexpr double kLoopWaypointErrorRad = 0.35;
 /// The largest slow-down of a chunk the loop accepts (the smoother's default is 4).
 constexpr double kLoopMaxTimeScale = 20.0;
-/// Smoothing's share of the 50 ms step (s) at most: past it the running trajectory goes on, or
-/// the arm holds.
+/// Smoothing's share of a step (s) at most, whatever the period leaves: past it the running
+/// trajectory goes on, or the arm holds.
 constexpr double kLoopSmoothingBudgetS = 0.025;
 /// What a step spends outside PolicyStep's stages before smoothing: taking the frames in
 /// (p99 about 4 ms), Ipopt's overshoot of its deadline (one iteration, about 1.5 ms), validation
