@@ -28,8 +28,9 @@
 # --models full,baseline --libero-trials 0` took 83 min from nothing (demos 10.5, the full
 # model's evaluation 22, the baseline's training 32 and evaluation 16); adding no_roi to the
 # same run, with the demos and the baseline's training reused, 115 min (no_roi's training 53,
-# its evaluation 22). The options below scale it down; docs/results.md states the protocol
-# that produced it.
+# its evaluation 22); no_cot then took 73 min to train (sharing the cores with builds for about
+# half of it; about 35 alone) and 22 to evaluate. The options below scale it down;
+# docs/results.md states the protocol that produced it and what each run cost.
 #
 #   ./scripts/evaluate.sh [--splits N] [--trials N] [--models LIST] [--steps N] [--demos N]
 #                         [--max-steps N] [--libero-trials N] [--l1-threshold X]
@@ -259,6 +260,16 @@ if pipe:
     rate = {"loop_step_ms_p50": step["p50"], "loop_step_ms_p99": step["p99"],
             "rate_hz_p50": 1000.0 / step["p50"], "rate_hz_p99": 1000.0 / step["p99"]}
 
+# What the reported runs cost, as each recorded it: a resumed invocation's own time leaves out
+# the trainings and evaluations it reused.
+cost = {}
+for m in models:
+    c = {"train_s": 0.0, "eval_s": 0.0}
+    for s in range(splits):
+        c["train_s"] += (load(f"{out}/split{s}/{m}/model/train.json") or {}).get("wall_s", 0.0)
+        c["eval_s"] += (load(f"{out}/split{s}/{m}/eval/results.json") or {}).get("wall_s", 0.0)
+    cost[m] = c
+
 full_ckpt = f"{out}/split0/full/checkpoint.txt"
 bundled_full = os.path.exists(full_ckpt) and open(full_ckpt).read().strip() == "test_data/models/default"
 paper = {"diffusion_policy": [84.2, 46.0, 21.8], "openvla_oft": [88.6, 54.4, 30.2], "3d_cavla": [90.0, 60.0, 38.0]}
@@ -266,7 +277,7 @@ protocol = {"suite": "tabletop10", "splits": splits, "trials_per_task": trials, 
             "training_steps": steps, "evaluation_seed": 3000, "demo_seed": 1001, "libero_trials_per_task": libero_trials,
             "l1_threshold": threshold, "position_threshold_cm": pos_threshold, "wall_s": int(wall)}
 result = {"protocol": protocol, "tabletop10": table, "paper": paper, "libero_object": libero,
-          "convergence_step": conv, "policy_rate": rate}
+          "convergence_step": conv, "policy_rate": rate, "wall_s_by_model": cost}
 json.dump(result, open(f"{results}/results.json", "w"), indent=2)
 
 names = {"full": "3D-CAVLA (ours, full)", "baseline": "baseline (OFT-like: RGB + instruction + proprio)",
@@ -292,6 +303,13 @@ for m in ("full", "baseline", "no_cot", "no_depth", "no_roi"):
 for k, label in (("diffusion_policy", "Diffusion Policy (paper)"), ("openvla_oft", "OpenVLA-OFT (paper)"),
                  ("3d_cavla", "3D-CAVLA (paper)")):
     md.append(f"| {label} | " + " | ".join(f"{x:.1f}" for x in paper[k]) + " |")
+md += ["", "Compute of the runs in this table, as each recorded it (min; a resumed invocation reuses them, "
+       "and the trainings may have shared the cores with other work):", "",
+       "| model | training | evaluation |", "|---|---|---|"]
+for m in models:
+    own = cost[m]["train_s"] > 0
+    train = f'{cost[m]["train_s"] / 60:.0f}' if own else ("bundled (train_default.sh)" if m == "full" else "-")
+    md.append(f"| {names[m]} | {train} | {cost[m]['eval_s'] / 60:.0f} |")
 md += ["", "## LIBERO-Object (bench)", ""]
 if libero:
     md += ["| model | success |", "|---|---|"] + [f"| {names[m]} | {cell(v)} |" for m, v in libero.items()]
