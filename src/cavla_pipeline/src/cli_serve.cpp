@@ -250,7 +250,7 @@ EpisodeRunner dds_episode_runner(const DdsEpisodeOptions& o) {
           "no trajectory from cavla run within " + std::to_string(o.startup_timeout_s) + " s: see " + stem + ".log";
     } else {
       // The holds are the policy side's: its log counts them.
-      r.failure = "no success within " + std::to_string(ro.max_steps) + " steps: " + progress.describe(r.goals);
+      r.failure = progress.out_of_steps(ro.max_steps, r.goals, std::nullopt);
     }
     return r;
   };

@@ -50,8 +50,10 @@ constexpr double kStandstillSmoothingBudgetS = 0.060;
 /// table top the arm is mounted on (m). The table itself is the workspace floor's business.
 constexpr double kSupportSurfaceM = 0.015;
 /// Voxel edge of the obstacle map and the clearance the arm keeps from it (m; the refusal's
-/// message says 1 cm).
-constexpr double kObstacleVoxelM = 0.02;
+/// message says 1 cm). 1 cm voxels as the expert's (cavla_sim's expert.cpp): a voxel counts as
+/// its circumscribed sphere, so 2 cm voxels asked for up to 1.7 cm more clearance than the
+/// demos keep, and refused the goals the policy learnt from them ("goal_in_collision").
+constexpr double kObstacleVoxelM = 0.01;
 constexpr double kObstaclePaddingM = 0.01;
 /// The straight way to the chunk is checked every this much joint motion (rad).
 constexpr double kBlockedCheckStepRad = 0.02;
@@ -59,6 +61,9 @@ constexpr double kBlockedCheckStepRad = 0.02;
 constexpr double kAtRestRadS = 0.05;
 /// OMPL's planning time when the way is blocked (s); the step that plans is late by as much.
 constexpr double kReachBudgetS = 0.2;
+/// When the chunk's last IK target is in collision, IK of its pose from this many random
+/// configurations too (a few ms at rest, where the arm holds anyway).
+constexpr int kRandomIkStarts = 12;
 
 /// The gripper follows the chunk's waypoint this many steps ahead (index 2: 150 ms at 20 Hz),
 /// not its first: the network learns the close and the release as "a few steps from now"
@@ -167,8 +172,11 @@ struct PolicyStep::Impl {
   /// that; the policy's chunks wait until its last period. Moving, it holds first (OMPL's
   /// trajectory starts at rest), refusing with `holding`. `why` begins the log lines and the
   /// other refusals ("blocked", "between motions").
+  /// `X_BE_goal`, when given, is q_goal's pose: a q_goal in collision is then replaced by
+  /// another IK solution of it that is free, if the reacher finds one.
   StepCommand reach_around(StepCommand out, const PolicyInput& in, const Eigen::VectorXd& q_goal,
-                           const OccupancyMap& map, const std::string& why, const std::string& holding);
+                           const OccupancyMap& map, const std::string& why, const std::string& holding,
+                           const std::optional<Eigen::Isometry3d>& X_BE_goal = std::nullopt);
   /// After a compound's motion: back to the rest posture, where the demos start, before the
   /// next (from just above what it released, the policy would grasp that again).
   bool return_to_rest = false;
@@ -204,8 +212,8 @@ bool PolicyStep::Impl::motion_done(const RobotState& state) {
 }
 
 StepCommand PolicyStep::Impl::reach_around(StepCommand out, const PolicyInput& in, const Eigen::VectorXd& q_goal,
-                                           const OccupancyMap& map, const std::string& why,
-                                           const std::string& holding) {
+                                           const OccupancyMap& map, const std::string& why, const std::string& holding,
+                                           const std::optional<Eigen::Isometry3d>& X_BE_goal) {
   last.reset();
   const bool at_rest = in.robot.dq.size() != in.robot.q.size() || in.robot.dq.cwiseAbs().maxCoeff() < kAtRestRadS;
   if (!at_rest) {
@@ -220,7 +228,22 @@ StepCommand PolicyStep::Impl::reach_around(StepCommand out, const PolicyInput& i
   request.planning_budget_s = kReachBudgetS;
   request.padding_m = kObstaclePaddingM;
   request.check_end_effector = false;
-  const ReachResult r = reacher.reach(request, map);
+  ReachResult r = reacher.reach(request, map);
+  if (r.status == ReachStatus::kGoalInCollision && X_BE_goal) {
+    // The policy would ask for the same target at the next step, and the arm would hold for
+    // ever: the same pose with the elbow elsewhere may be free.
+    request.q_goal.reset();
+    request.X_BE_goal = *X_BE_goal;
+    request.random_ik_starts = kRandomIkStarts;
+    ReachResult other = reacher.reach(request, map);
+    // Otherwise the first answer says more: the pose itself may be out of reach (the chunk's
+    // IK target was IK's nearest configuration).
+    if (other.ok()) {
+      r = std::move(other);
+    } else {
+      r.message += " (nor is another IK solution of its pose: " + std::string(to_string(other.status)) + ")";
+    }
+  }
   out.reach = r.status;
   logger()->debug("{} at t = {:.2f} s: reach {} in {:.1f} ms{}", why, in.robot.stamp_s, to_string(r.status),
                   r.total_time_ms, r.message.empty() ? "" : ": " + r.message);
@@ -405,9 +428,11 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
     const OccupancyMap map = obstacle_map(m.projector, frame->second, camera->second, roi->mask, m.robot, in.robot.q);
     const CollisionChecker checker(m.robot, map, kObstaclePaddingM, /*check_end_effector=*/false);
     if (checker.path_collides(request.current.position, request.joint_targets, kBlockedCheckStepRad)) {
+      const Eigen::Isometry3d X_BE_last = out.chunk.waypoints.back().X_BE;  // before out is moved
       StepCommand r = m.reach_around(std::move(out), in, request.joint_targets.back(), map, "blocked",
                                      "the arm's way to the chunk passes within 1 cm of an obstacle in the point "
-                                     "cloud; holding to plan around it");
+                                     "cloud; holding to plan around it",
+                                     X_BE_last);
       r.times.reach_ms = ms_since(t0);
       return r;
     }
@@ -492,6 +517,7 @@ class LearnedPolicy : public Policy {
     // A refusal holds the arm, as `cavla run` does over DDS; a step that keeps the running
     // trajectory (a reach under way, smoothing late) does not.
     cmd.hold = !s.trajectory && !s.keep_running;
+    if (cmd.hold && !s.refusal.empty()) logger()->debug("held at t = {:.2f} s: {}", obs.robot.stamp_s, s.refusal);
     cmd.gripper_width_m = s.gripper_width_m;
     return cmd;
   }

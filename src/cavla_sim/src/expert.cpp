@@ -159,30 +159,6 @@ struct ScriptedExpert::Impl {
     return r.trajectory;
   }
 
-  /// Which capsules of configuration q come within `padding` of an occupied voxel, for messages.
-  std::string describe_contacts(const Eigen::VectorXd& q, const OccupancyMap& map, double padding = 0.01) const {
-    std::string out;
-    const auto placed = robot.placed_capsules(q);
-    for (std::size_t i = 0; i < placed.size(); ++i) {
-      const PlacedCapsule& c = placed[i];
-      const double reach = c.radius_m + padding + 0.5 * map.voxel_m();
-      const Eigen::Vector3d lo = c.a_B.cwiseMin(c.b_B).array() - reach, hi = c.a_B.cwiseMax(c.b_B).array() + reach;
-      Eigen::Vector3d hit;
-      const bool near = map.any_near(lo, hi, [&](const Eigen::Vector3d& v) {
-        const Eigen::Vector3d ab = c.b_B - c.a_B;
-        const double t = ab.squaredNorm() > 0 ? std::clamp((v - c.a_B).dot(ab) / ab.squaredNorm(), 0.0, 1.0) : 0.0;
-        hit = v;
-        return (c.a_B + t * ab - v).norm() < reach;
-      });
-      if (near) {
-        std::ostringstream m;
-        m << robot.capsules()[i].link << " near (" << hit.x() << ", " << hit.y() << ", " << hit.z() << ")";
-        out += (out.empty() ? "" : "; ") + m.str();
-      }
-    }
-    return out.empty() ? "no capsule near an obstacle" : out;
-  }
-
   /// A collision-free move to `X_goal` around the other objects.
   std::optional<Trajectory> reach(const Simulation& sim, const RobotState& s, const Eigen::Isometry3d& X_goal,
                                   const std::string& skip, double gripper, ReachStatus* status = nullptr) {
@@ -195,12 +171,8 @@ struct ScriptedExpert::Impl {
     const ReachResult r = reacher.reach(request, map);
     if (status) *status = r.status;
     if (!r.ok()) {
+      // A start or goal in collision names the link and the voxel (Contact).
       failure = std::string(phase_name(phase)) + ": reach " + to_string(r.status) + ": " + r.message;
-      if (r.status == ReachStatus::kStartInCollision) {
-        failure += " (at the start: " + describe_contacts(s.q, map) + ")";
-      } else if (const IkResult ik = robot.inverse_kinematics(X_goal, s.q); ik.status == IkStatus::kSolved) {
-        failure += " (at the goal: " + describe_contacts(ik.q, map) + ")";
-      }
       return std::nullopt;
     }
     Trajectory t = r.trajectory;

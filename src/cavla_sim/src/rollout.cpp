@@ -90,9 +90,16 @@ std::string GoalProgress::describe(const GoalReport& goals) const {
   for (const Object& o : objects_) {
     char line[160];
     std::snprintf(line, sizeof line, "%s %s, lifted %.1f cm at most, ends %.1f cm from its start", o.name.c_str(),
-                  o.touched ? "touched" : "never touched", 100.0 * o.max_lift_m, 100.0 * (o.p_B - o.p0_B).norm());
+                  o.touched ? "touched by the fingers" : "never touched by the fingers", 100.0 * o.max_lift_m,
+                  100.0 * (o.p_B - o.p0_B).norm());
     add(line);
   }
+  return out;
+}
+
+std::string GoalProgress::out_of_steps(int max_steps, const GoalReport& goals, std::optional<int> held_steps) const {
+  std::string out = "no success within " + std::to_string(max_steps) + " steps: " + describe(goals);
+  if (held_steps) out += "; the arm held at " + std::to_string(*held_steps) + " of them";
   return out;
 }
 
@@ -143,9 +150,7 @@ RolloutResult run_rollout(Simulation& sim, const TaskSpec& task, Policy& policy,
     sim.step(substeps);
   }
   if (!result.success && result.failure.empty()) {
-    result.failure = "no success within " + std::to_string(options.max_steps) +
-                     " steps: " + progress.describe(result.goals) + "; the arm held at " + std::to_string(held) +
-                     " of them";
+    result.failure = progress.out_of_steps(options.max_steps, result.goals, held);
   }
   if (options.record) result.episode = recorder.episode(result.success);
   return result;

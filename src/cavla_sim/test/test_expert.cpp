@@ -164,8 +164,8 @@ TEST(Rollout, AnEpisodeOutOfStepsSaysWhatBecameOfItsGoalObjectsAndHowOftenTheArm
     const cavla::RolloutResult r = cavla::run_rollout(*sim, task, hold, options);
     ASSERT_FALSE(r.success);
     EXPECT_EQ(r.failure,
-              "no success within 10 steps: (On soda_can_1 green_area_1) does not hold; soda_can_1 never touched, "
-              "lifted 0.0 cm at most, ends 0.0 cm from its start; the arm held at 10 of them");
+              "no success within 10 steps: (On soda_can_1 green_area_1) does not hold; soda_can_1 never touched by "
+              "the fingers, lifted 0.0 cm at most, ends 0.0 cm from its start; the arm held at 10 of them");
   }
   // The expert stopped a second before it would succeed has grasped and carried the can.
   const cavla::RolloutResult full = expert_episode(bddl, 3);

@@ -11,6 +11,8 @@
 #include <ompl/util/RandomNumbers.h>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <limits>
 #include <random>
 #include <unordered_set>
 
@@ -30,6 +32,8 @@ double distance_to_segment(const Eigen::Vector3d& p, const Eigen::Vector3d& a, c
 }
 
 constexpr double kPlanningMargin_m = 0.02;
+/// A random IK start's solution keeps this far from every joint limit (rad).
+constexpr double kIkLimitMarginRad = 0.05;
 
 double elapsed_ms(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -110,7 +114,7 @@ CollisionChecker::CollisionChecker(const RobotModel& robot, const OccupancyMap& 
                                    bool check_end_effector)
     : robot_(robot), map_(map), padding_m_(padding_m), check_end_effector_(check_end_effector) {}
 
-bool CollisionChecker::collides(const Eigen::VectorXd& q) const {
+std::optional<Contact> CollisionChecker::first_contact(const Eigen::VectorXd& q) const {
   ++checks_;
   // A voxel is occupied somewhere inside: its circumscribed sphere covers it.
   const double voxel_radius = 0.5 * std::sqrt(3.0) * map_.voxel_m();
@@ -120,12 +124,23 @@ bool CollisionChecker::collides(const Eigen::VectorXd& q) const {
     const PlacedCapsule& c = placed[i];
     const double reach = c.radius_m + padding_m_ + voxel_radius;
     const Eigen::Vector3d lo = c.a_B.cwiseMin(c.b_B).array() - reach, hi = c.a_B.cwiseMax(c.b_B).array() + reach;
-    if (map_.any_near(lo, hi,
-                      [&](const Eigen::Vector3d& v) { return distance_to_segment(v, c.a_B, c.b_B) <= reach; })) {
+    std::optional<Contact> hit;
+    map_.any_near(lo, hi, [&](const Eigen::Vector3d& v) {
+      const double d = distance_to_segment(v, c.a_B, c.b_B);
+      if (d > reach) return false;
+      hit = Contact{robot_.capsules()[i].link, v, d - c.radius_m};
       return true;
-    }
+    });
+    if (hit) return hit;
   }
-  return false;
+  return std::nullopt;
+}
+
+std::string Contact::to_string() const {
+  char s[160];
+  std::snprintf(s, sizeof s, " %.1f cm from the voxel at (%.3f, %.3f, %.3f) m", 100.0 * clearance_m, p_B.x(), p_B.y(),
+                p_B.z());
+  return "link '" + link + "'" + s;
 }
 
 bool CollisionChecker::segment_collides(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1, double step_rad) const {
@@ -176,14 +191,17 @@ ReachResult Reacher::reach(const ReachRequest& req, const OccupancyMap& map) con
   if (req.q_start.size() != n || !req.q_start.allFinite()) {
     throw WaypointsError("reach: q_start must have " + std::to_string(n) + " finite entries");
   }
+  if (req.random_ik_starts < 0) {
+    throw WaypointsError("reach: random_ik_starts = " + std::to_string(req.random_ik_starts) + ": expected >= 0");
+  }
   if (!(req.max_joint_speed_fraction > 0.0 && req.max_joint_speed_fraction <= 1.0)) {
     throw WaypointsError("reach: max_joint_speed_fraction must be in (0, 1]");
   }
   ReachResult out;
   const CollisionChecker checker(robot, map, req.padding_m, req.check_end_effector);
-  if (checker.collides(req.q_start)) {
+  if (const auto contact = checker.first_contact(req.q_start)) {
     out.status = ReachStatus::kStartInCollision;
-    out.message = "the start configuration is within padding of an obstacle";
+    out.message = "the start configuration is within padding of an obstacle: " + contact->to_string();
     return out;
   }
   // Goal: the given configuration, or IK from the start, trying more seeds for a free one.
@@ -201,15 +219,40 @@ ReachResult Reacher::reach(const ReachRequest& req, const OccupancyMap& map) con
       out.q_goal = r.q;
       found = !checker.collides(r.q);
     }
+    // Random starts land elsewhere on the self-motion; of the free solutions, the one nearest
+    // the start makes the shortest way. Free with the planner's margin too: the way there
+    // likely needs planning (the first solutions' way is blocked), and the planner would find
+    // a goal within its margin invalid.
+    const CollisionChecker margin_checker(robot, map, req.padding_m + kPlanningMargin_m, req.check_end_effector);
+    std::mt19937_64 rng(1);
+    double nearest = std::numeric_limits<double>::infinity();
+    for (int s = 0; s < req.random_ik_starts && !found; ++s) {
+      Eigen::VectorXd from(n);
+      for (int j = 0; j < n; ++j) {
+        from(j) = std::uniform_real_distribution<double>(L.position_min_rad(j), L.position_max_rad(j))(rng);
+      }
+      IkOptions ik;
+      ik.restarts = 0;
+      const IkResult r = robot.inverse_kinematics(req.X_BE_goal, from, ik);
+      if (r.status != IkStatus::kSolved) continue;
+      reachable = true;
+      // IK clamps to the limits: a solution on one leaves the controller no room (its tracking
+      // overshoots past the limit, and every later trajectory from there is refused).
+      const bool inside = (r.q - L.position_min_rad).minCoeff() >= kIkLimitMarginRad &&
+                          (L.position_max_rad - r.q).minCoeff() >= kIkLimitMarginRad;
+      const double d = (r.q - req.q_start).cwiseAbs().maxCoeff();
+      if (inside && d < nearest && !margin_checker.collides(r.q)) nearest = d, out.q_goal = r.q;
+    }
+    found = found || std::isfinite(nearest);
     if (!reachable) {
       out.status = ReachStatus::kGoalUnreachable;
       out.message = "IK found no configuration for the goal pose";
       return out;
     }
   }
-  if (checker.collides(out.q_goal)) {
+  if (const auto contact = checker.first_contact(out.q_goal)) {
     out.status = ReachStatus::kGoalInCollision;
-    out.message = "every goal configuration found is within padding of an obstacle";
+    out.message = "every goal configuration found is within padding of an obstacle: " + contact->to_string();
     return out;
   }
 

@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include <cavla_waypoints/errors.hpp>
 #include <cavla_waypoints/reach.hpp>
 #include <cavla_waypoints/validator.hpp>
@@ -81,6 +83,31 @@ TEST(CollisionChecker, LeavesOutTheHandAndFingersWhenAskedButNoLinkOfTheArm) {
   EXPECT_FALSE(cavla::CollisionChecker(panda(), at_tcp, 0.005, false).collides(q));
 }
 
+TEST(CollisionChecker, SaysWhichLinkComesWithinPaddingOfWhichVoxelAndHowClose) {
+  const Eigen::VectorXd q = panda().rest_posture();
+  const auto placed = panda().placed_capsules(q);
+  const auto& capsules = panda().capsules();
+  // A point 3 cm off the surface of the forearm capsule, sideways from its axis (the forearm is
+  // long: no other capsule is near its middle).
+  std::size_t i = 0;
+  while (i < capsules.size() && capsules[i].link != "panda_link4") ++i;
+  ASSERT_LT(i, capsules.size());
+  const Eigen::Vector3d mid = 0.5 * (placed[i].a_B + placed[i].b_B);
+  const Eigen::Vector3d side = (placed[i].b_B - placed[i].a_B).cross(Eigen::Vector3d::UnitZ()).normalized();
+  const auto map = cavla::OccupancyMap::from_points({mid + (placed[i].radius_m + 0.03) * side}, 0.01);
+  // 3 cm is more than 1 cm of padding plus the voxel's circumscribed radius (0.87 cm) ...
+  EXPECT_FALSE(cavla::CollisionChecker(panda(), map, 0.01).first_contact(q).has_value());
+  // ... and less than 3 cm of padding plus it.
+  const auto contact = cavla::CollisionChecker(panda(), map, 0.03).first_contact(q);
+  ASSERT_TRUE(contact.has_value());
+  EXPECT_EQ(contact->link, capsules[i].link);
+  EXPECT_LT((contact->p_B - map.centers().front()).norm(), 1e-12);
+  // The clearance is to the voxel's centre, which is within half a diagonal of the point.
+  EXPECT_NEAR(contact->clearance_m, 0.03, 0.5 * std::sqrt(3.0) * 0.01);
+  EXPECT_NE(contact->to_string().find("link '" + capsules[i].link + "'"), std::string::npos) << contact->to_string();
+  EXPECT_NE(contact->to_string().find(" cm from the voxel at ("), std::string::npos) << contact->to_string();
+}
+
 TEST(Reacher, PlansAroundAWallThatBlocksTheStraightWayAndStaysCollisionFree) {
   int planned = 0;
   for (std::uint64_t seed = 1; seed <= 3; ++seed) {
@@ -115,10 +142,41 @@ TEST(Reacher, ReportsStatusesForBlockedStartsAndUnreachableGoals) {
   cavla::ReachRequest req;
   req.q_start = scene.q_start;
   req.X_BE_goal = scene.X_BE_goal;
-  EXPECT_EQ(reacher().reach(req, blocked).status, ReachStatus::kStartInCollision);
+  const auto r = reacher().reach(req, blocked);
+  EXPECT_EQ(r.status, ReachStatus::kStartInCollision);
+  // The message names what is in the way (a link next to this one may be found first).
+  EXPECT_NE(r.message.find("within padding of an obstacle: link 'panda_link"), std::string::npos) << r.message;
   const auto empty = cavla::OccupancyMap::from_points({}, 0.02);
   req.X_BE_goal.translation() = Eigen::Vector3d(2.0, 0.0, 0.3);
   EXPECT_EQ(reacher().reach(req, empty).status, ReachStatus::kGoalUnreachable);
+}
+
+TEST(Reacher, FindsAnotherElbowForAPoseWhoseFirstSolutionsCollideWhenGivenRandomIkStarts) {
+  const Eigen::VectorXd q_start = panda().rest_posture();
+  Eigen::Isometry3d X_goal = panda().forward_kinematics(q_start);
+  X_goal.translation() += Eigen::Vector3d(0.15, 0.1, -0.25);
+  const auto first = panda().inverse_kinematics(X_goal, q_start);
+  ASSERT_EQ(first.status, cavla::IkStatus::kSolved);
+  // An obstacle on the forearm of that solution, away from the arm at the start.
+  std::size_t forearm = 0;
+  while (panda().capsules()[forearm].link != "panda_link4") ++forearm;
+  const auto placed = panda().placed_capsules(first.q)[forearm];
+  const auto map = cavla::OccupancyMap::from_points({0.5 * (placed.a_B + placed.b_B)}, 0.01);
+  ASSERT_FALSE(cavla::CollisionChecker(panda(), map, 0.01).collides(q_start));
+  cavla::ReachRequest req;
+  req.q_start = q_start;
+  req.X_BE_goal = X_goal;
+  req.planning_budget_s = 2.0;
+  const auto refused = reacher().reach(req, map);
+  ASSERT_EQ(refused.status, ReachStatus::kGoalInCollision) << refused.message;
+  req.random_ik_starts = 12;
+  const auto r = reacher().reach(req, map);
+  ASSERT_TRUE(r.ok()) << cavla::to_string(r.status) << ": " << r.message;
+  EXPECT_FALSE(cavla::CollisionChecker(panda(), map, 0.01).collides(r.q_goal));
+  const Eigen::Isometry3d end = panda().forward_kinematics(r.trajectory.samples.back().q);
+  EXPECT_LT((end.translation() - X_goal.translation()).norm(), 0.002);
+  req.random_ik_starts = -1;
+  EXPECT_THROW(reacher().reach(req, map), cavla::WaypointsError);
 }
 
 TEST(Reacher, RejectsAPlanningBudgetOfZero) {

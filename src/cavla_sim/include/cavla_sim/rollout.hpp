@@ -17,6 +17,7 @@
 #include <cavla_common/episode.hpp>
 #include <functional>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -55,8 +56,8 @@ struct RolloutResult {
 ///   progress.observe(sim);
 ///   // at the end:
 ///   failure += ": " + progress.describe(sim.evaluate_goals(task));
-///   // "(On soda_can_1 green_area_1) does not hold; soda_can_1 touched, lifted 6.1 cm at most,
-///   //  ends 14.2 cm from its start"
+///   // "(On soda_can_1 green_area_1) does not hold; soda_can_1 touched by the fingers, lifted
+///   //  6.1 cm at most, ends 14.2 cm from its start"
 /// @endcode
 class GoalProgress {
  public:
@@ -67,6 +68,10 @@ class GoalProgress {
   /// The goal atoms that do not hold in `goals` (or that the objects are not at rest), then
   /// each goal object's touched, highest lift (cm above its start) and distance from its start.
   std::string describe(const GoalReport& goals) const;
+  /// An episode's failure when its steps ran out: "no success within `max_steps` steps: "
+  /// then describe(goals), then at how many of them the arm was held when that is known (in
+  /// process; over DDS the policy side's log counts the holds).
+  std::string out_of_steps(int max_steps, const GoalReport& goals, std::optional<int> held_steps) const;
 
  private:
   struct Object {

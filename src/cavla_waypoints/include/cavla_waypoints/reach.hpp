@@ -84,6 +84,15 @@ bool OccupancyMap::any_near(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi
   return false;
 }
 
+/// What a configuration comes too close to: the first capsule found within padding of a voxel.
+struct Contact {
+  std::string link;     ///< the capsule's link (Capsule::link)
+  Eigen::Vector3d p_B;  ///< the occupied voxel's centre in the base frame, m
+  double clearance_m;   ///< capsule surface to voxel centre, m (negative: the centre is inside)
+  /// "link 'panda_link5' 0.4 cm from the voxel at (0.52, -0.10, 0.21) m".
+  std::string to_string() const;
+};
+
 /// Capsules of the arm against an occupancy map, with padding.
 class CollisionChecker {
  public:
@@ -93,7 +102,9 @@ class CollisionChecker {
                    bool check_end_effector = true);
   /// Whether any capsule at q comes within padding of an occupied voxel (voxels count as their
   /// circumscribed sphere, so nothing between sample points is missed within a voxel).
-  bool collides(const Eigen::VectorXd& q) const;
+  bool collides(const Eigen::VectorXd& q) const { return first_contact(q).has_value(); }
+  /// What makes `collides(q)` true, to say what is in the way; none when q is free.
+  std::optional<Contact> first_contact(const Eigen::VectorXd& q) const;
   /// Whether the straight joint-space segment q0-q1 collides, checked every `step_rad`.
   bool segment_collides(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1, double step_rad = 0.01) const;
   /// The first segment of the chain q_start -> path[0] -> path[1] ... that collides (its index
@@ -127,6 +138,11 @@ struct ReachRequest {
   // Target: a pose (solved with IK from q_start) or a configuration.
   Eigen::Isometry3d X_BE_goal = Eigen::Isometry3d::Identity();
   std::optional<Eigen::VectorXd> q_goal;
+  /// A pose goal's IK starts from q_start, then from the rest posture (a few seeds of its random
+  /// restarts); when every solution they find collides, from this many random configurations
+  /// (seeded) as well, keeping the free solution nearest q_start that is 0.05 rad inside every
+  /// joint limit. Those land elsewhere on the arm's self-motion (the elbow up, say). >= 0.
+  int random_ik_starts = 0;
   // Options.
   double planning_budget_s = 1.0;         ///< must be > 0
   std::string planner = "RRTConnect";     ///< RRTConnect, RRT, BiTRRT, PRM, KPIECE1
