@@ -199,6 +199,9 @@ ReachResult Reacher::reach(const ReachRequest& req, const OccupancyMap& map) con
   }
   ReachResult out;
   const CollisionChecker checker(robot, map, req.padding_m, req.check_end_effector);
+  // Planning keeps extra clearance: the smoothing spline rounds the path's corners, and the
+  // smoothed trajectory is checked with the requested padding afterwards.
+  const CollisionChecker planning_checker(robot, map, req.padding_m + kPlanningMargin_m, req.check_end_effector);
   if (const auto contact = checker.first_contact(req.q_start)) {
     out.status = ReachStatus::kStartInCollision;
     out.message = "the start configuration is within padding of an obstacle: " + contact->to_string();
@@ -223,7 +226,6 @@ ReachResult Reacher::reach(const ReachRequest& req, const OccupancyMap& map) con
     // the start makes the shortest way. Free with the planner's margin too: the way there
     // likely needs planning (the first solutions' way is blocked), and the planner would find
     // a goal within its margin invalid.
-    const CollisionChecker margin_checker(robot, map, req.padding_m + kPlanningMargin_m, req.check_end_effector);
     std::mt19937_64 rng(1);
     double nearest = std::numeric_limits<double>::infinity();
     for (int s = 0; s < req.random_ik_starts && !found; ++s) {
@@ -241,7 +243,7 @@ ReachResult Reacher::reach(const ReachRequest& req, const OccupancyMap& map) con
       const bool inside = (r.q - L.position_min_rad).minCoeff() >= kIkLimitMarginRad &&
                           (L.position_max_rad - r.q).minCoeff() >= kIkLimitMarginRad;
       const double d = (r.q - req.q_start).cwiseAbs().maxCoeff();
-      if (inside && d < nearest && !margin_checker.collides(r.q)) nearest = d, out.q_goal = r.q;
+      if (inside && d < nearest && !planning_checker.collides(r.q)) nearest = d, out.q_goal = r.q;
     }
     found = found || std::isfinite(nearest);
     if (!reachable) {
@@ -268,9 +270,6 @@ ReachResult Reacher::reach(const ReachRequest& req, const OccupancyMap& map) con
     }
     space->setBounds(bounds);
     og::SimpleSetup setup(space);
-    // Plan with extra clearance: the smoothing spline rounds the path's corners, and the
-    // smoothed trajectory is checked with the requested padding afterwards.
-    const CollisionChecker planning_checker(robot, map, req.padding_m + kPlanningMargin_m, req.check_end_effector);
     setup.setStateValidityChecker([&](const ob::State* s) {
       const auto* v = s->as<ob::RealVectorStateSpace::StateType>();
       return !planning_checker.collides(Eigen::Map<const Eigen::VectorXd>(v->values, n));
