@@ -17,9 +17,11 @@
 # None of them is tuned on; demo.sh's episodes use 2000.
 #
 # Everything is resumable: a model whose checkpoint exists is not trained again, an evaluation
-# whose results.json exists is not run again (delete runs/evaluate/... to redo one). Split 0's
-# full model is the bundled default (test_data/models/default, from train_default.sh) unless
-# --steps is given.
+# whose results.json exists is not run again (--reevaluate LIST redoes those of the models listed
+# that ran on other code; delete runs/evaluate/... to redo a training). Each evaluation records the
+# commit it ran on (eval/code.txt), and results.md lists it beside the figures. Split 0's full
+# model is the bundled default (test_data/models/default, from train_default.sh) unless --steps
+# is given.
 #
 # Expected time on this 2-core machine, per split at the full protocol: demos 10.5 min for
 # split0's 7 tasks (two generators at a time; once for all splits' 10 tasks: about 15 min),
@@ -29,7 +31,8 @@
 # model's evaluation 22, the baseline's training 32 and evaluation 16); adding no_roi to the
 # same run, with the demos and the baseline's training reused, 115 min (no_roi's training 53,
 # its evaluation 22); no_cot then took 73 min to train (sharing the cores with builds for about
-# half of it; about 35 alone) and 22 to evaluate. The options below scale it down;
+# half of it; about 35 alone) and 22 to evaluate; no_depth 26 to train on an idle machine and
+# 23 to evaluate. The options below scale it down;
 # docs/results.md states the protocol that produced it and what each run cost.
 #
 #   ./scripts/evaluate.sh [--splits N] [--trials N] [--models LIST] [--steps N] [--demos N]
@@ -43,6 +46,8 @@
 #     --libero-trials N   libero_object trials per task, 0 to skip (default 10)
 #     --out DIR           the runs (default runs/evaluate)
 #     --results DIR       where results.md / results.json go (default docs; only then the README's table)
+#     --reevaluate LIST   comma-separated models whose evaluations ran on other code: run them again
+#                         on this code (their trainings are kept; default none)
 #     --l1-threshold X    the convergence threshold on validation L1 (default 0.1)
 #     --position-threshold-cm X   and on the validation position error (default 2.0)
 set -euo pipefail
@@ -50,7 +55,7 @@ cd "$(dirname "$0")/.."
 
 source scripts/demo_settings.sh
 splits=5 trials=10 models=full,baseline,no_cot,no_depth,no_roi steps="" demos=$demo_episodes libero_trials=10
-threshold=0.1 pos_threshold=2.0 max_steps="" out=runs/evaluate results=docs
+threshold=0.1 pos_threshold=2.0 max_steps="" out=runs/evaluate results=docs reevaluate=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --splits) splits=$2; shift ;;
@@ -63,13 +68,14 @@ while [ $# -gt 0 ]; do
     --l1-threshold) threshold=$2; shift ;;
     --out) out=$2; shift ;;
     --results) results=$2; shift ;;
+    --reevaluate) reevaluate=$2; shift ;;
     --position-threshold-cm) pos_threshold=$2; shift ;;
     -h|--help) sed -n '2,/^[^#]/{/^#/p}' "$0"; exit 0 ;;  # the header comment
     *) echo "evaluate.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
   esac
   shift
 done
-for m in ${models//,/ }; do
+for m in ${models//,/ } ${reevaluate//,/ }; do
   case "$m" in full|baseline|no_cot|no_depth|no_roi) ;; *) echo "evaluate.sh: unknown model '$m'" >&2; exit 2 ;; esac
 done
 [ "$splits" -ge 1 ] && [ "$splits" -le 5 ] || { echo "evaluate.sh: --splits must be 1..5" >&2; exit 2; }
@@ -80,6 +86,19 @@ suite=configs/suites/tabletop10.yaml
 mkdir -p "$out" "$results"
 start=$(date +%s)
 log() { printf '[evaluate %s] %s\n' "$(date +%H:%M:%S)" "$*"; }
+# The code an evaluation runs on: the commit, marked when the tree differs from it.
+code=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)
+[ -n "$(git status --porcelain --untracked-files=no -- src configs 2>/dev/null)" ] && code="$code+changes"
+evaluate() {  # evaluate MODEL DIR ARGS...: sim eval into DIR/eval unless done on this code, with its code
+  local model=$1 dir=$2; shift 2
+  if [[ ",$reevaluate," == *",$model,"* ]] && [ -f "$dir/eval/results.json" ] &&
+    [ "$(cat "$dir/eval/code.txt" 2>/dev/null)" != "$code" ]; then
+    rm -rf "$dir/eval"
+  fi
+  [ -f "$dir/eval/results.json" ] && return 0
+  "$cavla" sim eval "$@" --out "$dir/eval" >/dev/null
+  echo "$code" > "$dir/eval/code.txt"
+}
 
 ablation() {
   case "$1" in
@@ -146,11 +165,9 @@ for ((s = 0; s < splits; s++)); do
     fi
     mkdir -p "$dir"
     echo "$ckpt" > "$dir/checkpoint.txt"
-    if [ ! -f "$dir/eval/results.json" ]; then
-      log "split$s $m: evaluating $trials trials per task"
-      "$cavla" sim eval --policy "$ckpt" --suite "$suite" --split all --split-index "$s" --tasks "$split_tasks" \
-        --trials "$trials" --seed 3000 "${budget_args[@]}" --out "$dir/eval" >/dev/null
-    fi
+    log "split$s $m: evaluating $trials trials per task (or reusing $dir/eval)"
+    evaluate "$m" "$dir" --policy "$ckpt" --suite "$suite" --split all --split-index "$s" --tasks "$split_tasks" \
+      --trials "$trials" --seed 3000 "${budget_args[@]}"
   done
 done
 
@@ -173,11 +190,9 @@ if [ "$libero_trials" -gt 0 ]; then
         $(ablation "$m") "${step_args[@]}" >/dev/null
     fi
     echo "$dir/model/checkpoint" > "$dir/checkpoint.txt"
-    if [ ! -f "$dir/eval/results.json" ]; then
-      log "libero_object $m: evaluating"
-      "$cavla" sim eval --policy "$dir/model/checkpoint" --suite "$lsuite" --split all --trials "$libero_trials" \
-        --seed 3000 "${budget_args[@]}" --out "$dir/eval" >/dev/null
-    fi
+    log "libero_object $m: evaluating (or reusing $dir/eval)"
+    evaluate "$m" "$dir" --policy "$dir/model/checkpoint" --suite "$lsuite" --split all --trials "$libero_trials" \
+      --seed 3000 "${budget_args[@]}"
   done
 fi
 
@@ -268,6 +283,12 @@ for m in models:
     for s in range(splits):
         c["train_s"] += (load(f"{out}/split{s}/{m}/model/train.json") or {}).get("wall_s", 0.0)
         c["eval_s"] += (load(f"{out}/split{s}/{m}/eval/results.json") or {}).get("wall_s", 0.0)
+    codes = set()
+    for s in range(splits):
+        f = f"{out}/split{s}/{m}/eval/code.txt"
+        if os.path.exists(f"{out}/split{s}/{m}/eval/results.json"):
+            codes.add(open(f).read().strip() if os.path.exists(f) else "not recorded")
+    c["code"] = sorted(codes)
     cost[m] = c
 
 full_ckpt = f"{out}/split0/full/checkpoint.txt"
@@ -305,11 +326,11 @@ for k, label in (("diffusion_policy", "Diffusion Policy (paper)"), ("openvla_oft
     md.append(f"| {label} | " + " | ".join(f"{x:.1f}" for x in paper[k]) + " |")
 md += ["", "Compute of the runs in this table, as each recorded it (min; a resumed invocation reuses them, "
        "and the trainings may have shared the cores with other work):", "",
-       "| model | training | evaluation |", "|---|---|---|"]
+       "| model | training | evaluation | evaluated on |", "|---|---|---|---|"]
 for m in models:
     own = cost[m]["train_s"] > 0
     train = f'{cost[m]["train_s"] / 60:.0f}' if own else ("bundled (train_default.sh)" if m == "full" else "-")
-    md.append(f"| {names[m]} | {train} | {cost[m]['eval_s'] / 60:.0f} |")
+    md.append(f"| {names[m]} | {train} | {cost[m]['eval_s'] / 60:.0f} | {', '.join(cost[m]['code']) or '-'} |")
 md += ["", "## LIBERO-Object (bench)", ""]
 if libero:
     md += ["| model | success |", "|---|---|"] + [f"| {names[m]} | {cell(v)} |" for m, v in libero.items()]

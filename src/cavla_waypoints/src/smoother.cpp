@@ -478,8 +478,11 @@ struct WaypointSmoother::Impl {
   int max_iterations = -1;
   double tolerance = -1.0;
   bool monotone = false;
+  int cold_qp_set = -1;  // whether the options are set for a cold convex QP (-1: not set yet)
 
-  Ipopt::IpoptApplication* ipopt(const SmoothingOptions& o) {
+  /// The application, its options set for `o`; `cold_qp`: for a convex QP without a warm start
+  /// (Mehrotra's predictor-corrector, see smooth()).
+  Ipopt::IpoptApplication* ipopt(const SmoothingOptions& o, bool cold_qp) {
     if (!IsValid(app)) {
       app = IpoptApplicationFactory();
       app->Options()->SetIntegerValue("print_level", std::getenv("CAVLA_IPOPT_PRINT") ? 5 : 0);
@@ -494,21 +497,28 @@ struct WaypointSmoother::Impl {
       if (std::getenv("CAVLA_IPOPT_DERIVATIVE_TEST")) app->Options()->SetStringValue("derivative_test", "first-order");
       app_ok = app->Initialize() == Ipopt::Solve_Succeeded;
     }
-    if (o.max_iterations != max_iterations || o.tolerance != tolerance || o.monotone_barrier != monotone) {
+    if (o.max_iterations != max_iterations || o.tolerance != tolerance || o.monotone_barrier != monotone ||
+        static_cast<int>(cold_qp) != cold_qp_set) {
       app->Options()->SetNumericValue("tol", o.tolerance);
       app->Options()->SetIntegerValue("max_iter", o.max_iterations);
-      app->Options()->SetStringValue("mu_strategy", o.monotone_barrier ? "monotone" : "adaptive");
-      app->Options()->SetNumericValue("mu_init", o.monotone_barrier ? 1e-3 : 0.1);  // 0.1: Ipopt's default
+      app->Options()->SetStringValue("mehrotra_algorithm", cold_qp ? "yes" : "no");
+      // Mehrotra's method picks its own barrier updates (adaptive, probing oracle).
+      const bool monotone_mu = o.monotone_barrier && !cold_qp;
+      app->Options()->SetStringValue("mu_strategy", monotone_mu ? "monotone" : "adaptive");
+      app->Options()->SetNumericValue("mu_init", monotone_mu ? 1e-3 : 0.1);  // 0.1: Ipopt's default
       max_iterations = o.max_iterations;
       tolerance = o.tolerance;
       monotone = o.monotone_barrier;
+      cold_qp_set = cold_qp;
+      // A re-solve keeps the algorithm Ipopt built for the previous options: build it anew.
+      last_nlp = Ipopt::SmartPtr<SplineNlp>();
     }
     return app_ok ? GetRawPtr(app) : nullptr;
   }
 };
 
 WaypointSmoother::WaypointSmoother(RobotModel robot)
-    : impl_(std::make_unique<Impl>(Impl{std::move(robot), {}, {}, false, -1, -1.0})) {}
+    : impl_(std::make_unique<Impl>(Impl{std::move(robot), {}, {}, false, -1, -1.0, false, -1})) {}
 WaypointSmoother::~WaypointSmoother() = default;
 WaypointSmoother::WaypointSmoother(WaypointSmoother&&) noexcept = default;
 WaypointSmoother& WaypointSmoother::operator=(WaypointSmoother&&) noexcept = default;
@@ -677,18 +687,28 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
     }
 
     pb.build(o.final_chunk, o.jerk_weight, o.velocity_weight, o.posture_weight_per_rad2);
-    Ipopt::IpoptApplication* app = impl_->ipopt(o);
+    // Joint targets make the problem a convex QP (linear residuals, linear limits). Solved from
+    // scratch (a chunk from a standstill), Mehrotra's predictor-corrector cuts the tail of the
+    // monotone barrier: on 150 seeded chunks two periods ahead of an arm at rest, p90 26 against
+    // 44 iterations, p99 50 against 70 ms. A warm start from the running trajectory is another
+    // matter: the monotone barrier from a small mu re-solves it in one or two iterations, where
+    // Mehrotra's method, which pushes its start into the interior, takes seven.
+    const bool cold_qp = joint && !pb.q_targets.empty() && !req.warm_start;
+    Ipopt::IpoptApplication* app = impl_->ipopt(o, cold_qp);
     if (!app) {
       failure = "Ipopt could not be initialized";
       break;
     }
     // Constraint screening: solve with the equalities only, then add the limit rows that the
     // solution violates or nearly reaches, and solve again. A solution of a relaxed problem
-    // that meets every limit is optimal for the full problem; most chunks need one pass.
+    // that meets every limit is optimal for the full problem; most chunks need one pass. After
+    // kScreeningPasses rounds a violation brings in every row at once. Screening pays: an
+    // iteration with all 168 rows of a chunk costs about twice one with the dozen active ones.
     std::vector<int> rows;
     for (size_t j = 0; j < pb.constraints.size(); ++j) {
       if (pb.constraints[j].lo == pb.constraints[j].hi) rows.push_back(static_cast<int>(j));
     }
+    constexpr int kScreeningPasses = 2;  // then every row and bound
     std::vector<char> enabled(pb.constraints.size(), 0);
     for (int j : rows) enabled[static_cast<size_t>(j)] = 1;
     bool bounds = false;
@@ -719,23 +739,33 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
       }
       const bool all = rows.size() == pb.constraints.size() && bounds;
       if (all) break;
-      bool added = false;
+      // Rows are normalized to [-1, 1]: near-active ones join too, to avoid ping-pong. A relaxed
+      // solution that meets every limit is optimal for the full problem: done. Past the
+      // screening passes, a violation brings in every row and bound.
+      std::vector<int> violated;
       for (size_t j = 0; j < pb.constraints.size(); ++j) {
         if (enabled[j]) continue;
         double v = 0.0;
         for (const auto& [var, c] : pb.constraints[j].terms) v += c * solution(var / dim, var % dim);
-        // Rows are normalized to [-1, 1]: near-active ones join too, to avoid ping-pong.
-        if (std::abs(v) > 0.9 || pass >= 2) {
-          enabled[j] = 1;
-          rows.push_back(static_cast<int>(j));
-          added = true;
-        }
+        if (std::abs(v) > 0.9) violated.push_back(static_cast<int>(j));
       }
-      for (int i = 3; i < pb.points && !bounds; ++i) {
-        for (int d = 0; d < dim; ++d) {
-          if (solution(i, d) < pb.pos_lo(d) || solution(i, d) > pb.pos_hi(d) || pass >= 2) bounds = added = true;
-        }
+      bool out_of_bounds = false;
+      for (int i = 3; i < pb.points && !bounds && !out_of_bounds; ++i) {
+        for (int d = 0; d < dim; ++d) out_of_bounds |= solution(i, d) < pb.pos_lo(d) || solution(i, d) > pb.pos_hi(d);
       }
+      const bool added = !violated.empty() || out_of_bounds;
+      if (added && pass >= kScreeningPasses) {
+        violated.clear();
+        for (size_t j = 0; j < pb.constraints.size(); ++j) {
+          if (!enabled[j]) violated.push_back(static_cast<int>(j));
+        }
+        out_of_bounds = true;
+      }
+      for (int j : violated) {
+        enabled[static_cast<size_t>(j)] = 1;
+        rows.push_back(j);
+      }
+      bounds |= out_of_bounds;
       if (!added) break;
       x0 = solution;
     }

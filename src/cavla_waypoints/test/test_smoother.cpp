@@ -251,3 +251,56 @@ TEST(WaypointSmoother, PropertySweepKeepsStartsAndNeverReturnsAnInvalidTrajector
   }
   EXPECT_GE(accepted, 16);
 }
+
+TEST(WaypointSmoother, SolvesJointTargetChunksFromAStandstillToTheSameOptimumColdOrWarm) {
+  // The loop's case after a hold: the arm at rest, the policy's chunk already moving at
+  // demonstration speed and two periods ahead, tracked through joint targets (a convex QP).
+  // Cold, Mehrotra's method takes every limit row at once; warm-started from a still spline,
+  // the monotone barrier screens them. Both must find the same optimum within the limits.
+  std::mt19937 rng(77);
+  std::uniform_real_distribution<double> u(-1.0, 1.0), t(0.2, 2.0);
+  cavla::IkOptions ik;
+  ik.restarts = 0;
+  std::vector<int> cold_iterations, warm_iterations;
+  for (int trial = 0; trial < 12; ++trial) {
+    Eigen::VectorXd q0 = panda().rest_posture();
+    for (int i = 0; i < 7; ++i) q0(i) += 0.3 * u(rng);
+    const auto path = cavla::ReferencePath::random(panda().forward_kinematics(q0), 500 + trial);
+    const double t0 = t(rng);
+    const Eigen::VectorXd q = panda().inverse_kinematics(path.pose(t0), q0, ik).q;
+    SmoothingRequest req;
+    req.current = at_rest(q);
+    req.chunk = path.chunk(t0 + 0.1);
+    Eigen::VectorXd seed = q;
+    for (const cavla::Waypoint& w : req.chunk.waypoints) {
+      seed = panda().inverse_kinematics(w.X_BE, seed, ik).q;
+      req.joint_targets.push_back(seed);
+    }
+    req.options.monotone_barrier = true;
+    req.options.max_waypoint_error_m = 0.05;
+    req.options.max_waypoint_error_rad = 0.35;
+    const auto cold = smoother().smooth(req);
+    ASSERT_TRUE(cold.ok()) << "trial " << trial << ": " << cold.message;
+    cold_iterations.push_back(cold.iterations);
+    EXPECT_TRUE(cavla::validate_trajectory(cold.trajectory, panda().limits(), joint_start(req.current)).valid)
+        << "trial " << trial;
+    req.warm_start = cavla::CubicBSpline(Eigen::MatrixXd(q.transpose().replicate(4, 1)), req.chunk.period_s);
+    const auto warm = smoother().smooth(req);
+    ASSERT_TRUE(warm.ok()) << "trial " << trial << ": " << warm.message;
+    warm_iterations.push_back(warm.iterations);
+    ASSERT_EQ(warm.time_scale, cold.time_scale) << "trial " << trial;
+    double gap_rad = 0.0;
+    for (double s = 0.0; s <= cold.trajectory.duration_s(); s += 0.01) {
+      gap_rad = std::max(gap_rad, (cold.spline.evaluate(s).position - warm.spline.evaluate(s).position).norm());
+    }
+    EXPECT_LT(gap_rad, 1e-3) << "trial " << trial << ": cold and warm optima differ";
+  }
+  // Why cold QPs take Mehrotra's method: fewer iterations than the monotone barrier (a count,
+  // not a timing).
+  int cold_total = 0, warm_total = 0;
+  for (size_t i = 0; i < cold_iterations.size(); ++i) {
+    cold_total += cold_iterations[i];
+    warm_total += warm_iterations[i];
+  }
+  EXPECT_LT(cold_total, warm_total) << "Ipopt iterations over 12 chunks (246 against 343 when written)";
+}

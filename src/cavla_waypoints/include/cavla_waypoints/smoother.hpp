@@ -78,7 +78,9 @@ struct SmoothingOptions {
   double tolerance = 1e-6;
   /// Ipopt's monotone barrier from mu = 1e-3 instead of its adaptive one: fewer, steadier
   /// iterations on the loop's quadratic problems (joint targets, warm start); `cavla bench
-  /// pipeline` measured smoothing p99 20 ms against 27 ms. Slightly slower on replays.
+  /// pipeline` measured smoothing p99 20 ms against 27 ms. Slightly slower on replays. It
+  /// applies to warm starts: a convex QP (joint targets) without one is always solved with
+  /// Mehrotra's predictor-corrector, which needs fewer iterations from scratch.
   bool monotone_barrier = false;
   double max_time_scale = 4.0;  ///< largest stretch tried before Infeasible
   /// Wall time for the whole request, every attempt included (s); none: no limit. Over it the
