@@ -14,9 +14,11 @@
 #include <cstdio>
 #include <limits>
 #include <random>
+#include <sstream>
 #include <unordered_set>
 
 #include "cavla_waypoints/errors.hpp"
+#include "cavla_waypoints/validator.hpp"
 
 namespace ob = ompl::base;
 namespace og = ompl::geometric;
@@ -51,6 +53,8 @@ const char* to_string(ReachStatus s) {
       return "timeout";
     case ReachStatus::kStartInCollision:
       return "start_in_collision";
+    case ReachStatus::kStartOutOfLimits:
+      return "start_out_of_limits";
     case ReachStatus::kGoalInCollision:
       return "goal_in_collision";
     case ReachStatus::kGoalUnreachable:
@@ -198,6 +202,20 @@ ReachResult Reacher::reach(const ReachRequest& req, const OccupancyMap& map) con
     throw WaypointsError("reach: max_joint_speed_fraction must be in (0, 1]");
   }
   ReachResult out;
+  // The validator's tolerance: a start past it cannot begin a valid trajectory.
+  const double tolerance = ValidationOptions{}.relative_tolerance;
+  for (int j = 0; j < n; ++j) {
+    const double margin = tolerance * (L.position_max_rad(j) - L.position_min_rad(j));
+    const bool above = req.q_start(j) > L.position_max_rad(j) + margin;
+    if (above || req.q_start(j) < L.position_min_rad(j) - margin) {
+      std::ostringstream m;
+      m << "the start configuration is past a joint limit: joint " << j + 1 << " at " << req.q_start(j)
+        << " rad, limit " << (above ? L.position_max_rad(j) : L.position_min_rad(j)) << " rad";
+      out.status = ReachStatus::kStartOutOfLimits;
+      out.message = m.str();
+      return out;
+    }
+  }
   const CollisionChecker checker(robot, map, req.padding_m, req.check_end_effector);
   // Planning keeps extra clearance: the smoothing spline rounds the path's corners, and the
   // smoothed trajectory is checked with the requested padding afterwards.

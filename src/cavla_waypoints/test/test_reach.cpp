@@ -149,6 +149,13 @@ TEST(Reacher, ReportsStatusesForBlockedStartsAndUnreachableGoals) {
   const auto empty = cavla::OccupancyMap::from_points({}, 0.02);
   req.X_BE_goal.translation() = Eigen::Vector3d(2.0, 0.0, 0.3);
   EXPECT_EQ(reacher().reach(req, empty).status, ReachStatus::kGoalUnreachable);
+  // A start a tracking overshoot left past a limit: said so, with the joint, before planning.
+  req.X_BE_goal = scene.X_BE_goal;
+  req.q_start(5) = panda().limits().position_max_rad(5) + 0.002;
+  const auto past = reacher().reach(req, empty);
+  EXPECT_EQ(past.status, ReachStatus::kStartOutOfLimits);
+  EXPECT_STREQ(cavla::to_string(past.status), "start_out_of_limits");
+  EXPECT_NE(past.message.find("past a joint limit: joint 6 at"), std::string::npos) << past.message;
 }
 
 TEST(Reacher, FindsAnotherElbowForAPoseWhoseFirstSolutionsCollideWhenGivenRandomIkStarts) {

@@ -126,6 +126,9 @@ enum class ReachStatus {
   kPlanned,  ///< planned around obstacles
   kTimeout,  ///< no path within the planning budget
   kStartInCollision,
+  /// the start is past a joint limit (beyond the validator's tolerance, e.g. after a tracking
+  /// overshoot): no trajectory from it passes validation, and OMPL rejects it as a start
+  kStartOutOfLimits,
   kGoalInCollision,
   kGoalUnreachable,  ///< IK found no configuration for the goal pose
   kSmoothingFailed,  ///< a path was found but its smoothed trajectory collided or was refused
