@@ -325,7 +325,8 @@ for k, label in (("diffusion_policy", "Diffusion Policy (paper)"), ("openvla_oft
                  ("3d_cavla", "3D-CAVLA (paper)")):
     md.append(f"| {label} | " + " | ".join(f"{x:.1f}" for x in paper[k]) + " |")
 md += ["", "Compute of the runs in this table, as each recorded it (min; a resumed invocation reuses them, "
-       "and the trainings may have shared the cores with other work):", "",
+       "and the trainings may have shared the cores with other work), and the commit each evaluation ran on "
+       "(\"+changes\": with uncommitted changes; \"not recorded\": run before evaluate.sh kept it):", "",
        "| model | training | evaluation | evaluated on |", "|---|---|---|---|"]
 for m in models:
     own = cost[m]["train_s"] > 0
