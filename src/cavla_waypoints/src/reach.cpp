@@ -202,15 +202,12 @@ ReachResult Reacher::reach(const ReachRequest& req, const OccupancyMap& map) con
     throw WaypointsError("reach: max_joint_speed_fraction must be in (0, 1]");
   }
   ReachResult out;
-  // The validator's tolerance: a start past it cannot begin a valid trajectory.
-  const double tolerance = ValidationOptions{}.relative_tolerance;
+  // Past a limit (the validator's test), no trajectory from the start can be valid.
   for (int j = 0; j < n; ++j) {
-    const double margin = tolerance * (L.position_max_rad(j) - L.position_min_rad(j));
-    const bool above = req.q_start(j) > L.position_max_rad(j) + margin;
-    if (above || req.q_start(j) < L.position_min_rad(j) - margin) {
+    if (const auto limit = position_limit_passed(L, j, req.q_start(j))) {
       std::ostringstream m;
       m << "the start configuration is past a joint limit: joint " << j + 1 << " at " << req.q_start(j)
-        << " rad, limit " << (above ? L.position_max_rad(j) : L.position_min_rad(j)) << " rad";
+        << " rad, limit " << *limit << " rad";
       out.status = ReachStatus::kStartOutOfLimits;
       out.message = m.str();
       return out;

@@ -24,6 +24,13 @@ std::string Violation::to_string() const {
 
 std::string ValidationResult::message() const { return valid ? "valid" : violation->to_string(); }
 
+std::optional<double> position_limit_passed(const Limits& L, int j, double q_rad, const ValidationOptions& o) {
+  const double margin = o.relative_tolerance * (L.position_max_rad(j) - L.position_min_rad(j));
+  if (q_rad > L.position_max_rad(j) + margin) return L.position_max_rad(j);
+  if (q_rad < L.position_min_rad(j) - margin) return L.position_min_rad(j);
+  return std::nullopt;
+}
+
 ValidationResult validate_trajectory(const Trajectory& traj, const Limits& L, const std::optional<JointStart>& current,
                                      const ValidationOptions& o) {
   ValidationResult r;
@@ -50,9 +57,8 @@ ValidationResult validate_trajectory(const Trajectory& traj, const Limits& L, co
           return fail("non_finite", j, s.t_s,
                       std::isfinite(s.q(j)) ? (std::isfinite(s.dq(j)) ? s.ddq(j) : s.dq(j)) : s.q(j), 0.0);
         }
-        const double margin = o.relative_tolerance * (L.position_max_rad(j) - L.position_min_rad(j));
-        if (s.q(j) > L.position_max_rad(j) + margin) return fail("position", j, s.t_s, s.q(j), L.position_max_rad(j));
-        if (s.q(j) < L.position_min_rad(j) - margin) return fail("position", j, s.t_s, s.q(j), L.position_min_rad(j));
+        if (const auto limit = position_limit_passed(L, j, s.q(j), o))
+          return fail("position", j, s.t_s, s.q(j), *limit);
         if (std::abs(s.dq(j)) > L.velocity_rad_s(j) * tol)
           return fail("velocity", j, s.t_s, s.dq(j), L.velocity_rad_s(j));
         if (std::abs(s.ddq(j)) > L.acceleration_rad_s2(j) * tol) {
