@@ -4,9 +4,34 @@
 #include <cavla_common/rotation.hpp>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 
 namespace cavla {
 namespace {
+
+/// The height of the object's lowest point (m, base frame) at pose X_BO: exact for a box (a
+/// corner) and for a cylinder (an end's rim), the two shapes of the catalog besides the basket,
+/// which is an open box.
+double lowest_z_m(const PlacedObject& o, const Eigen::Isometry3d& X_BO) {
+  const Eigen::Matrix3d& R = X_BO.linear();
+  const double z0 = X_BO.translation().z(), h = o.size_m.z(), top = z0 + h * R(2, 2);
+  if (o.shape == "cylinder") {
+    // Each end is a circle of radius r about the axis: its lowest point is r * |axis x e_z| down.
+    const double r = 0.5 * o.size_m.x(), down = r * std::sqrt(std::max(0.0, 1.0 - R(2, 2) * R(2, 2)));
+    return std::min(z0, top) - down;
+  }
+  double lowest = std::numeric_limits<double>::infinity();
+  for (double x : {-0.5, 0.5})
+    for (double y : {-0.5, 0.5})
+      for (double z : {0.0, 1.0})
+        lowest = std::min(lowest, (X_BO * Eigen::Vector3d(x * o.size_m.x(), y * o.size_m.y(), z * h)).z());
+  return lowest;
+}
+
+/// An object tilted at least this much (rad) no longer stands: 45 degrees.
+constexpr double kKnockedOverRad = M_PI / 4.0;
+/// Under this (rad) it stands as it started: 10 degrees.
+constexpr double kStandingRad = M_PI / 18.0;
 
 /// Per-step recording, turned into an Episode at the end.
 struct Recorder {
@@ -66,15 +91,22 @@ GoalProgress::GoalProgress(const Simulation& sim, const TaskSpec& task) {
     if (atom->arguments.empty() || !task.find_object(atom->arguments.front())) continue;
     const std::string& name = atom->arguments.front();
     if (std::any_of(objects_.begin(), objects_.end(), [&](const Object& o) { return o.name == name; })) continue;
-    const Eigen::Vector3d p = sim.object_pose(name).translation();
-    objects_.push_back({name, p, p, 0.0, false});
+    const auto& placed = sim.scene().objects;
+    const auto it = std::find_if(placed.begin(), placed.end(), [&](const PlacedObject& o) { return o.name == name; });
+    if (it == placed.end()) continue;
+    const Eigen::Isometry3d X_BO = sim.object_pose(name);
+    objects_.push_back(
+        {name, *it, X_BO.translation(), X_BO.translation(), X_BO.linear(), lowest_z_m(*it, X_BO), 0.0, 0.0, false});
   }
 }
 
 void GoalProgress::observe(const Simulation& sim) {
   for (Object& o : objects_) {
-    o.p_B = sim.object_pose(o.name).translation();
-    o.max_lift_m = std::max(o.max_lift_m, o.p_B.z() - o.p0_B.z());
+    const Eigen::Isometry3d X_BO = sim.object_pose(o.name);
+    o.p_B = X_BO.translation();
+    const double c = o.R0_B.col(2).dot(X_BO.linear().col(2));
+    o.tilt_rad = std::acos(std::clamp(c, -1.0, 1.0));
+    o.max_lift_m = std::max(o.max_lift_m, lowest_z_m(o.placed, X_BO) - o.lowest0_m);
     o.touched = o.touched || sim.gripper_touches(o.name);
   }
 }
@@ -88,10 +120,16 @@ std::string GoalProgress::describe(const GoalReport& goals) const {
   }
   if (all_hold && !goals.objects_at_rest) add("the goals hold but the objects are not at rest");
   for (const Object& o : objects_) {
-    char line[160];
-    std::snprintf(line, sizeof line, "%s %s, lifted %.1f cm at most, ends %.1f cm from its start", o.name.c_str(),
+    char line[200], pose[48];
+    const double tilt_deg = o.tilt_rad * 180.0 / M_PI;
+    if (o.tilt_rad < kStandingRad)
+      std::snprintf(pose, sizeof pose, "standing");
+    else
+      std::snprintf(pose, sizeof pose,
+                    o.tilt_rad < kKnockedOverRad ? "tilted %.0f deg" : "knocked over (tilted %.0f deg)", tilt_deg);
+    std::snprintf(line, sizeof line, "%s %s, lifted %.1f cm at most, ends %.1f cm from its start, %s", o.name.c_str(),
                   o.touched ? "touched by the fingers" : "never touched by the fingers", 100.0 * o.max_lift_m,
-                  100.0 * (o.p_B - o.p0_B).norm());
+                  100.0 * (o.p_B - o.p0_B).norm(), pose);
     add(line);
   }
   return out;

@@ -146,6 +146,53 @@ class AlwaysHold : public cavla::Policy {
   }
 };
 
+/// Sweeps the closed hand once through the named object at 2/3 of its height, from 10 cm on
+/// its near side (towards the base) to 10 cm beyond it, joint-interpolated with a smoothstep.
+class SweepThrough : public cavla::Policy {
+ public:
+  SweepThrough(std::string object, double height_m) : object_(std::move(object)), height_m_(height_m) {}
+  std::string name() const override { return "sweep_through"; }
+  bool needs_images() const override { return false; }
+  void reset(const cavla::TaskSpec&, const cavla::Simulation&) override { sent_ = false; }
+  cavla::PolicyCommand act(const cavla::Observation& obs, const cavla::Simulation& sim) override {
+    cavla::PolicyCommand cmd;
+    cmd.gripper_width_m = 0.0;
+    if (sent_) return cmd;  // the running trajectory goes on
+    sent_ = true;
+    const cavla::RobotModel& robot = sim.robot();
+    const Eigen::Vector3d p_BO = sim.object_pose(object_).translation();
+    const Eigen::Vector3d along = Eigen::Vector3d(p_BO.x(), p_BO.y(), 0.0).normalized();
+    Eigen::Isometry3d X_BE = obs.robot.X_BE;  // keeps the hand's orientation (pointing down)
+    std::vector<Eigen::VectorXd> via{obs.robot.q};
+    for (double side : {-0.10, 0.10}) {
+      X_BE.translation() = p_BO + side * along + Eigen::Vector3d(0.0, 0.0, 2.0 * height_m_ / 3.0);
+      via.push_back(robot.inverse_kinematics(X_BE, via.back()).q);
+    }
+    cavla::Trajectory t;
+    t.joint_names = robot.joint_names();
+    const double leg_s = 1.5;
+    for (std::size_t leg = 0; leg + 1 < via.size(); ++leg) {
+      for (int k = leg == 0 ? 0 : 1; k <= 1500; ++k) {
+        const double u = k / 1500.0, s = u * u * (3.0 - 2.0 * u);
+        const double ds = 6.0 * u * (1.0 - u) / leg_s, dds = (6.0 - 12.0 * u) / (leg_s * leg_s);
+        const Eigen::VectorXd d = via[leg + 1] - via[leg];
+        cavla::TrajectorySample x;
+        x.t_s = static_cast<double>(leg) * leg_s + u * leg_s;
+        x.q = via[leg] + s * d, x.dq = ds * d, x.ddq = dds * d;
+        x.X_BE = robot.forward_kinematics(x.q);
+        t.samples.push_back(std::move(x));
+      }
+    }
+    cmd.trajectory = std::move(t);
+    return cmd;
+  }
+
+ private:
+  std::string object_;
+  double height_m_;
+  bool sent_ = false;
+};
+
 /// The "lifted X cm at most" figure of a failure message, or -1.
 double lifted_cm(const std::string& failure) {
   const auto at = failure.find("lifted ");
@@ -165,7 +212,8 @@ TEST(Rollout, AnEpisodeOutOfStepsSaysWhatBecameOfItsGoalObjectsAndHowOftenTheArm
     ASSERT_FALSE(r.success);
     EXPECT_EQ(r.failure,
               "no success within 10 steps: (On soda_can_1 green_area_1) does not hold; soda_can_1 never touched by "
-              "the fingers, lifted 0.0 cm at most, ends 0.0 cm from its start; the arm held at 10 of them");
+              "the fingers, lifted 0.0 cm at most, ends 0.0 cm from its start, standing; the arm held at 10 of "
+              "them");
   }
   // The expert stopped a second before it would succeed has grasped and carried the can.
   const cavla::RolloutResult full = expert_episode(bddl, 3);
@@ -175,6 +223,20 @@ TEST(Rollout, AnEpisodeOutOfStepsSaysWhatBecameOfItsGoalObjectsAndHowOftenTheArm
   EXPECT_NE(cut.failure.find("soda_can_1 touched"), std::string::npos) << cut.failure;
   EXPECT_GT(lifted_cm(cut.failure), 2.0) << cut.failure;
   EXPECT_NE(cut.failure.find("the arm held at 0 of them"), std::string::npos) << cut.failure;
+  EXPECT_NE(cut.failure.find("start, standing"), std::string::npos) << cut.failure;
+}
+
+TEST(Rollout, AnObjectKnockedOverIsSaidSoAndNotCountedAsLifted) {
+  // The object's frame is its base centre: a bottle on its side has it 3 cm higher.
+  const cavla::TaskSpec task = cavla::load_bddl(kTestData + "/tasks/tabletop10/pick_mustard_bottle_green.bddl");
+  auto sim = cavla::test::simulation(task, 3);
+  SweepThrough sweep("mustard_bottle_1", 0.18);  // configs/sim/objects.yaml: 0.06 x 0.09 x 0.18 m
+  cavla::RolloutOptions options;
+  options.max_steps = 100;  // 5 s: the sweep takes 3
+  const cavla::RolloutResult r = cavla::run_rollout(*sim, task, sweep, options);
+  ASSERT_FALSE(r.success);
+  EXPECT_NE(r.failure.find("knocked over (tilted"), std::string::npos) << r.failure;
+  EXPECT_LT(lifted_cm(r.failure), 1.0) << r.failure;
 }
 
 TEST(Suite, Tabletop10HasFiveSplitsOfSevenSeenAndThreeUnseen) {

@@ -48,7 +48,9 @@ struct RolloutResult {
 
 /// What an episode did to the objects its goal moves (each goal atom's first argument), for
 /// the message of an episode that fails: whether the fingers touched each one, how high it was
-/// lifted and where it ended.
+/// lifted, where it ended and whether it still stands. Lift is that of the object's lowest
+/// point, not of its frame: the frame is the base centre, which rises by half the object's
+/// width when it is knocked over, and a toppled bottle would read as lifted 3 cm.
 ///
 /// @code
 ///   cavla::GoalProgress progress(sim, task);
@@ -57,7 +59,7 @@ struct RolloutResult {
 ///   // at the end:
 ///   failure += ": " + progress.describe(sim.evaluate_goals(task));
 ///   // "(On soda_can_1 green_area_1) does not hold; soda_can_1 touched by the fingers, lifted
-///   //  6.1 cm at most, ends 14.2 cm from its start"
+///   //  6.1 cm at most, ends 14.2 cm from its start, standing"
 /// @endcode
 class GoalProgress {
  public:
@@ -66,7 +68,9 @@ class GoalProgress {
   /// Once per control step.
   void observe(const Simulation& sim);
   /// The goal atoms that do not hold in `goals` (or that the objects are not at rest), then
-  /// each goal object's touched, highest lift (cm above its start) and distance from its start.
+  /// each goal object's touched, highest lift (of its lowest point, cm), distance from its start
+  /// and how it ends: "standing" (tilted under 10 degrees), "tilted N deg" or "knocked over
+  /// (tilted N deg)" from 45 degrees.
   std::string describe(const GoalReport& goals) const;
   /// An episode's failure when its steps ran out: "no success within `max_steps` steps: "
   /// then describe(goals), then at how many of them the arm was held when that is known (in
@@ -76,9 +80,13 @@ class GoalProgress {
  private:
   struct Object {
     std::string name;
+    PlacedObject placed;      ///< its shape and size
     Eigen::Vector3d p0_B;     ///< at the start (m)
     Eigen::Vector3d p_B;      ///< at the last observe (m)
-    double max_lift_m = 0.0;  ///< the highest above p0_B's z
+    Eigen::Matrix3d R0_B;     ///< orientation at the start
+    double lowest0_m = 0.0;   ///< its lowest point's height at the start (m)
+    double max_lift_m = 0.0;  ///< the highest its lowest point rose above lowest0_m
+    double tilt_rad = 0.0;    ///< of its up axis from the start's, at the last observe
     bool touched = false;     ///< by the fingers, at any observed step
   };
   std::vector<Object> objects_;
