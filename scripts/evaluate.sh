@@ -86,9 +86,12 @@ suite=configs/suites/tabletop10.yaml
 mkdir -p "$out" "$results"
 start=$(date +%s)
 log() { printf '[evaluate %s] %s\n' "$(date +%H:%M:%S)" "$*"; }
-# The code an evaluation runs on: the commit, marked when the tree differs from it.
+# The code an evaluation runs on: the commit, marked when the tree differs from it with a hash of
+# the difference, so that two sets of uncommitted changes do not read alike.
 code=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)
-[ -n "$(git status --porcelain --untracked-files=no -- src configs 2>/dev/null)" ] && code="$code+changes"
+if [ -n "$(git status --porcelain --untracked-files=no -- src configs 2>/dev/null)" ]; then
+  code="$code+changes-$(git diff HEAD -- src configs | sha1sum | cut -c1-8)"
+fi
 evaluate() {  # evaluate MODEL DIR ARGS...: sim eval into DIR/eval unless done on this code, with its code
   local model=$1 dir=$2; shift 2
   if [[ ",$reevaluate," == *",$model,"* ]] && [ -f "$dir/eval/results.json" ] &&
@@ -326,7 +329,7 @@ for k, label in (("diffusion_policy", "Diffusion Policy (paper)"), ("openvla_oft
     md.append(f"| {label} | " + " | ".join(f"{x:.1f}" for x in paper[k]) + " |")
 md += ["", "Compute of the runs in this table, as each recorded it (min; a resumed invocation reuses them, "
        "and the trainings may have shared the cores with other work), and the commit each evaluation ran on "
-       "(\"+changes\": with uncommitted changes; \"not recorded\": run before evaluate.sh kept it):", "",
+       "(\"+changes-H\": with uncommitted changes whose diff hashes to H; \"not recorded\": run before evaluate.sh kept it):", "",
        "| model | training | evaluation | evaluated on |", "|---|---|---|---|"]
 for m in models:
     own = cost[m]["train_s"] > 0

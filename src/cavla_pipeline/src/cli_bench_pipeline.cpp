@@ -28,6 +28,7 @@ void add_pipeline_bench_verb(CLI::App& bench) {
                 suite = "configs/suites/tabletop10.yaml", lexicon = "configs/lexicon.yaml",
                 profiles = "configs/dds/profiles.xml", out = "bench_pipeline.json";
     int steps = 150, threads = 2, domain = -1;
+    double rate_hz = 20.0;
   };
   auto a = std::make_shared<Args>();
   CLI::App* b =
@@ -46,6 +47,11 @@ void add_pipeline_bench_verb(CLI::App& bench) {
   b->add_option("--lexicon", a->lexicon, "Synonyms of types")->capture_default_str()->check(CLI::ExistingFile);
   b->add_option("--steps", a->steps, "Timed steps")->capture_default_str()->check(CLI::Range(1, 100000));
   b->add_option("--threads", a->threads, "libtorch threads")->capture_default_str()->check(CLI::Range(1, 256));
+  b->add_option("--rate-hz", a->rate_hz,
+                "Policy steps per second, as policy.rate_hz of the deploy config (configs/deploy: 20); the\n"
+                "step's smoothing budget is what the period leaves")
+      ->capture_default_str()
+      ->check(CLI::Range(0.1, 1000.0));
   b->add_option("--domain", a->domain, "DDS domain (default: one from the process id)")->check(CLI::Range(0, 232));
   b->add_option("--out", a->out, "Output JSON")->capture_default_str();
   b->callback([a] {
@@ -58,8 +64,8 @@ void add_pipeline_bench_verb(CLI::App& bench) {
     const EpisodeFileInfo& info = reader.info();
     const Episode e = reader.read(0);
     if (info.bddl_file_content.empty()) throw InvalidArgument(a->episode + ": no BDDL task in the file");
-    // The deployed loop's rate (configs/deploy: 20 Hz), which the 50 ms target is the period of.
-    const double period_s = 0.05;
+    // The deployed loop's rate: the 50 ms target is the period of configs/deploy's 20 Hz.
+    const double period_s = 1.0 / a->rate_hz;
     PolicyStep step(setup.robot, a->checkpoint, suite.catalog_path, a->lexicon, period_s);
     step.reset(parse_bddl(info.bddl_file_content, info.bddl_file_name));
     const ModelOptions& model = step.policy().info().model;
@@ -167,6 +173,7 @@ void add_pipeline_bench_verb(CLI::App& bench) {
     metrics["loop_step_ms"] = stats(loop);
     metrics["loop_step_ms"]["holds"] = holds;
     metrics["loop_step_ms"]["kept_running"] = kept;
+    metrics["loop_step_ms"]["rate_hz"] = a->rate_hz;
     metrics["loop_step_ms"]["checkpoint"] = a->checkpoint;
     for (const auto& [name, v] : stage) metrics["stage_" + name + "_ms"] = stats(v);
     metrics["smooth_iterations_count"] = stats(iterations);

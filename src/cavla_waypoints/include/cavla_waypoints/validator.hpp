@@ -43,13 +43,13 @@ struct ValidationResult {
   std::string message() const;
 };
 
-/// Checks a dense trajectory. Joint checks apply when samples carry q; Cartesian speed and the
-/// workspace always apply. Never throws for a bad trajectory: that is what it reports.
 /// The position limit of joint `j` (0-based) that `q_rad` is past, beyond the options'
 /// tolerance (rad); none when it is within. The validator's own test, for checks before planning.
 std::optional<double> position_limit_passed(const Limits& limits, int j, double q_rad,
                                             const ValidationOptions& options = {});
 
+/// Checks a dense trajectory. Joint checks apply when samples carry q; Cartesian speed and the
+/// workspace always apply. Never throws for a bad trajectory: that is what it reports.
 ValidationResult validate_trajectory(const Trajectory& trajectory, const Limits& limits,
                                      const std::optional<JointStart>& current = std::nullopt,
                                      const ValidationOptions& options = {});
