@@ -11,7 +11,8 @@
 # Also: libero_object success of full and baseline (trained on the bench's libero_object
 # demos), convergence (the first validation step at which val L1 <= --l1-threshold, and at
 # which the validation position error <= --position-threshold-cm, full against no_roi) and the
-# policy rate of the whole loop (cavla bench pipeline).
+# policy rate of the whole loop (cavla bench pipeline); and how each model's failed trials fail
+# (knocked over, never touched, not lifted, not placed), from the episodes' failure messages.
 #
 # Seeds: demos 1001 (as train_default.sh), training seed in the config, evaluation episodes 3000.
 # None of them is tuned on; demo.sh's episodes use 2000.
@@ -208,7 +209,7 @@ fi
 log "writing $results/results.md and $results/results.json"
 /usr/bin/python3 - "$results" "$out" "$splits" "$trials" "$models" "${steps:-config}" "$demos" "$libero_trials" "$threshold" "$pos_threshold" \
   "$(( $(date +%s) - start ))" <<'PY'
-import csv, json, math, os, sys
+import csv, json, math, os, re, sys
 results, out, splits, trials, models, steps, demos, libero_trials, threshold, pos_threshold, wall = sys.argv[1:]
 pos_threshold = float(pos_threshold)
 splits, trials, demos, libero_trials, threshold = int(splits), int(trials), int(demos), int(libero_trials), float(threshold)
@@ -302,7 +303,6 @@ protocol = {"suite": "tabletop10", "splits": splits, "trials_per_task": trials, 
             "l1_threshold": threshold, "position_threshold_cm": pos_threshold, "wall_s": int(wall)}
 result = {"protocol": protocol, "tabletop10": table, "paper": paper, "libero_object": libero,
           "convergence_step": conv, "policy_rate": rate, "wall_s_by_model": cost}
-json.dump(result, open(f"{results}/results.json", "w"), indent=2)
 
 names = {"full": "3D-CAVLA (ours, full)", "baseline": "baseline (OFT-like: RGB + instruction + proprio)",
          "no_cot": "without CoT", "no_depth": "without depth", "no_roi": "without TA-ROI"}
@@ -335,6 +335,54 @@ for m in models:
     own = cost[m]["train_s"] > 0
     train = f'{cost[m]["train_s"] / 60:.0f}' if own else ("bundled (train_default.sh)" if m == "full" else "-")
     md.append(f"| {names[m]} | {train} | {cost[m]['eval_s'] / 60:.0f} | {', '.join(cost[m]['code']) or '-'} |")
+# How the failed trials of each model fail, from the failure messages (GoalProgress): the fate of
+# the first goal object whose atom does not hold. Messages from before they said whether an object
+# stands read "lifted 3 cm" for one knocked over, so those are not classified.
+fates = ["knocked over", "never touched", "touched, not lifted", "lifted, not placed", "placed, still moving"]
+def fate(failure):
+    if "the goals hold but the objects are not at rest" in failure:
+        return "placed, still moving"
+    if not re.search(r"from its start, (standing|tilted|knocked over)", failure):
+        return "not classified"
+    failing = re.findall(r"\((?:On|In) (\S+) \S+\) does not hold", failure)
+    for name, touched, lift, pose in re.findall(
+            r"(\S+) (touched|never touched) by the fingers, lifted ([0-9.]+) cm at most, ends [0-9.]+ cm from its start, "
+            r"(standing|tilted [0-9]+ deg|knocked over)", failure):
+        if failing and name != failing[0]:
+            continue
+        if pose == "knocked over":
+            return "knocked over"
+        if touched == "never touched":
+            return "never touched"
+        return "lifted, not placed" if float(lift) >= 2.0 else "touched, not lifted"
+    return "other"
+failure_rows = {}
+for m in models:
+    counts, held = {f: 0 for f in fates + ["other", "not classified"]}, 0
+    for s in range(splits):
+        r = load(f"{out}/split{s}/{m}/eval/results.json")
+        for t in (r or {}).get("tasks", []):
+            for f in t.get("failures", []):
+                counts[fate(f)] += 1
+                h = re.search(r"the arm held at ([0-9]+) of them", f)
+                n = re.search(r"no success within ([0-9]+) steps", f)
+                held += bool(h and n and 2 * int(h.group(1)) >= int(n.group(1)))
+    if sum(counts.values()):
+        failure_rows[m] = {"counts": {k: v for k, v in counts.items() if v}, "held_half": held}
+result["failures"] = failure_rows
+json.dump(result, open(f"{results}/results.json", "w"), indent=2)
+md += ["", "## How the trials fail", "",
+       "Each failed trial of tabletop10 by what became of the first goal object not in its place (from the "
+       "failure messages in each evaluation's results.json): knocked over (tilted 45 degrees or more), never "
+       "touched by the fingers, touched but its lowest point never 2 cm off the table, lifted but not placed, "
+       "or placed but still moving when the steps ran out. \"Not classified\": evaluated before the messages said "
+       "whether an object stands. \"Held half\": trials whose arm was held at half of their steps or more.", "",
+       "| model | failed | " + " | ".join(fates) + " | other | not classified | held half |",
+       "|---" * (len(fates) + 5) + "|"]
+for m, v in failure_rows.items():
+    c = v["counts"]
+    md.append(f"| {names[m]} | {sum(c.values())} | " + " | ".join(str(c.get(f, 0)) for f in fates)
+              + f" | {c.get('other', 0)} | {c.get('not classified', 0)} | {v['held_half']} |")
 md += ["", "## LIBERO-Object (bench)", ""]
 if libero:
     md += ["| model | success |", "|---|---|"] + [f"| {names[m]} | {cell(v)} |" for m, v in libero.items()]
