@@ -5,6 +5,7 @@
 #include <cavla_sim/evaluation.hpp>
 #include <cavla_sim/scene.hpp>
 #include <cavla_sim/simulation.hpp>
+#include <cmath>
 #include <string>
 
 namespace cavla::test {
@@ -47,6 +48,24 @@ inline std::string can_and_area_task(const std::string& can_range = "0.1 -0.01 0
 inline std::unique_ptr<Simulation> simulation(const TaskSpec& task, std::uint64_t seed = 1, bool rendering = false,
                                               int size = 32) {
   return make_simulation(setup(size), task, seed, rendering);
+}
+
+/// A rest-to-rest minimum-jerk joint trajectory from q0 by dq over duration_s, at 1 kHz, its
+/// samples stamped from t0_s on (legs join when each starts where the last ended).
+inline Trajectory min_jerk(const Eigen::VectorXd& q0, const Eigen::VectorXd& dq, double duration_s, double t0_s = 0.0) {
+  Trajectory t;
+  t.joint_names = setup().robot.joint_names();
+  const int n = static_cast<int>(std::lround(duration_s / 0.001));
+  for (int k = 0; k <= n; ++k) {
+    const double s = static_cast<double>(k) / n, T = duration_s;
+    TrajectorySample p;
+    p.t_s = t0_s + k * 0.001;
+    p.q = q0 + s * s * s * (10 - 15 * s + 6 * s * s) * dq;
+    p.dq = 30 * s * s * (1 - s) * (1 - s) / T * dq;
+    p.ddq = 60 * s * (1 - s) * (1 - 2 * s) / (T * T) * dq;
+    t.samples.push_back(p);
+  }
+  return t;
 }
 
 }  // namespace cavla::test

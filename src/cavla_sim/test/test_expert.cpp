@@ -16,6 +16,7 @@ namespace {
 
 using cavla::test::kConfig;
 using cavla::test::kTestData;
+using cavla::test::min_jerk;
 using cavla::test::setup;
 
 const cavla::Suite& tabletop10() {
@@ -147,10 +148,10 @@ class AlwaysHold : public cavla::Policy {
 };
 
 /// Sweeps the closed hand once through the named object at 2/3 of its height, from 10 cm on
-/// its near side (towards the base) to 10 cm beyond it, joint-interpolated with a smoothstep.
+/// its near side (towards the base) to 10 cm beyond it, in two minimum-jerk legs.
 class SweepThrough : public cavla::Policy {
  public:
-  SweepThrough(std::string object, double height_m) : object_(std::move(object)), height_m_(height_m) {}
+  explicit SweepThrough(std::string object) : object_(std::move(object)) {}
   std::string name() const override { return "sweep_through"; }
   bool needs_images() const override { return false; }
   void reset(const cavla::TaskSpec&, const cavla::Simulation&) override { sent_ = false; }
@@ -161,35 +162,27 @@ class SweepThrough : public cavla::Policy {
     sent_ = true;
     const cavla::RobotModel& robot = sim.robot();
     const Eigen::Vector3d p_BO = sim.object_pose(object_).translation();
+    const auto& placed = sim.scene().objects;
+    const double height_m = std::find_if(placed.begin(), placed.end(), [&](const cavla::PlacedObject& o) {
+                              return o.name == object_;
+                            })->size_m.z();
     const Eigen::Vector3d along = Eigen::Vector3d(p_BO.x(), p_BO.y(), 0.0).normalized();
     Eigen::Isometry3d X_BE = obs.robot.X_BE;  // keeps the hand's orientation (pointing down)
     std::vector<Eigen::VectorXd> via{obs.robot.q};
     for (double side : {-0.10, 0.10}) {
-      X_BE.translation() = p_BO + side * along + Eigen::Vector3d(0.0, 0.0, 2.0 * height_m_ / 3.0);
+      X_BE.translation() = p_BO + side * along + Eigen::Vector3d(0.0, 0.0, 2.0 * height_m / 3.0);
       via.push_back(robot.inverse_kinematics(X_BE, via.back()).q);
     }
-    cavla::Trajectory t;
-    t.joint_names = robot.joint_names();
     const double leg_s = 1.5;
-    for (std::size_t leg = 0; leg + 1 < via.size(); ++leg) {
-      for (int k = leg == 0 ? 0 : 1; k <= 1500; ++k) {
-        const double u = k / 1500.0, s = u * u * (3.0 - 2.0 * u);
-        const double ds = 6.0 * u * (1.0 - u) / leg_s, dds = (6.0 - 12.0 * u) / (leg_s * leg_s);
-        const Eigen::VectorXd d = via[leg + 1] - via[leg];
-        cavla::TrajectorySample x;
-        x.t_s = static_cast<double>(leg) * leg_s + u * leg_s;
-        x.q = via[leg] + s * d, x.dq = ds * d, x.ddq = dds * d;
-        x.X_BE = robot.forward_kinematics(x.q);
-        t.samples.push_back(std::move(x));
-      }
-    }
+    cavla::Trajectory t = min_jerk(via[0], via[1] - via[0], leg_s);
+    const cavla::Trajectory through = min_jerk(via[1], via[2] - via[1], leg_s, leg_s);
+    t.samples.insert(t.samples.end(), through.samples.begin() + 1, through.samples.end());
     cmd.trajectory = std::move(t);
     return cmd;
   }
 
  private:
   std::string object_;
-  double height_m_;
   bool sent_ = false;
 };
 
@@ -230,7 +223,7 @@ TEST(Rollout, AnObjectKnockedOverIsSaidSoAndNotCountedAsLifted) {
   // The object's frame is its base centre: a bottle on its side has it 3 cm higher.
   const cavla::TaskSpec task = cavla::load_bddl(kTestData + "/tasks/tabletop10/pick_mustard_bottle_green.bddl");
   auto sim = cavla::test::simulation(task, 3);
-  SweepThrough sweep("mustard_bottle_1", 0.18);  // configs/sim/objects.yaml: 0.06 x 0.09 x 0.18 m
+  SweepThrough sweep("mustard_bottle_1");  // configs/sim/objects.yaml: 0.06 x 0.09 x 0.18 m
   cavla::RolloutOptions options;
   options.max_steps = 100;  // 5 s: the sweep takes 3
   const cavla::RolloutResult r = cavla::run_rollout(*sim, task, sweep, options);
@@ -473,22 +466,10 @@ TEST(ScriptedExpert, AGraspedObjectDoesNotSlipWhenSwungAtTheAccelerationLimit) {
     const double a_max = 0.9 * setup().robot.limits().acceleration_rad_s2(0), A = 0.5;
     const double T = std::sqrt(5.7735 * A / a_max);
     for (double sign : {1.0, -1.0}) {
-      const Eigen::VectorXd q0 = sim->robot_state().q;
-      cavla::Trajectory t;
-      t.joint_names = setup().robot.joint_names();
-      const int n = static_cast<int>(std::lround(T / 0.001));
-      for (int k = 0; k <= n; ++k) {
-        const double s = static_cast<double>(k) / n;
-        cavla::TrajectorySample p;
-        p.t_s = k * 0.001;
-        p.q = p.dq = p.ddq = Eigen::VectorXd::Zero(7);
-        p.q = q0;
-        p.q(0) += sign * A * s * s * s * (10 - 15 * s + 6 * s * s);
-        p.dq(0) = sign * A * 30 * s * s * (1 - s) * (1 - s) / T;
-        p.ddq(0) = sign * A * 60 * s * (1 - s) * (1 - 2 * s) / (T * T);
-        p.gripper = 1.0;
-        t.samples.push_back(p);
-      }
+      Eigen::VectorXd dq = Eigen::VectorXd::Zero(7);
+      dq(0) = sign * A;
+      cavla::Trajectory t = min_jerk(sim->robot_state().q, dq, T);
+      for (cavla::TrajectorySample& p : t.samples) p.gripper = 1.0;
       ASSERT_TRUE(sim->command_trajectory(t).ok());
       sim->advance(T + 0.3);
     }

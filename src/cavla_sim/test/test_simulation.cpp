@@ -10,23 +10,7 @@ namespace {
 
 using cavla::test::setup;
 
-/// A rest-to-rest minimum-jerk joint trajectory from q0 by dq over duration_s, at 1 kHz.
-cavla::Trajectory min_jerk(const Eigen::VectorXd& q0, const Eigen::VectorXd& dq, double duration_s) {
-  cavla::Trajectory t;
-  t.joint_names = setup().robot.joint_names();
-  for (int k = 0; k <= static_cast<int>(std::lround(duration_s / 0.001)); ++k) {
-    const double tau = k * 0.001, s = tau / duration_s;
-    const double h = s * s * s * (10 - 15 * s + 6 * s * s), dh = 30 * s * s * (1 - s) * (1 - s) / duration_s,
-                 ddh = 60 * s * (1 - s) * (1 - 2 * s) / (duration_s * duration_s);
-    cavla::TrajectorySample p;
-    p.t_s = tau;
-    p.q = q0 + h * dq;
-    p.dq = dh * dq;
-    p.ddq = ddh * dq;
-    t.samples.push_back(p);
-  }
-  return t;
-}
+using cavla::test::min_jerk;
 
 cavla::TaskSpec empty_table() { return cavla::parse_bddl(cavla::test::can_and_area_task(), "can.bddl"); }
 
