@@ -2,7 +2,8 @@
 <!--
   The DDS profiles every cavla process loads (cavla_bridge calls load_XML_profiles_file before it
   reads any default QoS; Fast DDS ignores a profile that is loaded later). QoS mirrors ROS 2:
-  commands are reliable keep-last 10, camera streams best-effort keep-last 5. Transports are set
+  commands are reliable (writers keep the last 50: 2.5 s of repair time at 20 Hz, see
+  docs/ARCHITECTURE.md), camera streams best-effort keep-last 5. Transports are set
   in code from BridgeOptions::transport: shared memory with 8 MB segments (a 640x480 RGB image is
   900 KB) and UDPv4 with 4 MB socket buffers.
 -->
@@ -136,7 +137,8 @@
       </rtps>
     </participant>
 
-    <!-- Trajectories and gripper commands: every one must arrive, in order. -->
+    <!-- Trajectories and gripper commands: every one must arrive, in order. A keep-last writer
+         drops its oldest sample when full, acknowledged or not, so the depth bounds repair time. -->
     <data_writer profile_name="cavla_command_writer">
       <times>  <!-- fast recovery of lost samples: heartbeats every 50 ms -->
         <heartbeatPeriod>
@@ -147,7 +149,7 @@
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
-          <depth>10</depth>
+          <depth>50</depth>
         </historyQos>
       </topic>
       <qos>
