@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <string>
+#include <system_error>
 #include <thread>
 
 #include "bridge_test_util.hpp"
@@ -27,6 +28,10 @@ struct Certificates {
         std::system((script + " --ca-name 'Other CA' " + other.string() + " intruder > /dev/null").c_str()) != 0) {
       throw std::runtime_error("make_dds_certs.sh failed");
     }
+  }
+  ~Certificates() {
+    std::error_code ignored;  // made again by every run: nothing to keep
+    fs::remove_all(ours.parent_path(), ignored);
   }
 };
 

@@ -14,6 +14,8 @@
 #include <string>
 #include <thread>
 
+#include <cavla_common/testing/scratch_dir.hpp>
+
 namespace fs = std::filesystem;
 
 namespace {
@@ -24,7 +26,7 @@ struct CliRun {
   std::string err;  // stderr only
 };
 
-CliRun cavla(const std::string& args) {
+CliRun cavla_cli(const std::string& args) {
   const std::string err_file = (fs::path(::testing::TempDir()) / "cavla_stderr.txt").string();
   const std::string cmd = std::string(CAVLA_EXE) + " " + args + " 2>" + err_file;
   CliRun r;
@@ -48,6 +50,8 @@ CliRun cavla(const std::string& args) {
 #define REQUIRE_CORE() GTEST_SKIP() << "this build has no cavla_core"
 #endif
 
+using ::cavla::testing::ScratchDir;
+
 const std::string kData = CAVLA_TEST_DATA_DIR;
 const std::string kKetchup = kData + "/tasks/libero_object/pick_up_the_ketchup_and_place_it_in_the_basket.bddl";
 const std::string kEpisode = kData + "/episodes/synthetic_pick_place.hdf5";
@@ -59,7 +63,7 @@ TEST(CavlaCli, TaskShowPrintsObjectsRegionsAndGoalsOfEveryLiberoTask) {
   for (const auto& entry : fs::directory_iterator(kData + "/tasks/libero_object")) {
     if (entry.path().extension() != ".bddl") continue;
     ++files;
-    const CliRun r = cavla("task show " + entry.path().string());
+    const CliRun r = cavla_cli("task show " + entry.path().string());
     ASSERT_EQ(r.exit_code, 0) << r.err;
     const auto j = nlohmann::json::parse(r.out);
     EXPECT_EQ(j["objects"].size(), 7u);
@@ -69,7 +73,7 @@ TEST(CavlaCli, TaskShowPrintsObjectsRegionsAndGoalsOfEveryLiberoTask) {
     EXPECT_EQ(goal.rfind("(In ", 0), 0u) << goal;
   }
   EXPECT_EQ(files, 10);
-  const auto j = nlohmann::json::parse(cavla("task show --compact " + kKetchup).out);
+  const auto j = nlohmann::json::parse(cavla_cli("task show --compact " + kKetchup).out);
   EXPECT_EQ(j["language"], "Pick the ketchup and place it in the basket");
   EXPECT_EQ(j["objects"][0]["name"], "ketchup_1");
   EXPECT_EQ(j["objects"][0]["type"], "ketchup");
@@ -78,7 +82,7 @@ TEST(CavlaCli, TaskShowPrintsObjectsRegionsAndGoalsOfEveryLiberoTask) {
 }
 
 TEST(CavlaCli, TaskListSummarizesADirectory) {
-  const CliRun r = cavla("task list --json " + kData + "/tasks/libero_object");
+  const CliRun r = cavla_cli("task list --json " + kData + "/tasks/libero_object");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   ASSERT_EQ(j.size(), 10u);
@@ -90,14 +94,14 @@ TEST(CavlaCli, TaskShowReportsAMalformedFileWithLineAndColumn) {
   FILE* f = std::fopen(bad.c_str(), "w");
   std::fputs("(define (problem p)\n  (:objects a - box\n", f);
   std::fclose(f);
-  const CliRun r = cavla("task show " + bad);
+  const CliRun r = cavla_cli("task show " + bad);
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("cavla: error: " + bad + ":2:3: unbalanced '('"), std::string::npos) << r.err;
   EXPECT_TRUE(r.out.empty());
 }
 
 TEST(CavlaCli, EpisodeInfoPrintsDemosLengthsKeysCamerasAndInstruction) {
-  const CliRun r = cavla("episode info " + kEpisode);
+  const CliRun r = cavla_cli("episode info " + kEpisode);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["instruction"], "put the red box on the green area");
@@ -121,28 +125,28 @@ TEST(CavlaCli, EpisodeInfoPrintsDemosLengthsKeysCamerasAndInstruction) {
 TEST(CavlaCli, EpisodeFrameWritesAPictureAndDepthStatistics) {
   const std::string png = (fs::path(::testing::TempDir()) / "frame.png").string();
   fs::remove(png);
-  const CliRun r = cavla("episode frame " + kEpisode + " --step 20 --scale 2 --out " + png);
+  const CliRun r = cavla_cli("episode frame " + kEpisode + " --step 20 --scale 2 --out " + png);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_TRUE(fs::exists(png));
   EXPECT_GT(fs::file_size(png), 1000u);
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_GT(j["cameras"]["agentview"]["valid_fraction"].get<double>(), 0.5);
   EXPECT_GT(j["cameras"]["agentview"]["depth_min_m"].get<double>(), 0.1);
-  const CliRun bad = cavla("episode frame " + kEpisode + " --step 100000 --out " + png);
+  const CliRun bad = cavla_cli("episode frame " + kEpisode + " --step 100000 --out " + png);
   EXPECT_EQ(bad.exit_code, 1);
   EXPECT_NE(bad.err.find("--step 100000 is out of range"), std::string::npos) << bad.err;
 }
 
 TEST(CavlaCli, BadInputExitsNonZeroWithAMessage) {
-  CliRun r = cavla("episode info " + kKetchup);  // a BDDL file is not HDF5
+  CliRun r = cavla_cli("episode info " + kKetchup);  // a BDDL file is not HDF5
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("not an HDF5 file"), std::string::npos) << r.err;
-  r = cavla("task show /nonexistent.bddl");
+  r = cavla_cli("task show /nonexistent.bddl");
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.err.find("/nonexistent.bddl"), std::string::npos) << r.err;
-  r = cavla("no-such-verb");
+  r = cavla_cli("no-such-verb");
   EXPECT_NE(r.exit_code, 0);
-  r = cavla("--log-level loud task list " + kData + "/tasks/libero_object");
+  r = cavla_cli("--log-level loud task list " + kData + "/tasks/libero_object");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("log level 'loud'"), std::string::npos) << r.err;
 }
@@ -151,13 +155,13 @@ TEST(CavlaCli, EveryVerbHasHelp) {
   for (const std::string verb : {"", "task", "task show", "task list", "episode", "episode info", "episode frame",
                                  "waypoints", "waypoints smooth", "bench", "bench waypoints", "bench reach",
                                  "bench sim", "replay", "sim", "sim render", "sim generate", "sim eval"}) {
-    const CliRun r = cavla(verb + " --help");
+    const CliRun r = cavla_cli(verb + " --help");
     EXPECT_EQ(r.exit_code, 0) << verb;
     EXPECT_NE(r.out.find("Usage"), std::string::npos) << verb << ": " << r.out;
   }
 #ifdef CAVLA_HAVE_CORE
   for (const std::string verb : {"train", "export", "run", "bench policy", "bench pipeline"}) {
-    const CliRun r = cavla(verb + " --help");
+    const CliRun r = cavla_cli(verb + " --help");
     EXPECT_EQ(r.exit_code, 0) << verb;
     EXPECT_NE(r.out.find("Usage"), std::string::npos) << verb << ": " << r.out;
   }
@@ -175,8 +179,8 @@ TEST(CavlaCli, WaypointsSmoothWritesAValidTrajectoryCsv) {
     std::fprintf(f, "%g,%g,0.0,0.45,0.0,1.0,0.0,0.0,%d\n", 0.05 * k + 0.05, 0.45 + 0.04 * h, k >= 6 ? 1 : 0);
   }
   std::fclose(f);
-  const CliRun r = cavla("waypoints smooth --robot " + std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --in " + in +
-                         " --out " + out);
+  const CliRun r = cavla_cli("waypoints smooth --robot " + std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --in " +
+                             in + " --out " + out);
   ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["status"], "solved");
@@ -199,8 +203,8 @@ TEST(CavlaCli, WaypointsSmoothRefusesAMalformedCsvNamingTheLine) {
   FILE* f = std::fopen(in.c_str(), "w");
   std::fputs("t,x,y,z,qw,qx,qy,qz,gripper\n0.05,0.45,0,0.45,0,1,0,0,0\n0.10,0.46,0,0.45,0,1,0\n", f);
   std::fclose(f);
-  const CliRun r = cavla("waypoints smooth --robot " + std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --in " + in +
-                         " --out /dev/null");
+  const CliRun r = cavla_cli("waypoints smooth --robot " + std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --in " +
+                             in + " --out /dev/null");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find(in + ":3:1: expected 9 columns"), std::string::npos) << r.err;
 }
@@ -208,8 +212,8 @@ TEST(CavlaCli, WaypointsSmoothRefusesAMalformedCsvNamingTheLine) {
 TEST(CavlaCli, ReplayWritesMetricsPlotsAndAReport) {
   const std::string dir = (fs::path(::testing::TempDir()) / "replay").string();
   fs::remove_all(dir);
-  const CliRun r = cavla("replay --robot " + std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --episode " +
-                         kEpisode + " --out " + dir);
+  const CliRun r = cavla_cli("replay --robot " + std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --episode " +
+                             kEpisode + " --out " + dir);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   for (const char* key :
@@ -227,9 +231,9 @@ TEST(CavlaCli, SimRenderWritesRgbMetricDepthAndSegmentation) {
   const std::string dir = (fs::path(::testing::TempDir()) / "sim_render").string();
   fs::remove_all(dir);
   const CliRun r =
-      cavla("sim render --bddl " + kKetchup + " --cameras " + std::string(CAVLA_CONFIG_DIR) +
-            "/cameras/tabletop.yaml --catalog " + std::string(CAVLA_CONFIG_DIR) + "/sim/objects.yaml --robot " +
-            std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --size 64 --out " + dir);
+      cavla_cli("sim render --bddl " + kKetchup + " --cameras " + std::string(CAVLA_CONFIG_DIR) +
+                "/cameras/tabletop.yaml --catalog " + std::string(CAVLA_CONFIG_DIR) + "/sim/objects.yaml --robot " +
+                std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --size 64 --out " + dir);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["backend"].get<std::string>().rfind("egl-", 0), 0u);
@@ -241,9 +245,9 @@ TEST(CavlaCli, SimRenderWritesRgbMetricDepthAndSegmentation) {
     EXPECT_TRUE(fs::exists(dir + "/" + file)) << file;
   }
   const CliRun bad =
-      cavla("sim render --bddl " + kKetchup + " --cameras " + std::string(CAVLA_CONFIG_DIR) +
-            "/cameras/tabletop.yaml --catalog " + std::string(CAVLA_CONFIG_DIR) + "/sim/objects.yaml --robot " +
-            std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --camera overhead --out " + dir);
+      cavla_cli("sim render --bddl " + kKetchup + " --cameras " + std::string(CAVLA_CONFIG_DIR) +
+                "/cameras/tabletop.yaml --catalog " + std::string(CAVLA_CONFIG_DIR) + "/sim/objects.yaml --robot " +
+                std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --camera overhead --out " + dir);
   EXPECT_EQ(bad.exit_code, 1);
   EXPECT_NE(bad.err.find("unknown camera 'overhead'"), std::string::npos) << bad.err;
 }
@@ -255,12 +259,12 @@ const std::string kTabletop10 = std::string(CAVLA_CONFIG_DIR) + "/suites/tableto
 TEST(CavlaCli, SimEvalWritesResultsInTheDesignBriefsShape) {
   const std::string dir = (fs::path(::testing::TempDir()) / "sim_eval").string();
   fs::remove_all(dir);
-  const CliRun r = cavla("sim eval --policy expert --suite " + kTabletop10 +
-                         " --split seen --tasks pick_soda_can_green --trials 2 --seed 3 --record 1 --out " + dir);
+  const CliRun r = cavla_cli("sim eval --policy expert --suite " + kTabletop10 +
+                             " --split seen --tasks pick_soda_can_green --trials 2 --seed 3 --record 1 --out " + dir);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   // --record 1: the first episode as a demo that `episode info` reads.
   const std::string rollouts = dir + "/rollouts/pick_soda_can_green.hdf5";
-  const CliRun info = cavla("episode info " + rollouts);
+  const CliRun info = cavla_cli("episode info " + rollouts);
   ASSERT_EQ(info.exit_code, 0) << info.err;
   EXPECT_EQ(nlohmann::json::parse(info.out)["num_demos"], 1);
   std::ifstream in(dir + "/results.json");
@@ -284,13 +288,13 @@ TEST(CavlaCli, SimEvalWritesResultsInTheDesignBriefsShape) {
 
 TEST(CavlaCli, SimEvalRefusesUnknownPoliciesSplitsAndTasks) {
   const std::string dir = (fs::path(::testing::TempDir()) / "sim_eval_bad").string();
-  CliRun r = cavla("sim eval --policy ckpt/none --suite " + kTabletop10 + " --out " + dir);
+  CliRun r = cavla_cli("sim eval --policy ckpt/none --suite " + kTabletop10 + " --out " + dir);
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("unknown policy 'ckpt/none'"), std::string::npos) << r.err;
-  r = cavla("sim eval --suite " + kTabletop10 + " --split unseen --split-index 7 --out " + dir);
+  r = cavla_cli("sim eval --suite " + kTabletop10 + " --split unseen --split-index 7 --out " + dir);
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("splits 0..4, not 7"), std::string::npos) << r.err;
-  r = cavla("sim eval --suite " + kTabletop10 + " --tasks pick_banana_green --out " + dir);
+  r = cavla_cli("sim eval --suite " + kTabletop10 + " --tasks pick_banana_green --out " + dir);
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("no task 'pick_banana_green'"), std::string::npos) << r.err;
 }
@@ -298,20 +302,20 @@ TEST(CavlaCli, SimEvalRefusesUnknownPoliciesSplitsAndTasks) {
 TEST(CavlaCli, SimGenerateWritesLiberoLayoutDemosThatReplayRuns) {
   const std::string dir = (fs::path(::testing::TempDir()) / "sim_generate").string();
   fs::remove_all(dir);
-  CliRun r = cavla("sim generate --suite " + kTabletop10 +
-                   " --tasks pick_can_of_peas_green --episodes-per-task 1 --seed 4 --out " + dir);
+  CliRun r = cavla_cli("sim generate --suite " + kTabletop10 +
+                       " --tasks pick_can_of_peas_green --episodes-per-task 1 --seed 4 --out " + dir);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto report = nlohmann::json::parse(r.out);
   EXPECT_EQ(report["tasks"][0]["kept"], 1);
   const std::string file = dir + "/pick_can_of_peas_green.hdf5";
-  r = cavla("episode info " + file);
+  r = cavla_cli("episode info " + file);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   for (const char* key : {"obs/agentview_rgb", "obs/eye_in_hand_depth", "obs/agentview_seg", "waypoints", "actions",
                           "Pick up the can of peas and place it in the green area"}) {
     EXPECT_NE(r.out.find(key), std::string::npos) << key << " in " << r.out;
   }
-  r = cavla("replay --episode " + file + " --robot " + std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --out " +
-            dir + "/replay");
+  r = cavla_cli("replay --episode " + file + " --robot " + std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --out " +
+                dir + "/replay");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   std::ifstream in(dir + "/replay/metrics.json");
   EXPECT_LT(nlohmann::json::parse(in)["ade_m"].get<double>(), 0.01);
@@ -320,8 +324,8 @@ TEST(CavlaCli, SimGenerateWritesLiberoLayoutDemosThatReplayRuns) {
 TEST(CavlaCli, ReplayRunsOnTheBundledBenchEpisodes) {
   for (const char* name : {"pick_soda_can_green", "ketchup"}) {
     const std::string dir = (fs::path(::testing::TempDir()) / (std::string("replay_") + name)).string();
-    const CliRun r = cavla("replay --episode " + kData + "/episodes/bench/" + name + ".hdf5 --robot " +
-                           std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --out " + dir);
+    const CliRun r = cavla_cli("replay --episode " + kData + "/episodes/bench/" + name + ".hdf5 --robot " +
+                               std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --out " + dir);
     ASSERT_EQ(r.exit_code, 0) << name << ": " << r.err;
     const auto j = nlohmann::json::parse(r.out);
     EXPECT_LT(j["ade_m"].get<double>(), 0.005) << name;
@@ -335,19 +339,20 @@ TEST(CavlaCli, DepthCloudWritesTheSampledCloudAndAPicture) {
   fs::remove_all(dir);
   const std::string episode = kData + "/episodes/bench/pick_soda_can_green.hdf5";
   const std::string config = std::string(CAVLA_CONFIG_DIR) + "/depth/default.yaml";
-  CliRun r = cavla("depth cloud --episode " + episode + " --step 40 --camera eye_in_hand --config " + config +
-                   " --out " + dir + "/wrist.ply");
+  CliRun r = cavla_cli("depth cloud --episode " + episode + " --step 40 --camera eye_in_hand --config " + config +
+                       " --out " + dir + "/wrist.ply");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   auto j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["pixels"], 128 * 128);
   EXPECT_EQ(j["points_written"], 1024);
   EXPECT_TRUE(fs::exists(dir + "/wrist.ply"));
   EXPECT_TRUE(fs::exists(dir + "/wrist.png"));
-  r = cavla("depth cloud --episode " + episode + " --raw --config " + config + " --out " + dir + "/raw.pcd");
+  r = cavla_cli("depth cloud --episode " + episode + " --raw --config " + config + " --out " + dir + "/raw.pcd");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["points_written"], j["valid"]);
-  r = cavla("depth cloud --episode " + episode + " --camera overhead --config " + config + " --out " + dir + "/x.pcd");
+  r = cavla_cli("depth cloud --episode " + episode + " --camera overhead --config " + config + " --out " + dir +
+                "/x.pcd");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("unknown camera 'overhead' (the file has: agentview, eye_in_hand)"), std::string::npos) << r.err;
 }
@@ -355,8 +360,8 @@ TEST(CavlaCli, DepthCloudWritesTheSampledCloudAndAPicture) {
 TEST(CavlaCli, SimServeFollowsATrajectoryFromSendTrajectoryAndEchoShowsTheJointStates) {
   const std::string config_dir = CAVLA_CONFIG_DIR;
   const int domain = 30 + static_cast<int>(::getpid() % 150);
-  const fs::path dir = fs::path(::testing::TempDir()) / ("cavla_serve_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
+  const ScratchDir scratch("cavla_serve");
+  const fs::path& dir = scratch.path;
   const std::string config = (dir / "serve.yaml").string();
   std::ofstream(config) << "suite: " << config_dir << "/suites/tabletop10.yaml\n"
                         << "task: pick_soda_can_green\nseed: 0\n"
@@ -369,7 +374,7 @@ TEST(CavlaCli, SimServeFollowsATrajectoryFromSendTrajectoryAndEchoShowsTheJointS
       popen((std::string(CAVLA_EXE) + " sim serve --config " + config + " --seconds 10 2>/dev/null").c_str(), "r");
   ASSERT_NE(serve, nullptr);
 
-  const CliRun echo = cavla("bridge echo --topic /joint_states --count 1 --discovery-timeout 20" + dds);
+  const CliRun echo = cavla_cli("bridge echo --topic /joint_states --count 1 --discovery-timeout 20" + dds);
   ASSERT_EQ(echo.exit_code, 0) << echo.err;
   const auto state = nlohmann::json::parse(echo.out);
   EXPECT_EQ(state["type"], "sensor_msgs::msg::dds_::JointState_");
@@ -398,7 +403,7 @@ TEST(CavlaCli, SimServeFollowsATrajectoryFromSendTrajectoryAndEchoShowsTheJointS
     }
   }
   const CliRun send =
-      cavla("bridge send-trajectory --in " + csv + " --robot " + config_dir + "/robots/panda.yaml" + dds);
+      cavla_cli("bridge send-trajectory --in " + csv + " --robot " + config_dir + "/robots/panda.yaml" + dds);
   ASSERT_EQ(send.exit_code, 0) << send.err;
   EXPECT_EQ(nlohmann::json::parse(send.out)["points"], 101);
 
@@ -416,30 +421,31 @@ TEST(CavlaCli, SimServeFollowsATrajectoryFromSendTrajectoryAndEchoShowsTheJointS
 
 TEST(CavlaCli, BridgeVerbsSayWhatIsMissing) {
   const CliRun echo =
-      cavla("bridge echo --topic /nobody_publishes_this --domain 231 --discovery-timeout 0.5 --profiles " +
-            std::string(CAVLA_CONFIG_DIR) + "/dds/profiles.xml");
+      cavla_cli("bridge echo --topic /nobody_publishes_this --domain 231 --discovery-timeout 0.5 --profiles " +
+                std::string(CAVLA_CONFIG_DIR) + "/dds/profiles.xml");
   EXPECT_EQ(echo.exit_code, 1);
   EXPECT_NE(echo.err.find("no writer of 'rt/nobody_publishes_this'"), std::string::npos) << echo.err;
-  const CliRun send = cavla("bridge send-trajectory --in " + kEpisode + " --profiles " + std::string(CAVLA_CONFIG_DIR) +
-                            "/dds/profiles.xml --robot " + std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml");
+  const CliRun send =
+      cavla_cli("bridge send-trajectory --in " + kEpisode + " --profiles " + std::string(CAVLA_CONFIG_DIR) +
+                "/dds/profiles.xml --robot " + std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml");
   EXPECT_EQ(send.exit_code, 1);  // an HDF5 file is not a trajectory CSV
 }
 
 TEST(CavlaCli, RoiEntitiesReadsATaskOrAnInstruction) {
   const CliRun task =
-      cavla("roi entities --lexicon " + std::string(CAVLA_CONFIG_DIR) + "/lexicon.yaml --bddl " + kKetchup);
+      cavla_cli("roi entities --lexicon " + std::string(CAVLA_CONFIG_DIR) + "/lexicon.yaml --bddl " + kKetchup);
   ASSERT_EQ(task.exit_code, 0) << task.err;
   const auto j = nlohmann::json::parse(task.out);
   EXPECT_EQ(j["objects"][0]["name"], "ketchup_1");
   EXPECT_EQ(j["locations"][0]["name"], "basket_1");
-  const CliRun text = cavla("roi entities --lexicon " + std::string(CAVLA_CONFIG_DIR) +
-                            "/lexicon.yaml --instruction 'put the soda in the green area' --vocabulary "
-                            "soda_can_1,green_area_1,sugar_box_1");
+  const CliRun text = cavla_cli("roi entities --lexicon " + std::string(CAVLA_CONFIG_DIR) +
+                                "/lexicon.yaml --instruction 'put the soda in the green area' --vocabulary "
+                                "soda_can_1,green_area_1,sugar_box_1");
   ASSERT_EQ(text.exit_code, 0) << text.err;
   const auto k = nlohmann::json::parse(text.out);
   EXPECT_EQ(k["objects"][0]["name"], "soda_can_1");
   EXPECT_EQ(k["locations"][0]["name"], "green_area_1");
-  EXPECT_NE(cavla("roi entities --lexicon " + std::string(CAVLA_CONFIG_DIR) + "/lexicon.yaml").exit_code, 0);
+  EXPECT_NE(cavla_cli("roi entities --lexicon " + std::string(CAVLA_CONFIG_DIR) + "/lexicon.yaml").exit_code, 0);
 }
 
 TEST(CavlaCli, RoiShowTracksTheTaskThroughAnEpisodeAndDrawsIt) {
@@ -449,7 +455,7 @@ TEST(CavlaCli, RoiShowTracksTheTaskThroughAnEpisodeAndDrawsIt) {
   const std::string configs = " --robot " + std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --catalog " +
                               std::string(CAVLA_CONFIG_DIR) + "/sim/objects.yaml --lexicon " +
                               std::string(CAVLA_CONFIG_DIR) + "/lexicon.yaml";
-  const CliRun r = cavla("roi show --episode " + episode + " --pictures 2 --strip 3 --out " + dir + configs);
+  const CliRun r = cavla_cli("roi show --episode " + episode + " --pictures 2 --strip 3 --out " + dir + configs);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_TRUE(fs::exists(dir + "/strip.png"));
   const auto j = nlohmann::json::parse(std::ifstream(dir + "/roi.json"));
@@ -460,7 +466,7 @@ TEST(CavlaCli, RoiShowTracksTheTaskThroughAnEpisodeAndDrawsIt) {
   EXPECT_GE(j["worst_iou_vs_segmentation"]["soda_can_1"].get<double>(), 0.7);
   EXPECT_EQ(j["steps"].size(), j["track_update_ms"]["n"].get<std::size_t>() + 1);
   EXPECT_EQ(j["steps"][0]["coverage"], "partial");
-  const CliRun bad = cavla("roi show --episode " + episode + " --camera overhead --out " + dir + configs);
+  const CliRun bad = cavla_cli("roi show --episode " + episode + " --camera overhead --out " + dir + configs);
   EXPECT_EQ(bad.exit_code, 1);
   EXPECT_NE(bad.err.find("unknown camera 'overhead' (the file has: agentview, eye_in_hand)"), std::string::npos)
       << bad.err;
@@ -473,9 +479,9 @@ TEST(CavlaCli, TrainWritesACheckpointMetricsAndACurveThatBenchPolicyLoads) {
   const std::string episode = kData + "/episodes/bench/pick_soda_can_green.hdf5";
   const std::string common = " --depth-config " + std::string(CAVLA_CONFIG_DIR) + "/depth/default.yaml";
   const CliRun r =
-      cavla("train --config " + kData + "/configs/train_tiny.yaml --data " + episode + " --out " + dir +
-            " --frame-stride 16 --ablate cot --suite " + std::string(CAVLA_CONFIG_DIR) +
-            "/suites/tabletop10.yaml --lexicon " + std::string(CAVLA_CONFIG_DIR) + "/lexicon.yaml" + common);
+      cavla_cli("train --config " + kData + "/configs/train_tiny.yaml --data " + episode + " --out " + dir +
+                " --frame-stride 16 --ablate cot --suite " + std::string(CAVLA_CONFIG_DIR) +
+                "/suites/tabletop10.yaml --lexicon " + std::string(CAVLA_CONFIG_DIR) + "/lexicon.yaml" + common);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["steps"], 20);
@@ -486,36 +492,37 @@ TEST(CavlaCli, TrainWritesACheckpointMetricsAndACurveThatBenchPolicyLoads) {
   }
   const auto model = nlohmann::json::parse(std::ifstream(dir + "/checkpoint/model.json"));
   EXPECT_FALSE(model["model"]["use_cot"].get<bool>());
-  const CliRun b = cavla("bench policy --checkpoint " + dir + "/checkpoint --episode " + episode + " --steps 3 --out " +
-                         dir + "/bench.json");
+  const CliRun b = cavla_cli("bench policy --checkpoint " + dir + "/checkpoint --episode " + episode +
+                             " --steps 3 --out " + dir + "/bench.json");
   ASSERT_EQ(b.exit_code, 0) << b.err;
   const auto bj = nlohmann::json::parse(b.out);
   EXPECT_EQ(bj["bench"], "policy");
   EXPECT_EQ(bj["metrics"]["policy_step_ms"]["n"], 3);
   EXPECT_GT(bj["metrics"]["policy_params_count"]["value"].get<double>(), 1000.0);
   // The checkpoint drives the bench (closed loop: ROI tracking, the chunk, smoothing).
-  const CliRun eval = cavla("sim eval --policy " + dir + "/checkpoint --suite " + std::string(CAVLA_CONFIG_DIR) +
-                            "/suites/tabletop10.yaml --tasks pick_soda_can_green --trials 1 --max-steps 8 --lexicon " +
-                            std::string(CAVLA_CONFIG_DIR) + "/lexicon.yaml --out " + dir + "/eval");
+  const CliRun eval =
+      cavla_cli("sim eval --policy " + dir + "/checkpoint --suite " + std::string(CAVLA_CONFIG_DIR) +
+                "/suites/tabletop10.yaml --tasks pick_soda_can_green --trials 1 --max-steps 8 --lexicon " +
+                std::string(CAVLA_CONFIG_DIR) + "/lexicon.yaml --out " + dir + "/eval");
   ASSERT_EQ(eval.exit_code, 0) << eval.err;
   const auto ej = nlohmann::json::parse(std::ifstream(dir + "/eval/results.json"));
   EXPECT_EQ(ej["tasks"][0]["trials"], 1);
   EXPECT_EQ(ej["tasks"][0]["mean_steps"], 8.0);  // an untrained policy does not succeed in 8 steps
   // Open-loop predictions along the recorded demo, through the replay metrics.
-  const CliRun replay =
-      cavla("replay --policy " + dir + "/checkpoint --episode " + episode + " --robot " +
-            std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --catalog " + std::string(CAVLA_CONFIG_DIR) +
-            "/sim/objects.yaml --lexicon " + std::string(CAVLA_CONFIG_DIR) + "/lexicon.yaml --out " + dir + "/replay");
+  const CliRun replay = cavla_cli("replay --policy " + dir + "/checkpoint --episode " + episode + " --robot " +
+                                  std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --catalog " +
+                                  std::string(CAVLA_CONFIG_DIR) + "/sim/objects.yaml --lexicon " +
+                                  std::string(CAVLA_CONFIG_DIR) + "/lexicon.yaml --out " + dir + "/replay");
   ASSERT_EQ(replay.exit_code, 0) << replay.err;
   const auto rj = nlohmann::json::parse(std::ifstream(dir + "/replay/metrics.json"));
   EXPECT_EQ(rj["source"], dir + "/checkpoint");
   EXPECT_GE(rj["ade_m"].get<double>(), 0.0);
   // Bad input: an unknown ablation, a missing checkpoint.
-  const CliRun bad = cavla("train --config " + kData + "/configs/train_tiny.yaml --data " + episode + " --out " + dir +
-                           " --ablate wings");
+  const CliRun bad = cavla_cli("train --config " + kData + "/configs/train_tiny.yaml --data " + episode + " --out " +
+                               dir + " --ablate wings");
   EXPECT_EQ(bad.exit_code, 1);
   EXPECT_NE(bad.err.find("unknown 'wings'"), std::string::npos) << bad.err;
-  const CliRun missing = cavla("bench policy --checkpoint " + dir + "/nothing --episode " + episode);
+  const CliRun missing = cavla_cli("bench policy --checkpoint " + dir + "/nothing --episode " + episode);
   EXPECT_NE(missing.exit_code, 0);
 }
 
@@ -586,8 +593,8 @@ const std::string kDefaultModel = kData + "/models/default";
 
 TEST(CavlaCli, RunClosesTheLoopWithSimServeOverDdsAndHoldsWhenTheControllerIsKilled) {
   REQUIRE_CORE();
-  const fs::path dir = fs::path(::testing::TempDir()) / ("cavla_run_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
+  const ScratchDir scratch("cavla_run");
+  const fs::path& dir = scratch.path;
   const int domain = 30 + static_cast<int>((::getpid() + 7) % 150);
   const std::string config = deploy_config(dir, domain, 20, kDefaultModel);
   Child serve = Child::start("sim serve --config " + config + " --seconds 60 2>/dev/null");
@@ -619,8 +626,8 @@ TEST(CavlaCli, RunClosesTheLoopWithSimServeOverDdsAndHoldsWhenTheControllerIsKil
 
 TEST(CavlaCli, RunInOpenLoopKeepsTheControllersWatchdogFedWhileAChunkRuns) {
   REQUIRE_CORE();
-  const fs::path dir = fs::path(::testing::TempDir()) / ("cavla_run_open_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
+  const ScratchDir scratch("cavla_run_open");
+  const fs::path& dir = scratch.path;
   const int domain = 30 + static_cast<int>((::getpid() + 89) % 150);
   // A chunk spans 8 policy periods (0.8 s at 10 Hz), the watchdog 0.25 s: without what is left of
   // the chunk going out again every step, the controller would stop each chunk as stale.
@@ -646,8 +653,8 @@ TEST(CavlaCli, RunInOpenLoopKeepsTheControllersWatchdogFedWhileAChunkRuns) {
 
 TEST(CavlaCli, RunHoldsAndNamesTheTopicOfACameraThatNeverPublishes) {
   REQUIRE_CORE();
-  const fs::path dir = fs::path(::testing::TempDir()) / ("cavla_run_silent_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
+  const ScratchDir scratch("cavla_run_silent");
+  const fs::path& dir = scratch.path;
   const int domain = 30 + static_cast<int>((::getpid() + 61) % 150);
   const std::string config = deploy_config(dir, domain, 0, kDefaultModel);  // the bench sends no images
   Child serve = Child::start("sim serve --config " + config + " --seconds 8 2>/dev/null");
@@ -666,26 +673,26 @@ TEST(CavlaCli, RunHoldsAndNamesTheTopicOfACameraThatNeverPublishes) {
 
 TEST(CavlaCli, RunRefusesAMissingCheckpointAndAnUnknownTask) {
   REQUIRE_CORE();
-  const fs::path dir = fs::path(::testing::TempDir()) / ("cavla_run_bad_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
-  const CliRun missing = cavla("run --seconds 1 --config " + deploy_config(dir, 5, 0, (dir / "no_model").string()));
+  const ScratchDir scratch("cavla_run_bad");
+  const fs::path& dir = scratch.path;
+  const CliRun missing = cavla_cli("run --seconds 1 --config " + deploy_config(dir, 5, 0, (dir / "no_model").string()));
   EXPECT_EQ(missing.exit_code, 1);
   EXPECT_NE(missing.err.find("no_model' does not exist"), std::string::npos) << missing.err;
-  const CliRun unknown = cavla("run --seconds 1 --config " + deploy_config(dir, 5, 0, kDefaultModel, "pick_the_moon"));
+  const CliRun unknown =
+      cavla_cli("run --seconds 1 --config " + deploy_config(dir, 5, 0, kDefaultModel, "pick_the_moon"));
   EXPECT_EQ(unknown.exit_code, 1);
   EXPECT_NE(unknown.err.find("pick_the_moon"), std::string::npos) << unknown.err;
 }
 
 TEST(CavlaCli, SimEvalOverDdsRunsEachEpisodeWithRunAsThePolicySideAndEndsInAHold) {
   REQUIRE_CORE();
-  const fs::path dir = fs::path(::testing::TempDir()) / ("cavla_eval_dds_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
-  fs::create_directories(dir);
+  const ScratchDir scratch("cavla_eval_dds");
+  const fs::path& dir = scratch.path;
   const int domain = 30 + static_cast<int>((::getpid() + 113) % 150);
   const std::string config = deploy_config(dir, domain, 20, kDefaultModel);
-  const CliRun r =
-      cavla("sim eval --policy " + kDefaultModel + " --transport dds --config " + config + " --suite " + kTabletop10 +
-            " --tasks pick_soda_can_green --trials 1 --max-steps 20 --seed 5 --out " + (dir / "eval").string());
+  const CliRun r = cavla_cli(
+      "sim eval --policy " + kDefaultModel + " --transport dds --config " + config + " --suite " + kTabletop10 +
+      " --tasks pick_soda_can_green --trials 1 --max-steps 20 --seed 5 --out " + (dir / "eval").string());
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto results = nlohmann::json::parse(std::ifstream(dir / "eval/results.json"));
   EXPECT_EQ(results["splits"]["seen"]["trials"], 1);
@@ -699,8 +706,9 @@ TEST(CavlaCli, SimEvalOverDdsRunsEachEpisodeWithRunAsThePolicySideAndEndsInAHold
   EXPECT_TRUE(
       std::any_of(lines.begin(), lines.end(), [](const nlohmann::json& l) { return l.value("status", "") == "sent"; }));
   // The expert has no DDS side.
-  const CliRun expert = cavla("sim eval --policy expert --transport dds --config " + config + " --suite " +
-                              kTabletop10 + " --tasks pick_soda_can_green --trials 1 --out " + (dir / "x").string());
+  const CliRun expert =
+      cavla_cli("sim eval --policy expert --transport dds --config " + config + " --suite " + kTabletop10 +
+                " --tasks pick_soda_can_green --trials 1 --out " + (dir / "x").string());
   EXPECT_EQ(expert.exit_code, 1);
   EXPECT_NE(expert.err.find("--transport dds needs --policy CHECKPOINT"), std::string::npos) << expert.err;
 }
@@ -709,17 +717,18 @@ TEST(CavlaCli, SimGenerateWithALeadPolicyRecordsTheExpertFromWhereTheCheckpointL
   REQUIRE_CORE();
   const std::string dir = (fs::path(::testing::TempDir()) / "sim_generate_lead").string();
   fs::remove_all(dir);
-  CliRun r = cavla("sim generate --suite " + kTabletop10 +
-                   " --tasks pick_soda_can_green --episodes-per-task 1 --seed 4" + " --lead-policy " + kDefaultModel +
-                   " --lexicon " + std::string(CAVLA_CONFIG_DIR) + "/lexicon.yaml --handover 8,8 --out " + dir);
+  CliRun r =
+      cavla_cli("sim generate --suite " + kTabletop10 + " --tasks pick_soda_can_green --episodes-per-task 1 --seed 4" +
+                " --lead-policy " + kDefaultModel + " --lexicon " + std::string(CAVLA_CONFIG_DIR) +
+                "/lexicon.yaml --handover 8,8 --out " + dir);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto report = nlohmann::json::parse(r.out);
   EXPECT_EQ(report["lead_policy"], kDefaultModel);
   EXPECT_EQ(report["tasks"][0]["kept"], 1);
   EXPECT_EQ(report["tasks"][0]["handover_steps"], nlohmann::json::array({8}));
   EXPECT_EQ(report["tasks"][0]["lead_successes"], 0);
-  const CliRun bad = cavla("sim generate --suite " + kTabletop10 + " --tasks pick_soda_can_green --lead-policy " +
-                           kDefaultModel + " --handover 9,3 --out " + dir + "/bad");
+  const CliRun bad = cavla_cli("sim generate --suite " + kTabletop10 + " --tasks pick_soda_can_green --lead-policy " +
+                               kDefaultModel + " --handover 9,3 --out " + dir + "/bad");
   EXPECT_NE(bad.exit_code, 0);
   EXPECT_NE(bad.err.find("--handover"), std::string::npos) << bad.err;
 }
@@ -730,8 +739,8 @@ TEST(CavlaCli, SimEvalRunsACompoundOneMotionAtATimeAndStartsTheNextOnceTheFirstO
   // already in the orange area: the first motion is done from the start (the gripper open, the
   // tracked box inside the area), so the loop turns to the mustard bottle within a few steps,
   // after taking the arm back to its rest posture.
-  const fs::path dir = fs::path(::testing::TempDir()) / ("cavla_compound_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
+  const ScratchDir scratch("cavla_compound");
+  const fs::path& dir = scratch.path;
   fs::create_directories(dir / "tasks");
   const std::string tasks = kData + "/tasks/tabletop10";
   std::ifstream in(tasks + "/both_sugar_box_mustard_bottle_orange.bddl");
@@ -747,9 +756,9 @@ TEST(CavlaCli, SimEvalRunsACompoundOneMotionAtATimeAndStartsTheNextOnceTheFirstO
                                     << "\nmax_steps: 40\ntasks:\n"
                                     << "  - {id: first_placed, bddl: first_placed.bddl, kind: compound}\n"
                                     << "splits:\n  - {name: s0, seen: [], unseen: [], similar: [first_placed]}\n";
-  const CliRun r =
-      cavla("--log-level debug sim eval --policy " + kDefaultModel + " --lexicon " + c + "/lexicon.yaml --suite " +
-            (dir / "suite.yaml").string() + " --split similar --trials 1 --seed 1 --out " + (dir / "eval").string());
+  const CliRun r = cavla_cli("--log-level debug sim eval --policy " + kDefaultModel + " --lexicon " + c +
+                             "/lexicon.yaml --suite " + (dir / "suite.yaml").string() +
+                             " --split similar --trials 1 --seed 1 --out " + (dir / "eval").string());
   ASSERT_EQ(r.exit_code, 0) << r.err;
   // Each motion reads as the narrative of that single pick-and-place, which the policy was trained on.
   EXPECT_NE(r.err.find("subtask 1 of 2: locate the sugar box -> grasp the sugar box -> lift the sugar box -> move "

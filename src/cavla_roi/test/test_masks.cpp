@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cavla_common/task.hpp>
+#include <cavla_common/testing/scratch_dir.hpp>
 #include <cavla_roi/detectors.hpp>
 #include <cavla_roi/masks.hpp>
 #include <cavla_sim/evaluation.hpp>
@@ -61,7 +62,8 @@ TEST(RoiMask, RefusesAPartOfAnotherSizeNamingBoth) {
 }
 
 TEST(MaskFileDetector, ReadsOnePngPerEntityAndFrameAndRefusesAnotherSize) {
-  const fs::path dir = fs::path(::testing::TempDir()) / ("cavla_masks_" + std::to_string(::getpid()));
+  const cavla::testing::ScratchDir scratch("cavla_masks");
+  const fs::path& dir = scratch.path;
   fs::create_directories(dir / "agentview" / "ketchup_1");
   cv::Mat png(48, 64, CV_8UC1, cv::Scalar(0));
   png(cv::Rect(10, 5, 20, 10)).setTo(255);
