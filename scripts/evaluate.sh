@@ -37,7 +37,9 @@
 # docs/results.md states the protocol that produced it and what each run cost.
 #
 #   ./scripts/evaluate.sh [--splits N] [--trials N] [--models LIST] [--steps N] [--demos N]
-#                         [--max-steps N] [--libero-trials N] [--l1-threshold X]
+#                         [--max-steps N] [--libero-trials N] [--libero-models LIST]
+#                         [--l1-threshold X] [--position-threshold-cm X] [--out DIR] [--results DIR]
+#                         [--reevaluate LIST]
 #     --splits N          how many of the 5 splits, from split0 (default 5)
 #     --trials N          closed-loop trials per task (default 10)
 #     --models LIST       comma-separated among full,baseline,no_cot,no_depth,no_roi (default all)
@@ -45,6 +47,8 @@
 #     --demos N           demos per seen task (default 50)
 #     --max-steps N       step budget per episode (default: the suite's, 500 single / 900 compound)
 #     --libero-trials N   libero_object trials per task, 0 to skip (default 10)
+#     --libero-models LIST  which of full,baseline to train and evaluate on libero_object (default
+#                         both; with --models, those in both lists): one can be run at a time
 #     --out DIR           the runs (default runs/evaluate)
 #     --results DIR       where results.md / results.json go (default docs; only then the README's table)
 #     --reevaluate LIST   comma-separated models whose evaluations ran on other code: run them again
@@ -55,7 +59,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 source scripts/demo_settings.sh
-splits=5 trials=10 models=full,baseline,no_cot,no_depth,no_roi steps="" demos=$demo_episodes libero_trials=10
+splits=5 trials=10 models=full,baseline,no_cot,no_depth,no_roi steps="" demos=$demo_episodes libero_trials=10 libero_models=full,baseline
 threshold=0.1 pos_threshold=2.0 max_steps="" out=runs/evaluate results=docs reevaluate=""
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -66,6 +70,7 @@ while [ $# -gt 0 ]; do
     --demos) demos=$2; shift ;;
     --max-steps) max_steps=$2; shift ;;
     --libero-trials) libero_trials=$2; shift ;;
+    --libero-models) libero_models=$2; shift ;;
     --l1-threshold) threshold=$2; shift ;;
     --out) out=$2; shift ;;
     --results) results=$2; shift ;;
@@ -78,6 +83,9 @@ while [ $# -gt 0 ]; do
 done
 for m in ${models//,/ } ${reevaluate//,/ }; do
   case "$m" in full|baseline|no_cot|no_depth|no_roi) ;; *) echo "evaluate.sh: unknown model '$m'" >&2; exit 2 ;; esac
+done
+for m in ${libero_models//,/ }; do
+  case "$m" in full|baseline) ;; *) echo "evaluate.sh: --libero-models takes full and baseline, not '$m'" >&2; exit 2 ;; esac
 done
 [ "$splits" -ge 1 ] && [ "$splits" -le 5 ] || { echo "evaluate.sh: --splits must be 1..5" >&2; exit 2; }
 
@@ -122,34 +130,43 @@ s = yaml.safe_load(open(sys.argv[1]))
 print(" ".join(sorted({t for sp in s["splits"][: int(sys.argv[2])] for t in sp["seen"]})))
 PY
 )
-mkdir -p "$demo_dir"
 train_default_demos() {  # train_default.sh's demos of $task in part $1 are there, made with these settings
   [ -f "runs/train_default/demos/$1/$task.hdf5" ] &&
     /usr/bin/python3 -c "import json,sys; j=json.load(open('runs/train_default/demos/$1/generate.json')); sys.exit(not ($demo_json_check))" 2>/dev/null
 }
-for task in $tasks_needed; do
-  if [ -f "$demo_dir/$task.hdf5" ]; then continue; fi
-  if [ "$demos" = "$demo_episodes" ] && train_default_demos part0; then
-    ln -sf "$(realpath runs/train_default/demos/part0/$task.hdf5)" "$demo_dir/$task.hdf5"; continue
-  fi
-  if [ "$demos" = "$demo_episodes" ] && train_default_demos part1; then
-    ln -sf "$(realpath runs/train_default/demos/part1/$task.hdf5)" "$demo_dir/$task.hdf5"; continue
-  fi
-  # One generator per core: sim generate runs on one thread.
-  while [ "$(jobs -rp | wc -l)" -ge "$(nproc)" ]; do wait -n || true; done
-  log "demos: $task x $demos"
-  (
-    "$cavla" sim generate --suite "$suite" --episodes-per-task "$demos" "${demo_args[@]}" \
-      --tasks "$task" --out "$demo_dir/gen_$task" >"$demo_dir/gen_$task.log" 2>&1 ||
-      { echo "evaluate.sh: sim generate failed for $task, see $demo_dir/gen_$task.log" >&2; exit 1; }
-    mv "$demo_dir/gen_$task/$task.hdf5" "$demo_dir/$task.hdf5"
-    rm -rf "$demo_dir/gen_$task" "$demo_dir/gen_$task.log"
-  ) &
-done
-wait
-for task in $tasks_needed; do
-  [ -f "$demo_dir/$task.hdf5" ] || { echo "evaluate.sh: no demos of $task in $demo_dir" >&2; exit 1; }
-done
+# generate_demos SUITE DIR TASKS...: DIR/TASK.hdf5 for each task that lacks one, one generator per
+# core (sim generate runs on one thread); train_default.sh's demos are linked where they match.
+generate_demos() {
+  local gsuite=$1 dir=$2 task
+  shift 2
+  mkdir -p "$dir"
+  for task in "$@"; do
+    if [ -f "$dir/$task.hdf5" ]; then continue; fi
+    if [ "$gsuite" = "$suite" ] && [ "$demos" = "$demo_episodes" ]; then
+      if train_default_demos part0; then
+        ln -sf "$(realpath "runs/train_default/demos/part0/$task.hdf5")" "$dir/$task.hdf5"; continue
+      fi
+      if train_default_demos part1; then
+        ln -sf "$(realpath "runs/train_default/demos/part1/$task.hdf5")" "$dir/$task.hdf5"; continue
+      fi
+    fi
+    while [ "$(jobs -rp | wc -l)" -ge "$(nproc)" ]; do wait -n || true; done
+    log "demos: $(basename "$gsuite" .yaml) $task x $demos"
+    (
+      "$cavla" sim generate --suite "$gsuite" --episodes-per-task "$demos" "${demo_args[@]}" \
+        --tasks "$task" --out "$dir/gen_$task" >"$dir/gen_$task.log" 2>&1 ||
+        { echo "evaluate.sh: sim generate failed for $task, see $dir/gen_$task.log" >&2; exit 1; }
+      mv "$dir/gen_$task/$task.hdf5" "$dir/$task.hdf5"
+      rm -rf "$dir/gen_$task" "$dir/gen_$task.log"
+    ) &
+  done
+  wait
+  for task in "$@"; do
+    [ -f "$dir/$task.hdf5" ] || { echo "evaluate.sh: no demos of $task in $dir" >&2; exit 1; }
+  done
+}
+# shellcheck disable=SC2086
+generate_demos "$suite" "$demo_dir" $tasks_needed
 
 for ((s = 0; s < splits; s++)); do
   seen=$(/usr/bin/python3 -c "import yaml,sys; print(' '.join(yaml.safe_load(open('$suite'))['splits'][$s]['seen']))")
@@ -179,12 +196,9 @@ done
 if [ "$libero_trials" -gt 0 ]; then
   lsuite=configs/suites/libero_object.yaml
   ldemos=$out/libero_object/demos_${demos}_$demo_tag
-  if [ ! -f "$ldemos/generate.json" ]; then
-    log "libero_object: demos x $demos per task"
-    "$cavla" sim generate --suite "$lsuite" --episodes-per-task "$demos" "${demo_args[@]}" \
-      --out "$ldemos" >/dev/null
-  fi
-  for m in full baseline; do
+  # shellcheck disable=SC2046
+  generate_demos "$lsuite" "$ldemos" $(/usr/bin/python3 -c "import yaml; print(' '.join(t['id'] for t in yaml.safe_load(open('$lsuite'))['tasks']))")
+  for m in ${libero_models//,/ }; do
     case ",$models," in *",$m,"*) ;; *) continue ;; esac
     dir=$out/libero_object/$m
     if [ ! -f "$dir/model/checkpoint/weights.pt" ]; then
@@ -263,7 +277,11 @@ for m in ("full", "baseline"):
     if r:
         k = sum(v["successes"] for v in r["splits"].values())
         n = sum(v["trials"] for v in r["splits"].values())
-        libero[m] = {"successes": k, "trials": n, "rate": k / n if n else None, "ci95": wilson(k, n)}
+        d = f"{out}/libero_object/{m}"
+        libero[m] = {"successes": k, "trials": n, "rate": k / n if n else None, "ci95": wilson(k, n),
+                     "train_s": (load(f"{d}/model/train.json") or {}).get("wall_s"), "eval_s": r.get("wall_s"),
+                     "code": open(f"{d}/eval/code.txt").read().strip() if os.path.exists(f"{d}/eval/code.txt")
+                     else "not recorded"}
 
 conv = {}
 for m in ("full", "no_roi"):
@@ -385,7 +403,16 @@ for m, v in failure_rows.items():
               + f" | {c.get('other', 0)} | {c.get('not classified', 0)} | {v['held_half']} |")
 md += ["", "## LIBERO-Object (bench)", ""]
 if libero:
-    md += ["| model | success |", "|---|---|"] + [f"| {names[m]} | {cell(v)} |" for m, v in libero.items()]
+    def minutes(x):
+        return "-" if x is None else str(round(x / 60))
+    md += [f"The bench's libero_object suite: its 10 tasks, all seen (LIBERO-Object has no held-out tasks), "
+           f"{demos} demos per task with the same settings, trained with the config and no DAgger; "
+           f"{libero_trials} closed-loop trials per task, seed 3000.", "",
+           "| model | success | training (min) | evaluation (min) | evaluated on |", "|---|---|---|---|---|"]
+    for m in ("full", "baseline"):
+        v = libero.get(m)
+        md.append(f"| {names[m]} | not run yet | | | |" if v is None else
+                  f"| {names[m]} | {cell(v)} | {minutes(v['train_s'])} | {minutes(v['eval_s'])} | {v['code']} |")
 else:
     md.append("Not run (--libero-trials 0 or no model).")
 md += ["", "## Convergence", "",
