@@ -22,7 +22,9 @@
 # that ran on other code; delete runs/evaluate/... to redo a training). Each evaluation records the
 # commit it ran on (eval/code.txt), and results.md lists it beside the figures. Split 0's full
 # model is the bundled default (test_data/models/default, from train_default.sh) unless --steps
-# is given.
+# is given. The runs are not committed: what is not in --out (a new machine, or --no-tabletop) is
+# carried over from the previous results.json when that was made under the same protocol, and
+# results.md says which entries were.
 #
 # Expected time on this 2-core machine, per split at the full protocol: demos 10.5 min for
 # split0's 7 tasks (two generators at a time; once for all splits' 10 tasks: about 15 min),
@@ -39,7 +41,7 @@
 #   ./scripts/evaluate.sh [--splits N] [--trials N] [--models LIST] [--steps N] [--demos N]
 #                         [--max-steps N] [--libero-trials N] [--libero-models LIST]
 #                         [--l1-threshold X] [--position-threshold-cm X] [--out DIR] [--results DIR]
-#                         [--reevaluate LIST]
+#                         [--reevaluate LIST] [--no-tabletop]
 #     --splits N          how many of the 5 splits, from split0 (default 5)
 #     --trials N          closed-loop trials per task (default 10)
 #     --models LIST       comma-separated among full,baseline,no_cot,no_depth,no_roi (default all)
@@ -53,6 +55,8 @@
 #     --results DIR       where results.md / results.json go (default docs; only then the README's table)
 #     --reevaluate LIST   comma-separated models whose evaluations ran on other code: run them again
 #                         on this code (their trainings are kept; default none)
+#     --no-tabletop       skip tabletop10's demos, trainings and evaluations (libero_object and the
+#                         rate only); its rows are carried over from the previous results.json
 #     --l1-threshold X    the convergence threshold on validation L1 (default 0.1)
 #     --position-threshold-cm X   and on the validation position error (default 2.0)
 set -euo pipefail
@@ -60,7 +64,7 @@ cd "$(dirname "$0")/.."
 
 source scripts/demo_settings.sh
 splits=5 trials=10 models=full,baseline,no_cot,no_depth,no_roi steps="" demos=$demo_episodes libero_trials=10 libero_models=full,baseline
-threshold=0.1 pos_threshold=2.0 max_steps="" out=runs/evaluate results=docs reevaluate=""
+threshold=0.1 pos_threshold=2.0 max_steps="" out=runs/evaluate results=docs reevaluate="" tabletop=1
 while [ $# -gt 0 ]; do
   case "$1" in
     --splits) splits=$2; shift ;;
@@ -75,6 +79,7 @@ while [ $# -gt 0 ]; do
     --out) out=$2; shift ;;
     --results) results=$2; shift ;;
     --reevaluate) reevaluate=$2; shift ;;
+    --no-tabletop) tabletop=0 ;;
     --position-threshold-cm) pos_threshold=$2; shift ;;
     -h|--help) sed -n '2,/^[^#]/{/^#/p}' "$0"; exit 0 ;;  # the header comment
     *) echo "evaluate.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
@@ -165,10 +170,12 @@ generate_demos() {
     [ -f "$dir/$task.hdf5" ] || { echo "evaluate.sh: no demos of $task in $dir" >&2; exit 1; }
   done
 }
-# shellcheck disable=SC2086
-generate_demos "$suite" "$demo_dir" $tasks_needed
+if [ "$tabletop" = 1 ]; then
+  # shellcheck disable=SC2086
+  generate_demos "$suite" "$demo_dir" $tasks_needed
+fi
 
-for ((s = 0; s < splits; s++)); do
+for ((s = 0; s < splits * tabletop; s++)); do
   seen=$(/usr/bin/python3 -c "import yaml,sys; print(' '.join(yaml.safe_load(open('$suite'))['splits'][$s]['seen']))")
   # The split's own tasks: seen, similar and unseen (--split all would add the other compounds).
   split_tasks=$(/usr/bin/python3 -c "import yaml; s=yaml.safe_load(open('$suite'))['splits'][$s]; print(','.join(s['seen']+s['similar']+s['unseen']))")
@@ -215,9 +222,11 @@ if [ "$libero_trials" -gt 0 ]; then
 fi
 
 # The rate of the whole loop (frames in to trajectory published), with the full model.
-if [ ! -f "$out/pipeline.json" ]; then
+# Measured again when the code has changed since (the rate is a property of the code, not of a model).
+if [ ! -f "$out/pipeline.json" ] || [ "$(cat "$out/pipeline.code.txt" 2>/dev/null)" != "$code" ]; then
   log "policy rate: cavla bench pipeline"
   "$cavla" bench pipeline --checkpoint test_data/models/default --steps 150 --out "$out/pipeline.json" >/dev/null
+  echo "$code" > "$out/pipeline.code.txt"
 fi
 
 log "writing $results/results.md and $results/results.json"
@@ -294,8 +303,10 @@ pipe = load(f"{out}/pipeline.json")
 rate = None
 if pipe:
     step = pipe["metrics"]["loop_step_ms"]
+    code_file = f"{out}/pipeline.code.txt"
     rate = {"loop_step_ms_p50": step["p50"], "loop_step_ms_p99": step["p99"],
-            "rate_hz_p50": 1000.0 / step["p50"], "rate_hz_p99": 1000.0 / step["p99"]}
+            "rate_hz_p50": 1000.0 / step["p50"], "rate_hz_p99": 1000.0 / step["p99"], "steps": step.get("n"),
+            "code": open(code_file).read().strip() if os.path.exists(code_file) else "not recorded"}
 
 # What the reported runs cost, as each recorded it: a resumed invocation's own time leaves out
 # the trainings and evaluations it reused.
@@ -313,14 +324,44 @@ for m in models:
     c["code"] = sorted(codes)
     cost[m] = c
 
+# Runs are not committed: on a new machine $out starts empty. What this invocation did not find in
+# $out is carried over from the previous results.json, when that was made under the same protocol,
+# and marked as such; each entry keeps the commit it was evaluated on.
+carried, prev_failures = [], {}
+prev = load(f"{results}/results.json") or {}
+pp = prev.get("protocol", {})
+if all(pp.get(k) == v for k, v in (("splits", splits), ("trials_per_task", trials), ("demos_per_task", demos),
+                                    ("training_steps", steps), ("evaluation_seed", 3000))):
+    for m in models:
+        if not table[m]["seen"]["trials"] and prev.get("tabletop10", {}).get(m, {}).get("seen", {}).get("trials"):
+            table[m], cost[m] = prev["tabletop10"][m], prev["wall_s_by_model"][m]
+            if m in prev.get("failures", {}):
+                prev_failures[m] = prev["failures"][m]
+            carried.append(f"tabletop10 {m}")
+    for m, v in prev.get("convergence_step", {}).items():
+        if m not in conv:
+            conv[m] = v
+            carried.append(f"convergence {m}")
+if pp.get("libero_trials_per_task") == libero_trials and pp.get("demos_per_task") == demos:
+    for m, v in prev.get("libero_object", {}).items():
+        if m not in libero:
+            libero[m] = v
+            carried.append(f"libero_object {m}")
+if rate is None and prev.get("policy_rate"):
+    rate = prev["policy_rate"]
+    carried.append("policy rate")
+
 full_ckpt = f"{out}/split0/full/checkpoint.txt"
 bundled_full = os.path.exists(full_ckpt) and open(full_ckpt).read().strip() == "test_data/models/default"
+if "tabletop10 full" in carried:  # at the default steps and demos split0's full model is the bundled one
+    bundled_full = pp.get("split0_full_bundled", steps == "config")
 paper = {"diffusion_policy": [84.2, 46.0, 21.8], "openvla_oft": [88.6, 54.4, 30.2], "3d_cavla": [90.0, 60.0, 38.0]}
 protocol = {"suite": "tabletop10", "splits": splits, "trials_per_task": trials, "demos_per_task": demos,
             "training_steps": steps, "evaluation_seed": 3000, "demo_seed": 1001, "libero_trials_per_task": libero_trials,
-            "l1_threshold": threshold, "position_threshold_cm": pos_threshold, "wall_s": int(wall)}
+            "l1_threshold": threshold, "position_threshold_cm": pos_threshold, "wall_s": int(wall),
+            "split0_full_bundled": bundled_full}
 result = {"protocol": protocol, "tabletop10": table, "paper": paper, "libero_object": libero,
-          "convergence_step": conv, "policy_rate": rate, "wall_s_by_model": cost}
+          "convergence_step": conv, "policy_rate": rate, "wall_s_by_model": cost, "carried_over": carried}
 
 names = {"full": "3D-CAVLA (ours, full)", "baseline": "baseline (OFT-like: RGB + instruction + proprio)",
          "no_cot": "without CoT", "no_depth": "without depth", "no_roi": "without TA-ROI"}
@@ -338,7 +379,9 @@ md = ["# Results on the bench", "",
       + (" Split 0's full model is the bundled default: trained like the others, then fine-tuned after DAgger "
          "rounds (expert demos from its own states, `scripts/train_default.sh`, test_data/models/default/README.md); "
          "the other models have no DAgger, so the comparison with them is not like for like."
-         if bundled_full else ""), "",
+         if bundled_full else "")
+      + (f" Carried over from the previous results.json, made under this protocol by runs that are not in {out} "
+         f"(another machine): {', '.join(carried)}." if carried else ""), "",
       "| model | seen | similar | unseen |", "|---|---|---|---|"]
 for m in ("full", "baseline", "no_cot", "no_depth", "no_roi"):
     md.append(f"| {names[m]} | " + " | ".join(cell(table.get(m, {}).get(c)) for c in ("seen", "similar", "unseen")) + " |")
@@ -387,6 +430,8 @@ for m in models:
                 held += bool(h and n and 2 * int(h.group(1)) >= int(n.group(1)))
     if sum(counts.values()):
         failure_rows[m] = {"counts": {k: v for k, v in counts.items() if v}, "held_half": held}
+for m, v in prev_failures.items():
+    failure_rows.setdefault(m, v)
 result["failures"] = failure_rows
 json.dump(result, open(f"{results}/results.json", "w"), indent=2)
 md += ["", "## How the trials fail", "",
@@ -432,7 +477,9 @@ md += ["", "## Policy rate of the whole loop", ""]
 if rate:
     md.append(f"`cavla bench pipeline` (frames in over DDS to trajectory published), the full model: step p50 "
               f"{rate['loop_step_ms_p50']:.1f} ms ({rate['rate_hz_p50']:.1f} Hz), p99 {rate['loop_step_ms_p99']:.1f} ms "
-              f"({rate['rate_hz_p99']:.1f} Hz). The paper rolls out at 4.3 Hz on an A100.")
+              f"({rate['rate_hz_p99']:.1f} Hz)" + (f" over {rate['steps']} steps" if rate.get("steps") else "")
+              + (f", measured on {rate['code']}" if rate.get("code", "not recorded") != "not recorded" else "")
+              + ". The paper rolls out at 4.3 Hz on an A100.")
 open(f"{results}/results.md", "w").write("\n".join(md) + "\n")
 # The README's headline table: the same rows, between its markers.
 head = md[md.index("| model | seen | similar | unseen |"):]
