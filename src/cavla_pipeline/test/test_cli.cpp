@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <thread>
@@ -589,6 +590,15 @@ std::vector<nlohmann::json> json_lines(const fs::path& file) {
 
 const std::string kDefaultModel = kData + "/models/default";
 
+/// The end of what a child wrote to its stderr file, for a failure message: the test keeps the
+/// child's stderr out of its own output unless something went wrong.
+std::string stderr_tail(const fs::path& file) {
+  std::ifstream in(file);
+  const std::string text{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  constexpr std::size_t kTail = 3000;
+  return "\n--- " + file.string() + " (end) ---\n" + (text.size() > kTail ? text.substr(text.size() - kTail) : text);
+}
+
 }  // namespace
 
 TEST(CavlaCli, RunClosesTheLoopWithSimServeOverDdsAndHoldsWhenTheControllerIsKilled) {
@@ -597,8 +607,8 @@ TEST(CavlaCli, RunClosesTheLoopWithSimServeOverDdsAndHoldsWhenTheControllerIsKil
   const fs::path& dir = scratch.path;
   const int domain = 30 + static_cast<int>((::getpid() + 7) % 150);
   const std::string config = deploy_config(dir, domain, 20, kDefaultModel);
-  Child serve = Child::start("sim serve --config " + config + " --seconds 60 2>/dev/null");
-  Child run = Child::start("run --config " + config + " --seconds 12 2>/dev/null");
+  Child serve = Child::start("sim serve --config " + config + " --seconds 60 2>" + (dir / "serve.stderr").string());
+  Child run = Child::start("run --config " + config + " --seconds 12 2>" + (dir / "run.stderr").string());
   // Kill the controller once the policy has sent trajectories for a while.
   const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(10);
   for (;;) {
@@ -611,7 +621,7 @@ TEST(CavlaCli, RunClosesTheLoopWithSimServeOverDdsAndHoldsWhenTheControllerIsKil
   ::kill(serve.pid, SIGKILL);
   EXPECT_EQ(serve.finish().second, -SIGKILL);
   const auto [out, code] = run.finish();
-  ASSERT_EQ(code, 0) << out;
+  ASSERT_EQ(code, 0) << out << stderr_tail(dir / "run.stderr");
   const auto summary = nlohmann::json::parse(out);
   EXPECT_GE(summary["sent"].get<int>(), 5) << summary.dump(2);
   EXPECT_GT(summary["holds"].get<int>(), 0) << summary.dump(2);
@@ -634,12 +644,12 @@ TEST(CavlaCli, RunInOpenLoopKeepsTheControllersWatchdogFedWhileAChunkRuns) {
   const std::string config = deploy_config(dir, domain, 20, kDefaultModel, "pick_soda_can_green", "open_loop", 0.25);
   // 10 s: on a loaded machine a step from a standstill can be refused (smoothing over its
   // budget) a few times before a chunk goes out.
-  Child serve = Child::start("sim serve --config " + config + " --seconds 13 2>/dev/null");
-  Child run = Child::start("run --config " + config + " --seconds 10 2>/dev/null");
+  Child serve = Child::start("sim serve --config " + config + " --seconds 13 2>" + (dir / "serve.stderr").string());
+  Child run = Child::start("run --config " + config + " --seconds 10 2>" + (dir / "run.stderr").string());
   const auto [out, code] = run.finish();
   const auto [served, serve_code] = serve.finish();
-  ASSERT_EQ(serve_code, 0) << served;
-  ASSERT_EQ(code, 0) << out;
+  ASSERT_EQ(serve_code, 0) << served << stderr_tail(dir / "serve.stderr");
+  ASSERT_EQ(code, 0) << out << stderr_tail(dir / "run.stderr");
   const auto summary = nlohmann::json::parse(out);
   EXPECT_GE(summary["sent"].get<int>(), 2) << summary.dump(2);
   const auto lines = json_lines(dir / "log.jsonl");
@@ -657,11 +667,11 @@ TEST(CavlaCli, RunHoldsAndNamesTheTopicOfACameraThatNeverPublishes) {
   const fs::path& dir = scratch.path;
   const int domain = 30 + static_cast<int>((::getpid() + 61) % 150);
   const std::string config = deploy_config(dir, domain, 0, kDefaultModel);  // the bench sends no images
-  Child serve = Child::start("sim serve --config " + config + " --seconds 8 2>/dev/null");
-  Child run = Child::start("run --config " + config + " --seconds 4 2>/dev/null");
+  Child serve = Child::start("sim serve --config " + config + " --seconds 8 2>" + (dir / "serve.stderr").string());
+  Child run = Child::start("run --config " + config + " --seconds 4 2>" + (dir / "run.stderr").string());
   const auto [out, code] = run.finish();
   serve.finish();
-  ASSERT_EQ(code, 0) << out;
+  ASSERT_EQ(code, 0) << out << stderr_tail(dir / "run.stderr");
   const auto summary = nlohmann::json::parse(out);
   EXPECT_EQ(summary["sent"], 0);
   EXPECT_TRUE(summary["holds_by_reason"].contains("no frames")) << summary.dump(2);
