@@ -29,6 +29,10 @@ constexpr double kLoopWaypointErrorM = 0.05;
 constexpr double kLoopWaypointErrorRad = 0.35;
 /// The largest slow-down of a chunk the loop accepts (the smoother's default is 4).
 constexpr double kLoopMaxTimeScale = 20.0;
+/// Trajectories stay this far inside the joint position limits (rad): a chunk that presses a
+/// joint against its limit (IK saturates there) was tracked up to 7 mrad past it, and every
+/// trajectory from there failed validation at t = 0 until the arm drifted back.
+constexpr double kLoopPositionMarginRad = 0.01;
 /// Smoothing's share of a step (s) at most, whatever the period leaves: past it the running
 /// trajectory goes on, or the arm holds.
 constexpr double kLoopSmoothingBudgetS = 0.025;
@@ -441,6 +445,7 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
   // A chunk that starts far from the arm (after a hold, or when the policy jumps ahead) is
   // reached slowly rather than refused: only its first period runs before the next replan.
   request.options.max_time_scale = kLoopMaxTimeScale;
+  request.options.position_margin_rad = kLoopPositionMarginRad;
   // Smoothing gets what the step's earlier stages left of the period, less what comes after
   // it, so that a slow network or ROI shortens smoothing instead of making the step late.
   const bool catching_up = !m.last && m.standstill_timeouts >= kStandstillTimeoutsBeforeLonger;

@@ -551,6 +551,14 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
         "smoothing options: output_period_s must be > 0, knots_per_waypoint >= 1, max_time_scale >= 1");
   }
 
+  if (joint) {
+    const double half_range = 0.5 * (L.position_max_rad - L.position_min_rad).minCoeff();
+    if (!(o.position_margin_rad >= 0.0) || o.position_margin_rad >= half_range) {
+      throw WaypointsError("smoothing options: position_margin_rad must be in [0, " + std::to_string(half_range) +
+                           ") rad (half the narrowest joint range), got " + std::to_string(o.position_margin_rad));
+    }
+  }
+
   Problem pb;
   pb.dim = dim;
   pb.h = req.chunk.period_s / o.knots_per_waypoint;
@@ -574,8 +582,8 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
   const Eigen::Matrix3d R_ref = req.current.reference.normalized().toRotationMatrix();
   if (joint) {
     pb.robot = &robot;
-    pb.pos_lo = L.position_min_rad;
-    pb.pos_hi = L.position_max_rad;
+    pb.pos_lo = L.position_min_rad.array() + o.position_margin_rad;
+    pb.pos_hi = L.position_max_rad.array() - o.position_margin_rad;
     pb.vel = L.velocity_rad_s;
     pb.acc = L.acceleration_rad_s2;
     pb.jerk = L.jerk_rad_s3;

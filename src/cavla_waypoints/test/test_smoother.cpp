@@ -4,6 +4,7 @@
 #include <cavla_waypoints/errors.hpp>
 #include <cavla_waypoints/reference_path.hpp>
 #include <cavla_waypoints/validator.hpp>
+#include <limits>
 #include <random>
 
 #include "common.hpp"
@@ -210,6 +211,60 @@ TEST(WaypointSmoother, RejectsBadInputWithAClearError) {
   Eigen::MatrixXd rows(1, 8);
   rows << 0.5, 0, 0.5, 0.5, 0.5, 0, 0, 0;
   EXPECT_THROW(cavla::ActionChunk::from_rows(rows, 0.05), cavla::InvalidArgument);
+}
+
+TEST(WaypointSmoother, KeepsJointsTheAskedMarginInsideTheirLimitsOnceClearOfTheStart) {
+  // The loop's case: the chunk presses joint 6 against its upper limit (IK saturates there) and
+  // the arm is already 3 mrad from it. Without a margin the trajectory rides the limit, and
+  // tracking error carries the arm past it.
+  const int j = 5;
+  const double hi = panda().limits().position_max_rad(j);
+  Eigen::VectorXd q0 = panda().rest_posture();
+  q0(j) = hi - 0.003;
+  Eigen::VectorXd target = q0;
+  target(j) = hi;
+  SmoothingRequest req;
+  req.current = at_rest(q0);
+  for (int k = 1; k <= 8; ++k) {
+    cavla::Waypoint w;
+    w.time_from_start_s = 0.05 * k;
+    w.X_BE = panda().forward_kinematics(target);
+    req.chunk.waypoints.push_back(w);
+    req.joint_targets.push_back(target);
+  }
+  req.chunk.period_s = 0.05;
+  req.options.max_waypoint_error_m = 0.05;
+  req.options.max_waypoint_error_rad = 0.35;
+  // After the first three knot spans the curve depends on free control points only.
+  const double clear_of_start_s = 3 * req.chunk.period_s / req.options.knots_per_waypoint;
+  auto highest_after_start = [&](const cavla::SmoothingResult& r) {
+    double q_max = -std::numeric_limits<double>::infinity();
+    for (const auto& sample : r.trajectory.samples) {
+      if (sample.t_s >= clear_of_start_s) q_max = std::max(q_max, sample.q(j));
+    }
+    return q_max;
+  };
+  const double margin_rad = 0.01;
+  const auto riding = smoother().smooth(req);
+  ASSERT_TRUE(riding.ok()) << riding.message;
+  EXPECT_GT(highest_after_start(riding), hi - margin_rad) << "without a margin the limit is ridden";
+  req.options.position_margin_rad = margin_rad;
+  const auto inside = smoother().smooth(req);
+  ASSERT_TRUE(inside.ok()) << inside.message;
+  EXPECT_LE(highest_after_start(inside), hi - margin_rad + 1e-9);
+  EXPECT_DOUBLE_EQ(inside.trajectory.samples.front().q(j), q0(j));  // the start is kept
+  const auto v = cavla::validate_trajectory(inside.trajectory, panda().limits(), joint_start(req.current));
+  EXPECT_TRUE(v.valid) << v.message();
+  // A margin that leaves no room in some joint's range is misuse.
+  for (double bad : {-0.01, 2.0, std::numeric_limits<double>::quiet_NaN()}) {
+    req.options.position_margin_rad = bad;
+    try {
+      smoother().smooth(req);
+      FAIL() << "margin " << bad << " was accepted";
+    } catch (const WaypointsError& e) {
+      EXPECT_NE(std::string(e.what()).find("position_margin_rad"), std::string::npos) << e.what();
+    }
+  }
 }
 
 // Property sweep in the style of OMPL's StateSpaceTest: for both modes and seeded random

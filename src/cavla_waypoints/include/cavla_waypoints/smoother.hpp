@@ -83,6 +83,10 @@ struct SmoothingOptions {
   /// Mehrotra's predictor-corrector, which needs fewer iterations from scratch.
   bool monotone_barrier = false;
   double max_time_scale = 4.0;  ///< largest stretch tried before Infeasible
+  /// Joint mode: the trajectory after its fixed start stays this far inside the position limits
+  /// (rad), so that tracking error does not carry the arm past a limit it is pressed against
+  /// (every later trajectory would then start past it and fail validation). 0: the limits.
+  double position_margin_rad = 0.0;
   /// Wall time for the whole request, every attempt included (s); none: no limit. Over it the
   /// result is TimedOut: a loop that replans every period cannot wait.
   std::optional<double> time_budget_s;
