@@ -17,9 +17,10 @@
 # Seeds: demos 1001 (as train_default.sh), training seed in the config, evaluation episodes 3000.
 # None of them is tuned on; demo.sh's episodes use 2000.
 #
-# Everything is resumable: a model whose checkpoint exists is not trained again, an evaluation
-# whose results.json exists is not run again (--reevaluate LIST redoes those of the models listed
-# that ran on other code; delete runs/evaluate/... to redo a training). Each evaluation records the
+# Everything is resumable: a model whose training finished is not trained again (one cut off
+# resumes from its last periodic checkpoint), an evaluation whose results.json exists is not run
+# again (--reevaluate LIST redoes those of the models listed that ran on other code; delete
+# runs/evaluate/... to redo a training). Each evaluation records the
 # commit it ran on (eval/code.txt), and results.md lists it beside the figures. Split 0's full
 # model is the bundled default (test_data/models/default, from train_default.sh) unless --steps
 # is given. The runs are not committed: what is not in --out (a new machine, or --no-tabletop) is
@@ -35,7 +36,12 @@
 # same run, with the demos and the baseline's training reused, 115 min (no_roi's training 53,
 # its evaluation 22); no_cot then took 73 min to train (sharing the cores with builds for about
 # half of it; about 35 alone) and 22 to evaluate; no_depth 26 to train on an idle machine and
-# 23 to evaluate. The options below scale it down;
+# 23 to evaluate. libero_object, per model: its demos (10 tasks x 50, once) took 25 min with two
+# generators, reading them into a training 9 min, and training ran at about 56 steps a minute
+# alone (validation included), so about 90 min for the config's 5000 steps, then 3 trials x 10
+# tasks; one model takes most of a 3-hour session, so run one per invocation
+# (--no-tabletop --libero-models full, then baseline): the second carries the first over.
+# The options below scale it down;
 # docs/results.md states the protocol that produced it and what each run cost.
 #
 #   ./scripts/evaluate.sh [--splits N] [--trials N] [--models LIST] [--steps N] [--demos N]
@@ -117,6 +123,22 @@ evaluate() {  # evaluate MODEL DIR ARGS...: sim eval into DIR/eval unless done o
   echo "$code" > "$dir/eval/code.txt"
 }
 
+# train_model WHAT MODEL_DIR ARGS...: cavla train into MODEL_DIR unless it finished there (train.json,
+# written last). A training that was cut off resumes from its periodic checkpoint
+# (checkpoint_every in the config), which alone is not a finished model.
+train_model() {
+  local what=$1 mdir=$2 resume=()
+  shift 2
+  [ -f "$mdir/train.json" ] && return 0
+  if [ -f "$mdir/checkpoint/trainer_state.json" ]; then
+    resume=(--resume)
+    log "$what: resuming the training cut off at step $(/usr/bin/python3 -c "import json; print(json.load(open('$mdir/checkpoint/trainer_state.json'))['step'])")"
+  else
+    log "$what: training"
+  fi
+  "$cavla" train --config configs/train/default.yaml --out "$mdir" "${resume[@]}" "$@" >/dev/null
+}
+
 ablation() {
   case "$1" in
     full) echo "" ;; baseline) echo "--ablate cot,depth,roi" ;; no_cot) echo "--ablate cot" ;;
@@ -185,11 +207,9 @@ for ((s = 0; s < splits * tabletop; s++)); do
     ckpt=$dir/model/checkpoint
     if [ "$m" = full ] && [ "$s" = 0 ] && [ -z "$steps" ] && [ "$demos" = "$demo_episodes" ]; then
       ckpt=test_data/models/default  # the same demos, config and seed: train_default.sh made it
-    elif [ ! -f "$ckpt/weights.pt" ]; then
-      log "split$s $m: training on ${#files[@]} tasks"
+    else
       # shellcheck disable=SC2046
-      "$cavla" train --config configs/train/default.yaml --data "${files[@]}" --out "$dir/model" \
-        $(ablation "$m") "${step_args[@]}" >/dev/null
+      train_model "split$s $m (${#files[@]} tasks)" "$dir/model" --data "${files[@]}" $(ablation "$m") "${step_args[@]}"
     fi
     mkdir -p "$dir"
     echo "$ckpt" > "$dir/checkpoint.txt"
@@ -208,12 +228,8 @@ if [ "$libero_trials" -gt 0 ]; then
   for m in ${libero_models//,/ }; do
     case ",$models," in *",$m,"*) ;; *) continue ;; esac
     dir=$out/libero_object/$m
-    if [ ! -f "$dir/model/checkpoint/weights.pt" ]; then
-      log "libero_object $m: training"
-      # shellcheck disable=SC2046
-      "$cavla" train --config configs/train/default.yaml --suite "$lsuite" --data "$ldemos" --out "$dir/model" \
-        $(ablation "$m") "${step_args[@]}" >/dev/null
-    fi
+    # shellcheck disable=SC2046
+    train_model "libero_object $m" "$dir/model" --suite "$lsuite" --data "$ldemos" $(ablation "$m") "${step_args[@]}"
     echo "$dir/model/checkpoint" > "$dir/checkpoint.txt"
     log "libero_object $m: evaluating (or reusing $dir/eval)"
     evaluate "$m" "$dir" --policy "$dir/model/checkpoint" --suite "$lsuite" --split all --trials "$libero_trials" \
