@@ -36,7 +36,7 @@ def main(out):
         lines.append(f"| {t['task']} | {t['split']} | {t['successes']}/{t['trials']} | {t['mean_steps']:.0f} | {why} |")
 
     # Per-stage latency and holds, from every episode's log.
-    stages, holds, statuses, reaches, steps = {}, {}, {}, {}, 0
+    stages, holds, statuses, reaches, steps, followed = {}, {}, {}, {}, 0, 0
     for log in sorted(glob.glob(os.path.join(out, "policy_eval", "dds", "*.jsonl"))):
         for raw in open(log):
             try:
@@ -48,6 +48,7 @@ def main(out):
             if "reason" in line:
                 key = line["reason"].split(":")[0]
                 holds[key] = holds.get(key, 0) + 1
+            followed += bool(line.get("followed_targets"))
             if "reach" in line:
                 reaches[line["reach"]] = reaches.get(line["reach"], 0) + 1
             for name, ms in line.get("ms", {}).items():
@@ -64,6 +65,8 @@ def main(out):
             lines.append(f"| {name} | {percentile(v, 50):.2f} | {percentile(v, 99):.2f} | {len(v)} |")
     if holds:
         lines += ["", "Holds by reason: " + ", ".join(f"{k} {v}" for k, v in sorted(holds.items())) + "."]
+    lines += ["", f"Steps whose smoothing ran out of time with nothing left running, which followed the chunk's "
+              f"joint targets without the solver instead of holding: {followed}."]
     lines += ["", "Blocked ways (a joint-space straight line to the chunk within 1 cm of an obstacle in the "
               "static camera's cloud) and OMPL's answers: "
               + (", ".join(f"{k} {v}" for k, v in sorted(reaches.items())) if reaches else "none") + "."]

@@ -60,6 +60,10 @@ namespace {
 
 constexpr double kVelocitySlack = 1.02;  // 2 %: sampled splines touch their limit
 constexpr double kAccelerationSlack = 1.05;
+/// A stamp further ahead of the controller's clock than this (s) is refused: another clock.
+constexpr double kMaxStampAheadS = 1.0;
+/// A stamped trajectory joins the running setpoint over at least this long (s).
+constexpr double kMinJoinS = 0.02;
 
 std::string joint_list(const std::vector<std::string>& names) {
   std::string s = "[";
@@ -274,12 +278,35 @@ struct ControllerEndpoint::Impl {
       return;
     }
     const std::vector<std::string> names = msg.joint_names();
+    const double stamp_s = convert::from_time(msg.header().stamp());
     const std::vector<JointTrajectoryPoint> points = convert::points_from_msg(std::move(msg));
     if (const auto why = check_joint_trajectory(names, points, o)) {
       ++refused;
       event("refused", *why);
       if (mode == ControllerMode::kTracking) stop("refused trajectory: " + *why);
       return;
+    }
+    auto refuse = [&](const std::string& why) {
+      ++refused;
+      event("refused", why);
+      if (mode == ControllerMode::kTracking) stop("refused trajectory: " + why);
+    };
+    // As ROS's joint_trajectory_controller: time_from_start counts from the header's stamp, or
+    // from receipt when it is 0. A stamped trajectory is usually planned from the state at its
+    // stamp and arrives a policy step later; starting it on receipt instead replays that step's
+    // motion backwards within one segment (1,440 rad/s^2 for 0.5 rad/s sent 50 ms late).
+    const double origin_s = stamp_s > 0.0 ? stamp_s : now_s;
+    if (origin_s > now_s + kMaxStampAheadS) {
+      std::ostringstream why;
+      why << "its stamp " << stamp_s << " s is " << origin_s - now_s << " s ahead of the controller's clock (" << now_s
+          << " s): not the clock of joint_states?";
+      return refuse(why.str());
+    }
+    if (stamp_s > 0.0 && origin_s + points.back().time_from_start_s <= now_s) {
+      std::ostringstream why;
+      why << "it ended at " << origin_s + points.back().time_from_start_s << " s, before it arrived at " << now_s
+          << " s (stamp " << stamp_s << " s)";
+      return refuse(why.str());
     }
     // Into the controller's joint order.
     const std::vector<std::size_t> to_ours = joint_order(names, o.joint_names);
@@ -289,35 +316,38 @@ struct ControllerEndpoint::Impl {
       for (std::size_t i = 0; i < v.size(); ++i) out(static_cast<Eigen::Index>(to_ours[i])) = v[i];
       return out;
     };
+    // The point in force now (the last at or before it) must be where the arm's setpoint is.
+    std::size_t first = 0;
+    while (first < points.size() && origin_s + points[first].time_from_start_s <= now_s + 1e-6) ++first;
+    if (first > 0) {
+      const double off = (vec(points[first - 1].positions) - q).cwiseAbs().maxCoeff();
+      if (off > o.start_tolerance_rad) {
+        std::ostringstream why;
+        why << "point " << first - 1 << ", in force now, is " << off << " rad from the current position (tolerance "
+            << o.start_tolerance_rad << ")";
+        return refuse(why.str());
+      }
+    }
+    // From the setpoint to the first point at least kMinJoinS ahead (a stamped trajectory's
+    // state now differs from the running one's by what the two plans diverged since the stamp),
+    // then point to point.
+    if (stamp_s > 0.0) {
+      while (first + 1 < points.size() && origin_s + points[first].time_from_start_s < now_s + kMinJoinS) ++first;
+    }
     std::vector<Quintic> segs;
     std::vector<double> starts;
     Eigen::VectorXd p0 = q, v0 = dq, a0 = ddq;
-    double t0 = 0.0;
-    std::size_t first = 0;
-    if (points.front().time_from_start_s < 1e-6) {
-      // The trajectory starts now, at its first point: that must be where the arm is.
-      const Eigen::VectorXd start = vec(points.front().positions);
-      const double off = (start - q).cwiseAbs().maxCoeff();
-      if (off > o.start_tolerance_rad) {
-        ++refused;
-        std::ostringstream why;
-        why << "the first point is " << off << " rad from the current position (tolerance " << o.start_tolerance_rad
-            << ")";
-        event("refused", why.str());
-        if (mode == ControllerMode::kTracking) stop("refused trajectory: " + why.str());
-        return;
-      }
-      first = 1;
-    }
+    double t0 = now_s;
     for (std::size_t k = first; k < points.size(); ++k) {
       const Eigen::VectorXd p1 = vec(points[k].positions), v1 = vec(points[k].velocities),
                             a1 = vec(points[k].accelerations);
-      segs.emplace_back(p0, v0, a0, p1, v1, a1, points[k].time_from_start_s - t0);
-      starts.push_back(now_s + t0);
+      const double t1 = origin_s + points[k].time_from_start_s;
+      segs.emplace_back(p0, v0, a0, p1, v1, a1, t1 - t0);
+      starts.push_back(t0);
       p0 = p1;
       v0 = v1;
       a0 = a1;
-      t0 = points[k].time_from_start_s;
+      t0 = t1;
     }
     ++accepted;
     if (segs.empty()) {  // a single point at t = 0: go there and hold

@@ -278,9 +278,9 @@ PolicyLink::PolicyLink(Participant& participant, double deadline_s, const Topics
 }
 PolicyLink::~PolicyLink() = default;
 
-SendStatus PolicyLink::send(const Trajectory& trajectory, int stride) {
+SendStatus PolicyLink::send(const Trajectory& trajectory, int stride, double stamp_s) {
   const SendStatus s = impl_->gate();
-  if (s == SendStatus::kSent) impl_->trajectories.publish(trajectory, stride);
+  if (s == SendStatus::kSent) impl_->trajectories.publish(trajectory, stride, stamp_s);
   return s;
 }
 

@@ -30,6 +30,39 @@ std::vector<JointTrajectoryPoint> line(const cavla::ControllerOptions& o, int po
   return out;
 }
 
+/// Every joint from home: 2.5 rad/s^2 for 0.2 s, then 0.5 rad/s. State at time t_s.
+void ramp_then_cruise(double t_s, cavla::TrajectorySample& x) {
+  const double ramp = std::min(1.0, t_s / 0.2);
+  x.dq = Eigen::VectorXd::Constant(7, 0.5 * ramp);
+  x.ddq = Eigen::VectorXd::Constant(7, t_s < 0.2 ? 2.5 : 0.0);
+  x.q = cavla::test::home() + Eigen::VectorXd::Constant(7, t_s < 0.2 ? 1.25 * t_s * t_s : 0.05 + 0.5 * (t_s - 0.2));
+}
+
+/// That motion from `from_s` on, `duration_s` long, at 1 kHz.
+cavla::Trajectory ramp_then_cruise(double from_s, double duration_s) {
+  cavla::Trajectory t;
+  t.joint_names = cavla::test::panda_options().joint_names;
+  for (int k = 0; k <= static_cast<int>(std::lround(duration_s * 1000.0)); ++k) {
+    cavla::TrajectorySample x;
+    x.t_s = 0.001 * k;
+    ramp_then_cruise(from_s + x.t_s, x);
+    t.samples.push_back(x);
+  }
+  return t;
+}
+
+/// Updates the controller 1 ms of its time per ms of wall time until `done` (at most 10 s).
+template <class Done>
+cavla::Setpoint update_until(cavla::ControllerEndpoint& controller, double& now, Done done) {
+  cavla::Setpoint s = controller.update(now);
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (!done(s) && std::chrono::steady_clock::now() < give_up) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    s = controller.update(now += 0.001);
+  }
+  return s;
+}
+
 }  // namespace
 
 TEST(CheckJointTrajectory, RefusesNaNNamesTimeOrderLimitsAndOversizedInputWithAReason) {
@@ -82,28 +115,12 @@ TEST(ControllerEndpoint, FollowsATrajectoryThenStopsWithinLimitsWhenUpdatesGoSta
   ASSERT_TRUE(publisher.wait_for_subscribers(1, 10.0));
 
   // A 1 s move at 0.5 rad/s on every joint, starting at rest where the arm is.
-  cavla::Trajectory t;
-  t.joint_names = o.joint_names;
-  for (int k = 0; k <= 1000; ++k) {
-    const double s = 0.001 * k;
-    cavla::TrajectorySample x;
-    x.t_s = s;
-    const double ramp = std::min(1.0, s / 0.2);  // accelerate over 0.2 s, then cruise
-    x.dq = Eigen::VectorXd::Constant(7, 0.5 * ramp);
-    x.ddq = Eigen::VectorXd::Constant(7, s < 0.2 ? 2.5 : 0.0);
-    x.q = cavla::test::home() + Eigen::VectorXd::Constant(7, s < 0.2 ? 1.25 * s * s : 0.05 + 0.5 * (s - 0.2));
-    t.samples.push_back(x);
-  }
-  publisher.publish(t, 10);
+  publisher.publish(ramp_then_cruise(0.0, 1.0), 10);
 
   // Controller time runs 1 ms per update; wait (in wall time) for the message to arrive.
   double now = 0.0;
-  cavla::Setpoint s = controller.update(now);
-  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(10);
-  while (s.mode != cavla::ControllerMode::kTracking && std::chrono::steady_clock::now() < give_up) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(1));
-    s = controller.update(now += 0.001);
-  }
+  cavla::Setpoint s = update_until(controller, now,
+                                   [](const cavla::Setpoint& x) { return x.mode == cavla::ControllerMode::kTracking; });
   ASSERT_EQ(s.mode, cavla::ControllerMode::kTracking);
   Eigen::VectorXd q_prev = s.q;
   double max_step = 0.0, max_acc = 0.0;
@@ -123,6 +140,55 @@ TEST(ControllerEndpoint, FollowsATrajectoryThenStopsWithinLimitsWhenUpdatesGoSta
   bool stale = false;
   for (const auto& e : controller.events()) stale = stale || e.what == "stale";
   EXPECT_TRUE(stale) << "the stale input was not logged";
+}
+
+TEST(ControllerEndpoint, RunsAStampedTrajectoryFromItsStampSoThatALateArrivalJoinsWithoutReplayingIt) {
+  // The closed loop's case: the next trajectory is planned from the running one's state at the
+  // stamp of the joint state it read, and arrives a step later. It must continue the motion
+  // from where the setpoint is, not start over from its stamp's state.
+  cavla::Participant policy_side(cavla::test::bridge_options("policy"));
+  cavla::Participant robot_side(cavla::test::bridge_options("robot"));
+  cavla::ControllerOptions o = cavla::test::panda_options();
+  o.deadline_s = 0.0;  // this test sends nothing for a while
+  cavla::ControllerEndpoint controller(robot_side, o, cavla::test::home());
+  cavla::TrajectoryPublisher publisher(policy_side);
+  ASSERT_TRUE(publisher.wait_for_subscribers(1, 10.0));
+  double now = 0.0;
+  publisher.publish(ramp_then_cruise(0.0, 3.0), 10);  // unstamped: from receipt
+  update_until(controller, now, [](const cavla::Setpoint& x) { return x.mode == cavla::ControllerMode::kTracking; });
+  ASSERT_EQ(controller.accepted(), 1u);
+  const double origin = now;  // the first ran from here
+  while (now < origin + 0.5) controller.update(now += 0.001);
+  // The same motion from its state 50 ms ago.
+  publisher.publish(ramp_then_cruise(0.45, 1.0), 10, origin + 0.45);
+  double max_acc = 0.0;
+  cavla::Setpoint s = update_until(controller, now, [&](const cavla::Setpoint& x) {
+    max_acc = std::max(max_acc, x.ddq.cwiseAbs().maxCoeff());
+    return controller.accepted() + controller.refused() >= 2;
+  });
+  ASSERT_EQ(controller.accepted(), 2u) << controller.events().back().cause;
+  for (int k = 0; k < 100; ++k) {
+    s = controller.update(now += 0.001);
+    max_acc = std::max(max_acc, s.ddq.cwiseAbs().maxCoeff());
+  }
+  cavla::TrajectorySample expected;
+  ramp_then_cruise(now - origin, expected);
+  EXPECT_LT((s.q - expected.q).cwiseAbs().maxCoeff(), 1e-6) << "the motion restarted from the stamp's state";
+  EXPECT_LT((s.dq - expected.dq).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LT(max_acc, 2.5 * 1.01) << "the join accelerated the setpoint beyond the motion's own 2.5 rad/s^2";
+
+  // A stamp on another clock, and a trajectory over before it arrived: refused, with why.
+  publisher.publish(ramp_then_cruise(0.0, 1.0), 10, now + 1e6);
+  update_until(controller, now, [&](const cavla::Setpoint&) { return controller.refused() >= 1; });
+  ASSERT_EQ(controller.refused(), 1u);
+  EXPECT_NE(controller.events().back().cause.find("ahead of the controller's clock"), std::string::npos)
+      << controller.events().back().cause;
+  publisher.publish(ramp_then_cruise(now - origin - 0.5, 0.1), 10, now - 0.5);
+  update_until(controller, now, [&](const cavla::Setpoint&) { return controller.refused() >= 2; });
+  ASSERT_EQ(controller.refused(), 2u);
+  bool said = false;
+  for (const auto& e : controller.events()) said = said || e.cause.find("before it arrived") != std::string::npos;
+  EXPECT_TRUE(said) << controller.events().back().cause;
 }
 
 TEST(ControllerEndpoint, RefusesABadTrajectoryAndKeepsHolding) {

@@ -91,7 +91,7 @@ void add_pipeline_bench_verb(CLI::App& bench) {
     // Discovery of the camera readers: the first frames are published until one arrives.
     std::map<std::string, std::vector<double>> stage;
     std::vector<double> loop, iterations, scales;
-    int holds = 0, kept = 0;
+    int holds = 0, kept = 0, followed = 0;
     ProgressBar bar("bench pipeline", a->steps);
     const int warmup = 5;
     for (int i = 0; i < a->steps + warmup; ++i) {
@@ -163,6 +163,7 @@ void add_pipeline_bench_verb(CLI::App& bench) {
       stage["smooth"].push_back(cmd.times.smooth_ms);
       stage["validate"].push_back(cmd.times.validate_ms);
       stage["publish"].push_back(publish_ms);
+      followed += cmd.followed_targets;
       iterations.push_back(cmd.solver_iterations);
       scales.push_back(cmd.time_scale);
       loop.push_back(ms(t_frames));
@@ -173,6 +174,7 @@ void add_pipeline_bench_verb(CLI::App& bench) {
     metrics["loop_step_ms"] = stats(loop);
     metrics["loop_step_ms"]["holds"] = holds;
     metrics["loop_step_ms"]["kept_running"] = kept;
+    metrics["loop_step_ms"]["followed_targets"] = followed;
     metrics["loop_step_ms"]["rate_hz"] = a->rate_hz;
     metrics["loop_step_ms"]["checkpoint"] = a->checkpoint;
     for (const auto& [name, v] : stage) metrics["stage_" + name + "_ms"] = stats(v);

@@ -24,6 +24,9 @@ namespace fs = std::filesystem;
 namespace cavla::cli {
 namespace {
 
+/// Every 10th sample of a 1 kHz trajectory goes out (10 ms apart), as the bridge's default.
+constexpr int kStride = 10;
+
 std::atomic<bool> stop_running{false};
 
 /// The deploy config's `policy:` block, with the suite, task and DDS keys `sim serve` reads too.
@@ -145,10 +148,10 @@ void add_run_verb(CLI::App& app) {
     std::map<std::string, clock::time_point> last_new;
     std::map<std::string, long> held_for;
     std::map<std::string, std::vector<double>> stage_ms;
-    long steps = 0, sent = 0, holds = 0, kept = 0;
+    long steps = 0, sent = 0, holds = 0, kept = 0, followed = 0;
     double busy_until_s = 0.0;          // open loop: the running chunk's end
-    std::optional<Trajectory> running;  // open loop: the chunk being executed, sent at running_since_s
-    double running_since_s = 0.0;
+    std::optional<Trajectory> running;  // open loop: the chunk being executed, from running_stamp_s
+    double running_stamp_s = 0.0;       // on the clock of joint_states
     const double period_s = 1.0 / c.rate_hz;
     auto next = start;
     while (!stop_running && (a->seconds <= 0.0 || since(start) < a->seconds)) {
@@ -215,9 +218,9 @@ void add_run_verb(CLI::App& app) {
       // running one ends, so that it starts from that one's state (continuous, warm-started)
       // rather than from a standstill, which smoothing cannot do within the step's budget.
       if (c.open_loop && running && t + period_s < busy_until_s) {
-        // What is left of the chunk goes out again: the motion is the same, and the
-        // controller's watchdog (controller.deadline_s) sees the policy is alive.
-        const SendStatus s = link.send(running->remainder(t - running_since_s));
+        // The chunk goes out again with its stamp: the controller skips what has run, so the
+        // motion is the same, and its watchdog (controller.deadline_s) sees the policy is alive.
+        const SendStatus s = link.send(*running, kStride, running_stamp_s);
         line["status"] = s == SendStatus::kSent ? "executing" : to_string(s);
         if (s != SendStatus::kSent) not_sent(s);
         log << line.dump() << std::endl;  // flushed: a crash loses no step
@@ -227,7 +230,8 @@ void add_run_verb(CLI::App& app) {
       const StepCommand cmd = step.step(in);
       const auto t_publish = clock::now();
       if (cmd.trajectory) {
-        const SendStatus s = link.send(*cmd.trajectory);
+        // Stamped with the state it starts from: the controller skips the step's own latency.
+        const SendStatus s = link.send(*cmd.trajectory, kStride, in.robot.stamp_s);
         if (s == SendStatus::kSent) link.send_gripper(cmd.gripper_width_m);
         line["status"] = to_string(s);
         if (s == SendStatus::kSent) {
@@ -235,7 +239,7 @@ void add_run_verb(CLI::App& app) {
           busy_until_s = t + cmd.trajectory->samples.back().t_s;
           if (c.open_loop) {
             running = *cmd.trajectory;
-            running_since_s = t;
+            running_stamp_s = in.robot.stamp_s;
           }
         } else {
           not_sent(s);
@@ -267,6 +271,10 @@ void add_run_verb(CLI::App& app) {
       line["subtask"] = cmd.subtask;
       line["time_scale"] = cmd.time_scale;
       line["solver_iterations"] = cmd.solver_iterations;
+      if (cmd.followed_targets) {  // smoothing timed out: the targets' spline, no solver
+        line["followed_targets"] = true;
+        ++followed;
+      }
       log << line.dump() << std::endl;  // flushed: a crash loses no step
     }
     // A clean end: the arm holds where it is.
@@ -278,6 +286,7 @@ void add_run_verb(CLI::App& app) {
                                 {"sent", sent},
                                 {"holds", holds},
                                 {"kept_running", kept},
+                                {"followed_targets", followed},
                                 {"holds_by_reason", held_for},
                                 {"final", to_string(final_hold)},
                                 {"log", c.log},

@@ -40,15 +40,9 @@ constexpr double kLoopSmoothingBudgetS = 0.025;
 /// (p99 about 4 ms), Ipopt's overshoot of its deadline (one iteration, about 1.5 ms), validation
 /// and publishing (under 1 ms), with a margin (s).
 constexpr double kLoopOutsideSmoothingS = 0.008;
-/// Smoothing is never given less than this (s); it then times out and the running trajectory goes on.
+/// Smoothing is never given less than this (s); it then times out, and the running trajectory
+/// goes on or the chunk's joint targets are followed.
 constexpr double kLoopMinSmoothingBudgetS = 0.005;
-/// After this many steps in a row whose smoothing from a standstill ran out of time, the next
-/// may take up to kStandstillSmoothingBudgetS (s) in place of kLoopSmoothingBudgetS, as far as
-/// the loop's period allows: on a slow machine warm starts alone did not catch up (17 to 19
-/// Ipopt iterations every step, 60 steps refused in a row at 10 Hz). Never past the period: a
-/// late step is a late step, even with the arm at rest (p99 of 85 ms at 20 Hz when it was).
-constexpr int kStandstillTimeoutsBeforeLonger = 2;
-constexpr double kStandstillSmoothingBudgetS = 0.060;
 
 /// Obstacles: the static camera's points more than this above the base frame's z = 0, the
 /// table top the arm is mounted on (m). The table itself is the workspace floor's business.
@@ -163,12 +157,6 @@ struct PolicyStep::Impl {
   // acceleration (and Ipopt starts warm).
   std::optional<SmoothingResult> last;
   double last_stamp_s = 0.0;
-  /// Smoothing from a standstill that ran out of time: Ipopt's iterate and the configuration it
-  /// started from. The next step, still there, starts warm from it, so that the iterations add
-  /// up across steps instead of the arm holding while each step starts cold again.
-  std::optional<CubicBSpline> unfinished;
-  Eigen::VectorXd unfinished_from_q;
-  int standstill_timeouts = 0;  ///< such steps in a row
   /// While a reach around an obstacle runs (until this stamp), the policy's chunks wait.
   std::optional<double> reaching_until_s;
 
@@ -309,7 +297,6 @@ void PolicyStep::reset(const TaskSpec& task) {
   m.gripper_closed = false;
   m.positions_B.clear();
   m.reaching_until_s.reset();
-  m.standstill_timeouts = 0;
   m.begin_subtask(0);
   m.last.reset();
 }
@@ -403,12 +390,6 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
       }
     }
   }
-  if (!request.warm_start && m.unfinished && m.unfinished_from_q.size() == in.robot.q.size() &&
-      (m.unfinished_from_q - in.robot.q).cwiseAbs().maxCoeff() < kHandoffToleranceRad) {
-    request.warm_start = m.unfinished;
-    request.warm_start_offset_s = 0.0;
-  }
-  m.unfinished.reset();
   request.chunk = out.chunk;
   // Inverse kinematics first, chained from the start: tracking joint targets makes the problem
   // quadratic, which Ipopt solves in a few iterations instead of tens through forward
@@ -448,34 +429,38 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
   request.options.position_margin_rad = kLoopPositionMarginRad;
   // Smoothing gets what the step's earlier stages left of the period, less what comes after
   // it, so that a slow network or ROI shortens smoothing instead of making the step late.
-  const bool catching_up = !m.last && m.standstill_timeouts >= kStandstillTimeoutsBeforeLonger;
-  request.options.time_budget_s =
-      std::clamp(m.period_s - kLoopOutsideSmoothingS - ms_since(step_start) / 1000.0, kLoopMinSmoothingBudgetS,
-                 catching_up ? kStandstillSmoothingBudgetS : kLoopSmoothingBudgetS);
+  request.options.time_budget_s = std::clamp(m.period_s - kLoopOutsideSmoothingS - ms_since(step_start) / 1000.0,
+                                             kLoopMinSmoothingBudgetS, kLoopSmoothingBudgetS);
   request.options.monotone_barrier = true;
   // The loop replans every step: a trajectory that heads for the chunk within a few centimetres
   // moves the arm, and the next chunk corrects it; refusing it holds the arm where the policy
   // asks the same again.
   request.options.max_waypoint_error_m = kLoopWaypointErrorM;
   request.options.max_waypoint_error_rad = kLoopWaypointErrorRad;
-  const SmoothingResult r = m.smoother.smooth(request);
-  out.times.smooth_ms = ms_since(t0);
-  out.time_scale = r.time_scale;
+  SmoothingResult r = m.smoother.smooth(request);
   out.solver_iterations = r.iterations;
-  if (!r.ok()) {
-    out.refusal = "smoothing: " + r.message;
+  if (r.status == SmoothingStatus::kTimedOut) {
     // Late is not wrong: the running trajectory was validated when it was sent.
     const double into_s = in.robot.stamp_s - m.last_stamp_s;
-    if (r.status == SmoothingStatus::kTimedOut && m.last &&
-        into_s + out.chunk.period_s < m.last->trajectory.duration_s()) {
+    if (m.last && into_s + out.chunk.period_s < m.last->trajectory.duration_s()) {
+      out.times.smooth_ms = ms_since(t0);
+      out.refusal = "smoothing: " + r.message;
       out.keep_running = true;
       return out;
     }
-    if (r.status == SmoothingStatus::kTimedOut && !m.last && r.spline.control_points().rows() > 0) {
-      m.unfinished = r.spline;
-      m.unfinished_from_q = request.current.position;
-    }
-    m.standstill_timeouts = r.status == SmoothingStatus::kTimedOut && !m.last ? m.standstill_timeouts + 1 : 0;
+    // Nothing left to run: holding would leave the arm where the next step's smoothing, cold
+    // again, times out again (a chunk from rest takes 15 to 35 Ipopt iterations; on two cores
+    // shared with the bench 1,028 of 3,041 steps held so). The targets' own spline instead,
+    // validated below like any other; the next step hands off from it, warm.
+    const std::string timed_out = r.message;
+    r = m.smoother.follow_targets(request);
+    out.followed_targets = r.ok();
+    if (!r.ok()) r.message = timed_out + "; following the targets instead: " + r.message;
+  }
+  out.times.smooth_ms = ms_since(t0);
+  out.time_scale = r.time_scale;
+  if (!r.ok()) {
+    out.refusal = "smoothing: " + r.message;
     m.last.reset();  // the controller stops at the end of what it has: start afresh
     return out;
   }
@@ -492,7 +477,6 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
   }
   out.trajectory = r.trajectory;
   m.last = r;
-  m.standstill_timeouts = 0;
   m.last_stamp_s = in.robot.stamp_s;
   return out;
 }

@@ -41,7 +41,10 @@ struct StepCommand {
   double gripper_width_m = 0.0;  ///< from the chunk's third waypoint (kGripperLookahead)
   std::size_t subtask = 0;       ///< the motion of a compound this step ran, from 0 (Narrative::subtasks)
   double time_scale = 1.0;       ///< > 1 when the smoother slowed the chunk down
-  int solver_iterations = 0;     ///< Ipopt's, over every attempt
+  /// Smoothing ran out of time with nothing left running: the trajectory follows the joint
+  /// targets without the solver (WaypointSmoother::follow_targets).
+  bool followed_targets = false;
+  int solver_iterations = 0;  ///< Ipopt's, over every attempt
   StageTimes times;
 };
 
@@ -59,7 +62,8 @@ class PolicyStep {
   /// Each trajectory starts from the previous one's state at the input's stamp (continuous
   /// velocity and acceleration, warm-started), or from the measured state after a hold, a
   /// refusal, or when the arm is more than 0.02 rad from where that trajectory says. A step
-  /// whose smoothing times out keeps the running trajectory when it lasts another period.
+  /// whose smoothing times out keeps the running trajectory when it lasts another period, and
+  /// otherwise follows the chunk's joint targets without the solver.
   StepCommand step(const PolicyInput& input, bool smooth = true);
   /// The caller held instead of sending the last trajectory: the next starts from the measured state.
   void held();

@@ -639,16 +639,14 @@ TEST(CavlaCli, RunInOpenLoopKeepsTheControllersWatchdogFedWhileAChunkRuns) {
   const ScratchDir scratch("cavla_run_open");
   const fs::path& dir = scratch.path;
   const int domain = 30 + static_cast<int>((::getpid() + 89) % 150);
-  // A chunk spans 8 policy periods (0.8 s at 10 Hz), the watchdog 0.25 s: without what is left of
-  // the chunk going out again every step, the controller would stop each chunk as stale.
+  // A chunk spans 8 policy periods (0.8 s at 10 Hz), the watchdog 0.25 s: without the chunk
+  // going out again every step, the controller would stop each chunk as stale.
   const std::string config = deploy_config(dir, domain, 20, kDefaultModel, "pick_soda_can_green", "open_loop", 0.25);
-  // 6 s: on a loaded machine a step from a standstill can be refused (smoothing over its budget)
-  // a few times before a chunk goes out. Not longer: the bench's contact physics sometimes goes
-  // unstable (a huge QACC of an object or a finger: mustard_bottle_1 at 7.1 s, panda_rightfinger
-  // at 9.4 s, soda_can_1 at 11.5 s), a defect of the bench that is not fixed yet; on an AVX2 EPYC
-  // 4 of 18 runs of 10 s met it (one more saw the watchdog go stale), 1 of 12 runs of 6 s.
-  Child serve = Child::start("sim serve --config " + config + " --seconds 9 2>" + (dir / "serve.stderr").string());
-  Child run = Child::start("run --config " + config + " --seconds 6 2>" + (dir / "run.stderr").string());
+  // 10 s. The bench's contact physics went unstable in 4 of 18 such runs while trajectories
+  // were sent unstamped (the controller replayed each one's first step backwards, thousands of
+  // rad/s^2); stamped, 20 of 20 passed, so it runs 10 s again.
+  Child serve = Child::start("sim serve --config " + config + " --seconds 13 2>" + (dir / "serve.stderr").string());
+  Child run = Child::start("run --config " + config + " --seconds 10 2>" + (dir / "run.stderr").string());
   const auto [out, code] = run.finish();
   const auto [served, serve_code] = serve.finish();
   ASSERT_EQ(serve_code, 0) << served << stderr_tail(dir / "serve.stderr");

@@ -419,6 +419,129 @@ void check_finite(const Eigen::VectorXd& v, const char* what, int expected) {
   }
 }
 
+/// Bad input throws, for smooth() and follow_targets() alike.
+void check_request(const SmoothingRequest& req, const RobotModel& robot) {
+  const Limits& L = robot.limits();
+  const SmoothingOptions& o = req.options;
+  const bool joint = o.mode == SmoothingMode::kJoint;
+  const int dim = joint ? robot.num_joints() : 6;
+  if (req.chunk.waypoints.empty()) throw WaypointsError("smoothing request: the chunk has no waypoints");
+  try {
+    req.chunk.validate();
+  } catch (const InvalidArgument& e) {
+    throw WaypointsError(std::string("smoothing request: ") + e.what());
+  }
+  check_finite(req.current.position, "position", dim);
+  check_finite(req.current.velocity, "velocity", dim);
+  check_finite(req.current.acceleration, "acceleration", dim);
+  if (!(o.max_waypoint_error_m > 0.0) || !(o.max_waypoint_error_rad > 0.0)) {
+    throw WaypointsError("smoothing options: max_waypoint_error_m and max_waypoint_error_rad must be > 0, got " +
+                         std::to_string(o.max_waypoint_error_m) + " and " + std::to_string(o.max_waypoint_error_rad));
+  }
+  if (!(o.output_period_s > 0.0) || o.knots_per_waypoint < 1 || !(o.max_time_scale >= 1.0)) {
+    throw WaypointsError(
+        "smoothing options: output_period_s must be > 0, knots_per_waypoint >= 1, max_time_scale >= 1");
+  }
+
+  if (joint) {
+    const double half_range = 0.5 * (L.position_max_rad - L.position_min_rad).minCoeff();
+    if (!(o.position_margin_rad >= 0.0) || o.position_margin_rad >= half_range) {
+      throw WaypointsError("smoothing options: position_margin_rad must be in [0, " + std::to_string(half_range) +
+                           ") rad (half the narrowest joint range), got " + std::to_string(o.position_margin_rad));
+    }
+  }
+  if (!req.joint_targets.empty()) {
+    if (!joint || req.joint_targets.size() != req.chunk.waypoints.size()) {
+      throw WaypointsError("smoothing request: joint_targets need joint mode and one entry per waypoint");
+    }
+    for (size_t k = 0; k < req.joint_targets.size(); ++k) {
+      if (req.joint_targets[k].size() != dim || !req.joint_targets[k].allFinite()) {
+        throw WaypointsError("smoothing request: joint target " + std::to_string(k) + " must have " +
+                             std::to_string(dim) + " finite entries");
+      }
+    }
+  }
+}
+
+/// The time stretches tried in turn: x1.25, 1.5, 2, 3, 4, then by x1.5, and max_time_scale
+/// last when it is larger. Those past max_time_scale (below 4) are for the caller to skip.
+std::vector<double> time_scales(double max_time_scale) {
+  std::vector<double> scales = {1.0, 1.25, 1.5, 2.0, 3.0, 4.0};
+  while (scales.back() * 1.5 <= max_time_scale) scales.push_back(scales.back() * 1.5);
+  if (max_time_scale > scales.back()) scales.push_back(max_time_scale);
+  return scales;
+}
+
+/// The pose a spline's coordinates stand for: forward kinematics in joint mode; in Cartesian
+/// mode [p; r], r the rotation vector relative to R_ref.
+Eigen::Isometry3d pose_of(const Eigen::VectorXd& c, const RobotModel& robot, bool joint, const Eigen::Matrix3d& R_ref) {
+  if (joint) return robot.forward_kinematics(c);
+  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+  X.linear() = R_ref * quaternion_from_rotation_vector(c.tail<3>()).toRotationMatrix();
+  X.translation() = c.head<3>();
+  return X;
+}
+
+/// How far a spline passes from the chunk's waypoints at their (scaled) times `times_s`.
+struct TrackingError {
+  double position_m = 0.0;
+  double rotation_rad = 0.0;
+  std::size_t worst = 0;  ///< the waypoint of the largest position error
+};
+
+TrackingError tracking_error(const CubicBSpline& spline, const RobotModel& robot, bool joint,
+                             const Eigen::Matrix3d& R_ref, const ActionChunk& chunk,
+                             const std::vector<double>& times_s) {
+  TrackingError e;
+  for (std::size_t k = 0; k < times_s.size(); ++k) {
+    const Eigen::Isometry3d X = pose_of(spline.evaluate(times_s[k]).position, robot, joint, R_ref);
+    const Eigen::Isometry3d& W = chunk.waypoints[k].X_BE;
+    const double ep = (X.translation() - W.translation()).norm();
+    if (ep > e.position_m) e.worst = k;
+    e.position_m = std::max(e.position_m, ep);
+    e.rotation_rad = std::max(e.rotation_rad, rotation_error(W.linear(), X.linear()).norm());
+  }
+  return e;
+}
+
+/// Dense samples of a spline at the controller rate. The gripper command at t is that of the
+/// last waypoint at or before t (`times_s`, the waypoints' scaled times), the start's before.
+Trajectory sample_trajectory(const CubicBSpline& spline, const RobotModel& robot, bool joint,
+                             const Eigen::Matrix3d& R_ref, const SmoothingRequest& req,
+                             const std::vector<double>& times_s) {
+  const double period_s = req.options.output_period_s;
+  Trajectory traj;
+  traj.sample_period_s = period_s;
+  if (joint) traj.joint_names = robot.joint_names();
+  const int samples = static_cast<int>(std::llround(spline.duration_s() / period_s)) + 1;
+  traj.samples.reserve(static_cast<size_t>(samples));
+  Eigen::Isometry3d X;
+  Matrix6X J;
+  for (int i = 0; i < samples; ++i) {
+    const double t = std::min(i * period_s, spline.duration_s());
+    const SplineState s = spline.evaluate(t);
+    TrajectorySample out;
+    out.t_s = t;
+    if (joint) {
+      out.q = s.position;
+      out.dq = s.velocity;
+      out.ddq = s.acceleration;
+      robot.kinematics(s.position, X, J);
+      out.X_BE = X;
+      out.V_BE = J * s.velocity;
+    } else {
+      out.X_BE = pose_of(s.position, robot, joint, R_ref);
+      out.V_BE.head<3>() = R_ref * right_jacobian(s.position.tail<3>()) * s.velocity.tail<3>();
+      out.V_BE.tail<3>() = s.velocity.head<3>();
+    }
+    out.gripper = req.current.gripper;
+    for (size_t k = 0; k < times_s.size(); ++k) {
+      if (times_s[k] <= t + 1e-12) out.gripper = req.chunk.waypoints[k].gripper;
+    }
+    traj.samples.push_back(std::move(out));
+  }
+  return traj;
+}
 }  // namespace
 
 const char* to_string(SmoothingMode m) { return m == SmoothingMode::kJoint ? "joint" : "cartesian"; }
@@ -532,32 +655,7 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
   const bool joint = o.mode == SmoothingMode::kJoint;
   const int dim = joint ? robot.num_joints() : 6;
 
-  // Bad input throws.
-  if (req.chunk.waypoints.empty()) throw WaypointsError("smoothing request: the chunk has no waypoints");
-  try {
-    req.chunk.validate();
-  } catch (const InvalidArgument& e) {
-    throw WaypointsError(std::string("smoothing request: ") + e.what());
-  }
-  check_finite(req.current.position, "position", dim);
-  check_finite(req.current.velocity, "velocity", dim);
-  check_finite(req.current.acceleration, "acceleration", dim);
-  if (!(o.max_waypoint_error_m > 0.0) || !(o.max_waypoint_error_rad > 0.0)) {
-    throw WaypointsError("smoothing options: max_waypoint_error_m and max_waypoint_error_rad must be > 0, got " +
-                         std::to_string(o.max_waypoint_error_m) + " and " + std::to_string(o.max_waypoint_error_rad));
-  }
-  if (!(o.output_period_s > 0.0) || o.knots_per_waypoint < 1 || !(o.max_time_scale >= 1.0)) {
-    throw WaypointsError(
-        "smoothing options: output_period_s must be > 0, knots_per_waypoint >= 1, max_time_scale >= 1");
-  }
-
-  if (joint) {
-    const double half_range = 0.5 * (L.position_max_rad - L.position_min_rad).minCoeff();
-    if (!(o.position_margin_rad >= 0.0) || o.position_margin_rad >= half_range) {
-      throw WaypointsError("smoothing options: position_margin_rad must be in [0, " + std::to_string(half_range) +
-                           ") rad (half the narrowest joint range), got " + std::to_string(o.position_margin_rad));
-    }
-  }
+  check_request(req, robot);
 
   Problem pb;
   pb.dim = dim;
@@ -567,18 +665,7 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
   pb.sqrt_wp = std::sqrt(o.position_weight_per_m2);
   pb.sqrt_wr = std::sqrt(o.rotation_weight_per_rad2);
   pb.sqrt_wq = std::sqrt(o.joint_weight_per_rad2);
-  if (!req.joint_targets.empty()) {
-    if (!joint || req.joint_targets.size() != req.chunk.waypoints.size()) {
-      throw WaypointsError("smoothing request: joint_targets need joint mode and one entry per waypoint");
-    }
-    for (size_t k = 0; k < req.joint_targets.size(); ++k) {
-      if (req.joint_targets[k].size() != dim || !req.joint_targets[k].allFinite()) {
-        throw WaypointsError("smoothing request: joint target " + std::to_string(k) + " must have " +
-                             std::to_string(dim) + " finite entries");
-      }
-    }
-    pb.q_targets = req.joint_targets;
-  }
+  pb.q_targets = req.joint_targets;
   const Eigen::Matrix3d R_ref = req.current.reference.normalized().toRotationMatrix();
   if (joint) {
     pb.robot = &robot;
@@ -633,9 +720,7 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
   SmoothingResult result;
   result.mode = o.mode;
   result.reference = req.current.reference.normalized();
-  std::vector<double> scales = {1.0, 1.25, 1.5, 2.0, 3.0, 4.0};
-  while (scales.back() * 1.5 <= o.max_time_scale) scales.push_back(scales.back() * 1.5);  // a larger max_time_scale
-  if (o.max_time_scale > scales.back()) scales.push_back(o.max_time_scale);
+  const std::vector<double> scales = time_scales(o.max_time_scale);
   std::string last_reason;  // why the last attempt did not meet limits and tracking
   std::string failure;      // why the solver itself failed
   // The time stretch that the unconstrained (pass 0) solution of the first attempt would need:
@@ -797,23 +882,9 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
     CubicBSpline spline(solution, pb.h);
 
     // Tracking error at the waypoints; too large means the timing is too tight for the limits.
-    double max_p = 0.0, max_r = 0.0;
-    size_t worst = 0;
-    for (size_t k = 0; k < pb.t.size(); ++k) {
-      const Eigen::VectorXd c = spline.evaluate(pb.t[k]).position;
-      Eigen::Isometry3d X;
-      if (joint) {
-        X = robot.forward_kinematics(c);
-      } else {
-        X.linear() = R_ref * quaternion_from_rotation_vector(c.tail<3>()).toRotationMatrix();
-        X.translation() = c.head<3>();
-      }
-      const double ep = (X.translation() - pb.p[k]).norm();
-      const double er = rotation_error(pb.R[k], X.linear()).norm();
-      if (ep > max_p) worst = k;
-      max_p = std::max(max_p, ep);
-      max_r = std::max(max_r, er);
-    }
+    const TrackingError err = tracking_error(spline, robot, joint, R_ref, req.chunk, pb.t);
+    const double max_p = err.position_m, max_r = err.rotation_rad;
+    const size_t worst = err.worst;
     result.max_position_error_m = max_p;
     result.max_rotation_error_rad = max_r;
     if (max_p > o.max_waypoint_error_m || max_r > o.max_waypoint_error_rad) {
@@ -836,37 +907,8 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
     result.spline = spline;
     result.status = scale > 1.0 ? SmoothingStatus::kSlowedDown : SmoothingStatus::kSolved;
     result.message.clear();
+    result.trajectory = sample_trajectory(spline, robot, joint, R_ref, req, pb.t);
     Trajectory& traj = result.trajectory;
-    traj.sample_period_s = o.output_period_s;
-    if (joint) traj.joint_names = robot.joint_names();
-    const int samples = static_cast<int>(std::llround(spline.duration_s() / o.output_period_s)) + 1;
-    traj.samples.reserve(static_cast<size_t>(samples));
-    Eigen::Isometry3d X;
-    Matrix6X J;
-    for (int i = 0; i < samples; ++i) {
-      const double t = std::min(i * o.output_period_s, spline.duration_s());
-      const SplineState s = spline.evaluate(t);
-      TrajectorySample out;
-      out.t_s = t;
-      if (joint) {
-        out.q = s.position;
-        out.dq = s.velocity;
-        out.ddq = s.acceleration;
-        robot.kinematics(s.position, X, J);
-        out.X_BE = X;
-        out.V_BE = J * s.velocity;
-      } else {
-        out.X_BE.linear() = R_ref * quaternion_from_rotation_vector(s.position.tail<3>()).toRotationMatrix();
-        out.X_BE.translation() = s.position.head<3>();
-        out.V_BE.head<3>() = R_ref * right_jacobian(s.position.tail<3>()) * s.velocity.tail<3>();
-        out.V_BE.tail<3>() = s.velocity.head<3>();
-      }
-      out.gripper = req.current.gripper;
-      for (size_t k = 0; k < pb.t.size(); ++k) {
-        if (pb.t[k] <= t + 1e-12) out.gripper = req.chunk.waypoints[k].gripper;
-      }
-      traj.samples.push_back(std::move(out));
-    }
     // The spline meets the joint limits by construction; the TCP speed and the workspace are
     // checked on the dense samples. Too fast: stretch time. Outside the workspace: refuse.
     const ValidationResult check =
@@ -894,6 +936,85 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
     result.status = last_reason.empty() ? SmoothingStatus::kFailed : SmoothingStatus::kInfeasible;
     result.message = last_reason.empty() ? failure : last_reason;
   }
+  result.solve_time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  return result;
+}
+
+SmoothingResult WaypointSmoother::follow_targets(const SmoothingRequest& req) const {
+  const auto t0 = std::chrono::steady_clock::now();
+  const RobotModel& robot = impl_->robot;
+  check_request(req, robot);
+  const SmoothingOptions& o = req.options;
+  if (o.mode != SmoothingMode::kJoint || req.joint_targets.empty()) {
+    throw WaypointsError("follow_targets: needs joint mode and one joint target per waypoint");
+  }
+  const Limits& L = robot.limits();
+  const int n = robot.num_joints();
+  const int K = static_cast<int>(req.joint_targets.size());
+  const Eigen::ArrayXd lo = L.position_min_rad.array() + o.position_margin_rad;
+  const Eigen::ArrayXd hi = L.position_max_rad.array() - o.position_margin_rad;
+  // Three control points from the start state, then the targets (inside the margin), the last
+  // twice more: position, velocity and acceleration there are the last target's, 0 and 0.
+  Eigen::MatrixXd C(K + 5, n);
+  for (int k = 0; k < K; ++k)
+    C.row(3 + k) = req.joint_targets[static_cast<size_t>(k)].array().max(lo).min(hi).transpose();
+  C.row(K + 3) = C.row(K + 2);
+  C.row(K + 4) = C.row(K + 2);
+  const Eigen::Matrix3d R_ref = Eigen::Matrix3d::Identity();
+  const std::optional<JointStart> start(
+      JointStart{req.current.position, req.current.velocity, req.current.acceleration});
+
+  SmoothingResult result;
+  result.mode = SmoothingMode::kJoint;
+  result.status = SmoothingStatus::kInfeasible;
+  std::string reason = "no stretch up to max_time_scale";
+  for (double scale : time_scales(o.max_time_scale)) {
+    if (scale > o.max_time_scale + 1e-12) break;
+    const double h = req.chunk.period_s * scale;
+    C.topRows<3>() =
+        CubicBSpline::start_control_points(req.current.position, req.current.velocity, req.current.acceleration, h);
+    // The derivatives' control points are differences of C over h, h^2, h^3: bounding them bounds
+    // velocity, acceleration and jerk everywhere (convex hull), not only at samples.
+    const Eigen::MatrixXd d1 = (C.bottomRows(K + 4) - C.topRows(K + 4)) / h;
+    const Eigen::MatrixXd d2 = (d1.bottomRows(K + 3) - d1.topRows(K + 3)) / h;
+    const Eigen::MatrixXd d3 = (d2.bottomRows(K + 2) - d2.topRows(K + 2)) / h;
+    const std::pair<const Eigen::MatrixXd*, const Eigen::VectorXd*> bounds[3] = {
+        {&d1, &L.velocity_rad_s}, {&d2, &L.acceleration_rad_s2}, {&d3, &L.jerk_rad_s3}};
+    const char* names[3] = {"velocity", "acceleration", "jerk"};
+    bool within = true;
+    for (int order = 0; order < 3 && within; ++order) {
+      const Eigen::VectorXd peak = bounds[order].first->cwiseAbs().colwise().maxCoeff().transpose();
+      for (int j = 0; j < n && within; ++j) {
+        if (peak(j) <= (*bounds[order].second)(j)) continue;
+        within = false;
+        std::ostringstream why;
+        why << names[order] << " of joint " << j + 1 << " reaches " << peak(j) << " against its limit "
+            << (*bounds[order].second)(j) << " at time scale " << scale;
+        reason = why.str();
+      }
+    }
+    if (!within) continue;
+    const CubicBSpline spline(C, h);
+    std::vector<double> times_s;
+    for (const Waypoint& w : req.chunk.waypoints) times_s.push_back(w.time_from_start_s * scale);
+    Trajectory traj = sample_trajectory(spline, robot, true, R_ref, req, times_s);
+    const ValidationResult check = validate_trajectory(traj, L, start);
+    if (!check.valid) {
+      reason = "the trajectory fails validation: " + check.message();
+      if (check.violation->quantity == "cartesian_speed") continue;  // slower may do
+      break;
+    }
+    const TrackingError err = tracking_error(spline, robot, true, R_ref, req.chunk, times_s);
+    result.status = scale > 1.0 ? SmoothingStatus::kSlowedDown : SmoothingStatus::kSolved;
+    result.trajectory = std::move(traj);
+    result.spline = spline;
+    result.time_scale = scale;
+    result.max_position_error_m = err.position_m;
+    result.max_rotation_error_rad = err.rotation_rad;
+    reason.clear();
+    break;
+  }
+  result.message = reason;
   result.solve_time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return result;
 }

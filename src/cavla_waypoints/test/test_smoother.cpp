@@ -359,3 +359,81 @@ TEST(WaypointSmoother, SolvesJointTargetChunksFromAStandstillToTheSameOptimumCol
   }
   EXPECT_LT(cold_total, warm_total) << "Ipopt iterations over 12 chunks (246 against 343 when written)";
 }
+
+namespace {
+
+/// The loop's request after a hold: the arm at `q0` (moving at `dq0`), the chunk of a seeded
+/// reference path from `ahead_s` on, tracked through chained IK targets.
+SmoothingRequest loop_request(const Eigen::VectorXd& q0, const Eigen::VectorXd& dq0, unsigned path_seed, double t0,
+                              double ahead_s) {
+  cavla::IkOptions ik;
+  ik.restarts = 0;
+  const auto path = cavla::ReferencePath::random(panda().forward_kinematics(q0), path_seed);
+  SmoothingRequest req;
+  req.current = SmoothingRequest::joint_state(q0, dq0, Eigen::VectorXd::Zero(7));
+  req.chunk = path.chunk(t0 + ahead_s);
+  Eigen::VectorXd seed = q0;
+  for (const cavla::Waypoint& w : req.chunk.waypoints) {
+    seed = panda().inverse_kinematics(w.X_BE, seed, ik).q;
+    req.joint_targets.push_back(seed);
+  }
+  req.options.max_time_scale = 20.0;
+  req.options.position_margin_rad = 0.01;
+  return req;
+}
+
+}  // namespace
+
+TEST(WaypointSmoother, FollowsJointTargetsWithinEveryLimitAndEndsAtRestOnTheLast) {
+  // The loop's fallback when smoothing runs out of time with nothing left to run: seeded
+  // starts at rest and moving, chunks up to half a second ahead of the arm.
+  std::mt19937 rng(78);
+  std::uniform_real_distribution<double> u(-1.0, 1.0), t(0.2, 2.0), ahead(0.0, 0.5);
+  int slowed = 0;
+  for (int trial = 0; trial < 30; ++trial) {
+    Eigen::VectorXd q0 = panda().rest_posture(), dq0 = Eigen::VectorXd::Zero(7);
+    for (int i = 0; i < 7; ++i) q0(i) += 0.3 * u(rng);
+    if (trial % 3 == 2) {
+      for (int i = 0; i < 7; ++i) dq0(i) = 0.2 * u(rng);
+    }
+    const SmoothingRequest req = loop_request(q0, dq0, 900 + static_cast<unsigned>(trial), t(rng), ahead(rng));
+    const auto r = smoother().follow_targets(req);
+    ASSERT_TRUE(r.ok()) << "trial " << trial << ": " << r.message;
+    slowed += r.status == SmoothingStatus::kSlowedDown;
+    EXPECT_EQ(r.iterations, 0);
+    const auto v = cavla::validate_trajectory(r.trajectory, panda().limits(), joint_start(req.current));
+    EXPECT_TRUE(v.valid) << "trial " << trial << ": " << v.message();
+    const auto& end = r.trajectory.samples.back();
+    EXPECT_LT((end.q - req.joint_targets.back()).cwiseAbs().maxCoeff(), 1e-9) << "trial " << trial;
+    EXPECT_LT(end.dq.norm(), 1e-9) << "trial " << trial;
+    EXPECT_LT(end.ddq.norm(), 1e-6) << "trial " << trial;
+    // Hand-off: the spline's state at a period is where the trajectory's sample says.
+    const auto at = r.state_at(0.05, 0.0);
+    EXPECT_LT((at.position - r.trajectory.samples[50].q).norm(), 1e-9) << "trial " << trial;
+  }
+  EXPECT_GT(slowed, 0) << "no chunk needed a slower timing: the sweep does not reach the limits";
+}
+
+TEST(WaypointSmoother, FollowsTargetsSlowerWhenTheChunksTimingIsTooFastAndRefusesBeyondItsStretch) {
+  const Eigen::VectorXd q0 = panda().rest_posture();
+  SmoothingRequest req;
+  req.current = at_rest(q0);
+  req.chunk = min_jerk_chunk(panda().forward_kinematics(q0), {0.0, 0.0, 0.0}, 4);
+  for (int k = 0; k < 4; ++k) {  // joint 1 by 0.25 rad per 50 ms: 5 rad/s, past its 2.175
+    Eigen::VectorXd q = q0;
+    q(0) += 0.25 * (k + 1);
+    req.joint_targets.push_back(q);
+  }
+  req.options.max_time_scale = 20.0;
+  const auto slow = smoother().follow_targets(req);
+  ASSERT_EQ(slow.status, SmoothingStatus::kSlowedDown) << slow.message;
+  EXPECT_GT(slow.time_scale, 2.0);
+  EXPECT_TRUE(cavla::validate_trajectory(slow.trajectory, panda().limits(), joint_start(req.current)).valid);
+  req.options.max_time_scale = 1.5;
+  const auto refused = smoother().follow_targets(req);
+  EXPECT_EQ(refused.status, SmoothingStatus::kInfeasible);
+  EXPECT_NE(refused.message.find("of joint 1"), std::string::npos) << refused.message;
+  EXPECT_TRUE(refused.trajectory.samples.empty());
+  req.joint_targets.clear();
+  EXPECT_THROW(smoother().follow_targets(req), WaypointsError);
+}

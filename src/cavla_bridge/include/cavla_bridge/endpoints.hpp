@@ -150,7 +150,10 @@ class PolicyLink {
  public:
   PolicyLink(Participant& participant, double deadline_s = 0.1, const Topics& topics = {});
   ~PolicyLink();
-  SendStatus send(const Trajectory& trajectory, int stride = 10);
+  /// `stamp_s`: the time on the clock of joint_states from which the trajectory's times count,
+  /// the stamp of the state it was planned from (0: from receipt, as ROS does). The controller
+  /// then skips what is already past on arrival instead of replaying it.
+  SendStatus send(const Trajectory& trajectory, int stride = 10, double stamp_s = 0.0);
   SendStatus send_gripper(double width_m, double max_effort_n = 40.0);
   /// Publishes a hold (a trajectory without points) for `joint_names`, for `reason` (the
   /// caller's: a stale camera, a refused trajectory, shutdown); kNoController when none matched.

@@ -161,6 +161,22 @@ class WaypointSmoother {
   /// non-increasing times, a start state of the wrong size. Infeasibility is a status.
   SmoothingResult smooth(const SmoothingRequest& request) const;
 
+  /// A fallback without the solver, joint mode only: the request's joint targets become the
+  /// control points of the spline after the three that the current state fixes, the last one
+  /// three times over, so that it ends at rest on it. The spline passes near the targets (a
+  /// B-spline approximates its control points), not through them; the waypoint errors are
+  /// reported, not enforced. Knots are the chunk's period apart, or further by the smallest
+  /// stretch of smooth()'s ladder (up to max_time_scale) at which the joint velocity,
+  /// acceleration and jerk limits hold: the convex-hull property makes them exact between
+  /// samples. Microseconds where smooth() takes milliseconds: for a loop whose smoothing ran out
+  /// of time with no trajectory left to go on with, which would otherwise hold the arm, where
+  /// the next step's smoothing times out again.
+  /// Returns kSolved or kSlowedDown (time_scale), or kInfeasible with the reason when no
+  /// stretch meets the limits or the samples fail validation (Cartesian speed, workspace).
+  /// Throws WaypointsError on bad input, as smooth() does, and when the request has no joint
+  /// targets or is in Cartesian mode.
+  SmoothingResult follow_targets(const SmoothingRequest& request) const;
+
   const RobotModel& robot() const;
 
  private:
