@@ -280,17 +280,12 @@ struct ControllerEndpoint::Impl {
     const std::vector<std::string> names = msg.joint_names();
     const double stamp_s = convert::from_time(msg.header().stamp());
     const std::vector<JointTrajectoryPoint> points = convert::points_from_msg(std::move(msg));
-    if (const auto why = check_joint_trajectory(names, points, o)) {
-      ++refused;
-      event("refused", *why);
-      if (mode == ControllerMode::kTracking) stop("refused trajectory: " + *why);
-      return;
-    }
     auto refuse = [&](const std::string& why) {
       ++refused;
       event("refused", why);
       if (mode == ControllerMode::kTracking) stop("refused trajectory: " + why);
     };
+    if (const auto why = check_joint_trajectory(names, points, o)) return refuse(*why);
     // As ROS's joint_trajectory_controller: time_from_start counts from the header's stamp, or
     // from receipt when it is 0. A stamped trajectory is usually planned from the state at its
     // stamp and arrives a policy step later; starting it on receipt instead replays that step's
