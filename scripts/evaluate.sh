@@ -23,9 +23,11 @@
 # runs/evaluate/... to redo a training). Each evaluation records the
 # commit it ran on (eval/code.txt), and results.md lists it beside the figures. Split 0's full
 # model is the bundled default (test_data/models/default, from train_default.sh) unless --steps
-# is given. The runs are not committed: what is not in --out (a new machine, or --no-tabletop) is
-# carried over from the previous results.json when that was made under the same protocol, and
-# results.md says which entries were.
+# is given; tabletop10's demos are made only when a training is left to do, so evaluating the
+# bundled default alone (--models full --splits 1) starts with its episodes. The runs are not
+# committed: what is not in --out (a new machine, or --no-tabletop) is carried over from the
+# previous results.json when that was made under the same protocol, and results.md says which
+# entries were.
 #
 # Expected time on this 2-core machine, per split at the full protocol: demos 10.5 min for
 # split0's 7 tasks (two generators at a time; once for all splits' 10 tasks: about 15 min),
@@ -193,7 +195,18 @@ generate_demos() {
     [ -f "$dir/$task.hdf5" ] || { echo "evaluate.sh: no demos of $task in $dir" >&2; exit 1; }
   done
 }
-if [ "$tabletop" = 1 ]; then
+# Split 0's full model is the bundled default (train_default.sh made it from the same demos,
+# config and seed) unless the steps or the demo count differ.
+bundled_default() { [ "$1" = full ] && [ "$2" = 0 ] && [ -z "$steps" ] && [ "$demos" = "$demo_episodes" ]; }
+# The demos are needed only by a training that has not finished: evaluating the bundled default
+# again, or models trained before, does not make them (10.5 min for split0's 7 tasks).
+trainings_left=0
+for ((s = 0; s < splits * tabletop; s++)); do
+  for m in ${models//,/ }; do
+    bundled_default "$m" "$s" || [ -f "$out/split$s/$m/model/train.json" ] || trainings_left=1
+  done
+done
+if [ "$trainings_left" = 1 ]; then
   # shellcheck disable=SC2086
   generate_demos "$suite" "$demo_dir" $tasks_needed
 fi
@@ -206,8 +219,8 @@ for ((s = 0; s < splits * tabletop; s++)); do
   for m in ${models//,/ }; do
     dir=$out/split$s/$m
     ckpt=$dir/model/checkpoint
-    if [ "$m" = full ] && [ "$s" = 0 ] && [ -z "$steps" ] && [ "$demos" = "$demo_episodes" ]; then
-      ckpt=test_data/models/default  # the same demos, config and seed: train_default.sh made it
+    if bundled_default "$m" "$s"; then
+      ckpt=test_data/models/default
     else
       # shellcheck disable=SC2046
       train_model "split$s $m (${#files[@]} tasks)" "$dir/model" --data "${files[@]}" $(ablation "$m") "${step_args[@]}"
@@ -254,6 +267,7 @@ results, out, splits, trials, models, steps, demos, libero_trials, threshold, po
 pos_threshold = float(pos_threshold)
 splits, trials, demos, libero_trials, threshold = int(splits), int(trials), int(demos), int(libero_trials), float(threshold)
 models = models.split(",")
+all_models = ("full", "baseline", "no_cot", "no_depth", "no_roi")
 
 def wilson(k, n, z=1.959964):
     if n == 0:
@@ -349,7 +363,12 @@ prev = load(f"{results}/results.json") or {}
 pp = prev.get("protocol", {})
 if all(pp.get(k) == v for k, v in (("splits", splits), ("trials_per_task", trials), ("demos_per_task", demos),
                                     ("training_steps", steps), ("evaluation_seed", 3000))):
-    for m in models:
+    # Every model, not only --models: evaluating one again keeps the others' rows.
+    for m in all_models:
+        if m not in table:
+            table[m] = {c: {"successes": 0, "trials": 0, "rate": None, "ci95": wilson(0, 0)}
+                        for c in ("seen", "similar", "unseen")}
+            cost[m] = {"train_s": 0.0, "eval_s": 0.0, "code": []}
         if not table[m]["seen"]["trials"] and prev.get("tabletop10", {}).get(m, {}).get("seen", {}).get("trials"):
             table[m], cost[m] = prev["tabletop10"][m], prev["wall_s_by_model"][m]
             if m in prev.get("failures", {}):
@@ -400,7 +419,7 @@ md = ["# Results on the bench", "",
       + (f" Carried over from the previous results.json, made under this protocol by runs that are not in {out} "
          f"(another machine): {', '.join(carried)}." if carried else ""), "",
       "| model | seen | similar | unseen |", "|---|---|---|---|"]
-for m in ("full", "baseline", "no_cot", "no_depth", "no_roi"):
+for m in all_models:
     md.append(f"| {names[m]} | " + " | ".join(cell(table.get(m, {}).get(c)) for c in ("seen", "similar", "unseen")) + " |")
 for k, label in (("diffusion_policy", "Diffusion Policy (paper)"), ("openvla_oft", "OpenVLA-OFT (paper)"),
                  ("3d_cavla", "3D-CAVLA (paper)")):
@@ -409,7 +428,7 @@ md += ["", "Compute of the runs in this table, as each recorded it (min; a resum
        "and the trainings may have shared the cores with other work), and the commit each evaluation ran on "
        "(\"+changes-H\": with uncommitted changes whose diff hashes to H; \"not recorded\": run before evaluate.sh kept it):", "",
        "| model | training | evaluation | evaluated on |", "|---|---|---|---|"]
-for m in models:
+for m in (m for m in all_models if table.get(m, {}).get("seen", {}).get("trials")):
     own = cost[m]["train_s"] > 0
     train = f'{cost[m]["train_s"] / 60:.0f}' if own else ("bundled (train_default.sh)" if m == "full" else "-")
     md.append(f"| {names[m]} | {train} | {cost[m]['eval_s'] / 60:.0f} | {', '.join(cost[m]['code']) or '-'} |")
