@@ -36,6 +36,9 @@ if(BUILD_TESTING)
   cavla_add_tests(cavla_waypoints_tests LINK cavla_waypoints
     SOURCES test/test_bspline.cpp test/test_reach.cpp test/test_replay.cpp test/test_robot_model.cpp
             test/test_smoother.cpp test/test_validator.cpp)
+  # test_reach.cpp logs through OMPL's console to check where its messages go.
+  target_include_directories(cavla_waypoints_tests SYSTEM PRIVATE ${OMPL_INCLUDE_DIRS})
+  target_link_libraries(cavla_waypoints_tests PRIVATE ${OMPL_LIBRARIES})
 endif()
 
 cavla_install_library(cavla_waypoints DEPENDENCIES cavla_common Eigen3)

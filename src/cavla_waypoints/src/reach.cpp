@@ -17,6 +17,7 @@
 #include <sstream>
 #include <unordered_set>
 
+#include "cavla_common/logging.hpp"
 #include "cavla_waypoints/errors.hpp"
 #include "cavla_waypoints/validator.hpp"
 
@@ -166,6 +167,21 @@ std::optional<std::size_t> CollisionChecker::path_collides(const Eigen::VectorXd
   return std::nullopt;
 }
 
+namespace {
+/// OMPL's console messages, into the workspace log at debug level. Its "errors" here are
+/// expected outcomes (a goal the validity checker rejects, no path in the budget), each already
+/// a ReachStatus with its message; printed to stderr they read as failures of an evaluation
+/// that went as it should. `cavla --log-level debug` shows them.
+class OmplToLog : public ompl::msg::OutputHandler {
+ public:
+  void log(const std::string& text, ompl::msg::LogLevel level, const char* filename, int line) override {
+    static const char* const kLevels[] = {"debug", "info", "warning", "error"};
+    const char* name = level >= ompl::msg::LOG_DEBUG && level <= ompl::msg::LOG_ERROR ? kLevels[level] : "dev";
+    logger()->debug("OMPL {}: {} ({}:{})", name, text, filename, line);
+  }
+};
+}  // namespace
+
 struct Reacher::Impl {
   RobotModel robot;
   WaypointSmoother smoother;
@@ -174,6 +190,8 @@ struct Reacher::Impl {
 Reacher::Reacher(RobotModel robot, std::uint64_t seed) {
   static const bool seeded = [seed] {
     ompl::RNG::setSeed(seed);
+    static OmplToLog to_log;
+    ompl::msg::useOutputHandler(&to_log);
     ompl::msg::setLogLevel(ompl::msg::LOG_WARN);
     return true;
   }();

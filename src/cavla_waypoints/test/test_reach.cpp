@@ -1,7 +1,11 @@
 #include <gtest/gtest.h>
 
-#include <cmath>
+#include <ompl/util/Console.h>
 
+#include <cmath>
+#include <string>
+
+#include <cavla_common/logging.hpp>
 #include <cavla_waypoints/errors.hpp>
 #include <cavla_waypoints/reach.hpp>
 #include <cavla_waypoints/validator.hpp>
@@ -201,4 +205,21 @@ TEST(Reacher, RejectsAPlanningBudgetOfZero) {
   req.planning_budget_s = 1.0;
   req.planner = "AStar";
   EXPECT_THROW(reacher().reach(req, cavla::OccupancyMap::from_points(scene.cloud_B, 0.02)), cavla::WaypointsError);
+}
+
+TEST(Reacher, SendsOmplsMessagesToTheDebugLogInsteadOfStderr) {
+  (void)reacher();  // the first Reacher installs the handler
+  const auto level = cavla::logger()->level();
+  cavla::logger()->set_level(spdlog::level::info);
+  testing::internal::CaptureStderr();
+  OMPL_ERROR("RRTConnect: Unable to sample any valid states for goal tree (test %d)", 7);
+  EXPECT_EQ(testing::internal::GetCapturedStderr(), "");
+  cavla::logger()->set_level(spdlog::level::debug);
+  testing::internal::CaptureStderr();
+  OMPL_ERROR("RRTConnect: Unable to sample any valid states for goal tree (test %d)", 7);
+  const std::string debug = testing::internal::GetCapturedStderr();
+  cavla::logger()->set_level(level);
+  EXPECT_NE(debug.find("OMPL error: RRTConnect: Unable to sample any valid states for goal tree (test 7)"),
+            std::string::npos)
+      << debug;
 }
