@@ -39,11 +39,11 @@
 # its evaluation 22); no_cot then took 73 min to train (sharing the cores with builds for about
 # half of it; about 35 alone) and 22 to evaluate; no_depth 26 to train on an idle machine and
 # 23 to evaluate. libero_object, per model: its demos (10 tasks x 50, once) took 25 min with two
-# generators, reading them into a training 9 min; the training's progress bar, on an idle machine,
-# put the config's 5000 steps at about 70 min (a run cut off at step 900, having shared the cores
-# with builds and tests, went 250 steps in 4.5 to 15 min), then 3 trials x 10 tasks. The two
-# models do not fit in a 3-hour session on a new machine, so run one per invocation
-# (--no-tabletop --libero-models full, then baseline): the second carries the first over.
+# generators, reading them into a training 3.5 to 9 min; the config's 5000 steps took 71 min for
+# the full model (nice-19 builds sharing the cores) and 39 min for the baseline (idle), and 3
+# trials x 10 tasks 9 to 11 min. The two models do not fit in a 3-hour session on a new machine,
+# so run one per invocation (--no-tabletop --libero-models full, then baseline): the second
+# carries the first over.
 # The options below scale it down;
 # docs/results.md states the protocol that produced it and what each run cost.
 #
