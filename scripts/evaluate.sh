@@ -263,10 +263,11 @@ log "writing $results/results.md and $results/results.json"
 /usr/bin/python3 - "$results" "$out" "$splits" "$trials" "$models" "${steps:-config}" "$demos" "$libero_trials" "$threshold" "$pos_threshold" \
   "$(( $(date +%s) - start ))" <<'PY'
 import csv, json, math, os, re, sys
-results, out, splits, trials, models, steps, demos, libero_trials, threshold, pos_threshold, wall = sys.argv[1:]
+results, out, splits, trials, _models, steps, demos, libero_trials, threshold, pos_threshold, wall = sys.argv[1:]
 pos_threshold = float(pos_threshold)
 splits, trials, demos, libero_trials, threshold = int(splits), int(trials), int(demos), int(libero_trials), float(threshold)
-models = models.split(",")
+# Every model is reported, not only --models: what is in $out, else carried over, so that
+# evaluating one again keeps the others' rows.
 all_models = ("full", "baseline", "no_cot", "no_depth", "no_roi")
 
 def wilson(k, n, z=1.959964):
@@ -299,7 +300,7 @@ def metrics_of(ckpt_file):
     return ""
 
 table = {}
-for m in models:
+for m in all_models:
     agg = {c: [0, 0] for c in ("seen", "similar", "unseen")}
     for s in range(splits):
         r = load(f"{out}/split{s}/{m}/eval/results.json")
@@ -342,7 +343,7 @@ if pipe:
 # What the reported runs cost, as each recorded it: a resumed invocation's own time leaves out
 # the trainings and evaluations it reused.
 cost = {}
-for m in models:
+for m in all_models:
     c = {"train_s": 0.0, "eval_s": 0.0}
     for s in range(splits):
         c["train_s"] += (load(f"{out}/split{s}/{m}/model/train.json") or {}).get("wall_s", 0.0)
@@ -363,12 +364,7 @@ prev = load(f"{results}/results.json") or {}
 pp = prev.get("protocol", {})
 if all(pp.get(k) == v for k, v in (("splits", splits), ("trials_per_task", trials), ("demos_per_task", demos),
                                     ("training_steps", steps), ("evaluation_seed", 3000))):
-    # Every model, not only --models: evaluating one again keeps the others' rows.
     for m in all_models:
-        if m not in table:
-            table[m] = {c: {"successes": 0, "trials": 0, "rate": None, "ci95": wilson(0, 0)}
-                        for c in ("seen", "similar", "unseen")}
-            cost[m] = {"train_s": 0.0, "eval_s": 0.0, "code": []}
         if not table[m]["seen"]["trials"] and prev.get("tabletop10", {}).get(m, {}).get("seen", {}).get("trials"):
             table[m], cost[m] = prev["tabletop10"][m], prev["wall_s_by_model"][m]
             if m in prev.get("failures", {}):
@@ -454,7 +450,7 @@ def fate(failure):
         return "lifted, not placed" if float(lift) >= 2.0 else "touched, not lifted"
     return "other"
 failure_rows = {}
-for m in models:
+for m in all_models:
     counts, held = {f: 0 for f in fates + ["other", "not classified"]}, 0
     for s in range(splits):
         r = load(f"{out}/split{s}/{m}/eval/results.json")
