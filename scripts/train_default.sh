@@ -11,7 +11,9 @@
 #      after a seeded 10-400 steps; the expert's demo from there is kept (`sim generate
 #      --lead-policy`, 20 per task), labelling the states the policy reaches; then that model is
 #      fine-tuned on every demo so far (`cavla train --finetune-from`, 2000 steps);
-#   4. the last checkpoint is copied to test_data/models/default/, with train.json and loss.png.
+#   4. the last checkpoint is copied to test_data/models/default/, with train.json and loss.png;
+#   5. its validation curves (round 0's and the last fine-tuning's) are compared with those of the
+#      checkpoint it replaced (scripts/compare_metrics.py), and its README says whether they agree.
 # The evaluation seeds (scripts/evaluate.sh: 3000, and 2000 for development) are apart from
 # these and from the config's seed.
 # Expected time on this 2-core machine: demos about 10 min, training about 46 min, then per
@@ -141,6 +143,13 @@ done
 final=$(dirname "$previous")
 
 target=test_data/models/default
+# The validation curves of the checkpoint this run replaces, to say whether it reproduced them.
+replaced=$out/replaced
+rm -rf "$replaced"
+mkdir -p "$replaced"
+for f in metrics_round0.csv metrics.csv; do
+  if [ -f "$target/$f" ]; then cp "$target/$f" "$replaced/"; fi
+done
 rm -rf "$target"
 mkdir -p "$target"
 # The checkpoint's model files only (not the optimizer state that --resume reads).
@@ -191,3 +200,17 @@ with open(f"{target}/README.md", "w") as f:
     f.write("\n![loss](loss.png)\n")
 print(open(f"{target}/README.md").read())
 PY
+# Against the replaced checkpoint (the same seeds and code should give the same numbers), in the
+# README and on stdout.
+{
+  printf '\n## Against the checkpoint this run replaced\n\n'
+  for pair in "metrics_round0.csv:round 0, training from scratch" "metrics.csv:the last fine-tuning"; do
+    f=${pair%%:*}
+    if [ -f "$replaced/$f" ]; then
+      printf -- '- %s (%s): ' "$f" "${pair#*:}"
+      scripts/compare_metrics.py "$target/$f" "$replaced/$f" || true
+    else
+      printf -- '- %s: the replaced checkpoint had none\n' "$f"
+    fi
+  done
+} | tee -a "$target/README.md"
