@@ -29,8 +29,8 @@
 # previous results.json when that was made under the same protocol, and results.md says which
 # entries were.
 #
-# Expected time on this 2-core machine, per split at the full protocol: demos 10.5 min for
-# split0's 7 tasks (two generators at a time; once for all splits' 10 tasks: about 15 min),
+# Expected time on this 2-core machine, per split at the full protocol: demos 10.5 to 17.4 min for
+# split0's 7 tasks (two generators at a time; all splits' 10 tasks about 10/7 of that),
 # 5 trainings x 32-36 min, and 5 models x 19 tasks x 10 trials of closed-loop episodes at 15 to
 # 45 s each: about 3 h of training and 8 h of evaluation. Measured: `--splits 1 --trials 3
 # --models full,baseline --libero-trials 0` took 83 min from nothing (demos 10.5, the full
@@ -464,6 +464,7 @@ for m in all_models:
         failure_rows[m] = {"counts": {k: v for k, v in counts.items() if v}, "held_half": held}
 for m, v in prev_failures.items():
     failure_rows.setdefault(m, v)
+failure_rows = {m: failure_rows[m] for m in all_models if m in failure_rows}  # the main table's order
 result["failures"] = failure_rows
 json.dump(result, open(f"{results}/results.json", "w"), indent=2)
 md += ["", "## How the trials fail", "",
