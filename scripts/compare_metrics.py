@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """Whether two training runs agree: compares two `cavla train` metrics.csv files row by row.
 
-    scripts/compare_metrics.py NEW.csv OLD.csv [--label=TEXT]
+    scripts/compare_metrics.py NEW.csv OLD.csv
 
 Every column but the wall time (elapsed_s) is compared as written (6 significant digits), at
 the steps both files have. Prints one line and exits 0 when they agree, 1 when they differ
@@ -44,13 +44,11 @@ def compare(new_path, old_path):
 
 
 def main(argv):
-    args = [a for a in argv if not a.startswith("--label")]
-    label = next((a.split("=", 1)[1] for a in argv if a.startswith("--label=")), None)
-    if len(args) != 2:
-        print(__doc__.strip().splitlines()[2].strip(), file=sys.stderr)
+    if len(argv) != 2:
+        print("usage: " + __doc__.strip().splitlines()[2].strip(), file=sys.stderr)
         return 2
-    agree, message = compare(*args)
-    print(f"{label}: {message}" if label else message)
+    agree, message = compare(*argv)
+    print(message)
     return 0 if agree else 1
 
 

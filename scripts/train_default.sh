@@ -207,8 +207,8 @@ PY
   for pair in "metrics_round0.csv:round 0, training from scratch" "metrics.csv:the last fine-tuning"; do
     f=${pair%%:*}
     if [ -f "$replaced/$f" ]; then
-      printf -- '- %s (%s): ' "$f" "${pair#*:}"
-      scripts/compare_metrics.py "$target/$f" "$replaced/$f" || true
+      # Its verdict, or why it could not compare, on the same line.
+      printf -- '- %s (%s): %s\n' "$f" "${pair#*:}" "$(scripts/compare_metrics.py "$target/$f" "$replaced/$f" 2>&1)"
     else
       printf -- '- %s: the replaced checkpoint had none\n' "$f"
     fi
