@@ -24,7 +24,8 @@
 #     --steps N          override the config's optimizer steps of stage 2 (a quicker, weaker model)
 #     --keep-demos       reuse runs/train_default/demos when it is complete
 #     --keep-model       with --keep-demos, also reuse stage 2's model and the DAgger rounds that
-#                        are complete (each only when everything before it was reused)
+#                        are complete (each only when everything before it was reused); the
+#                        README gives a reused stage's wall time from the run that made it
 #     --dagger-rounds N  DAgger rounds (default 2)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -93,6 +94,8 @@ if [ "$keep" -eq 0 ] || ! complete; then
   rm -rf "$demos"
   mkdir -p "$demos"
   generate_halves "$demos" "$out/generate" --episodes-per-task "$demo_episodes" "${demo_args[@]}"
+  # Its wall time, for the README of a later run that reuses these demos.
+  echo "{\"generate_s\": $(($(date +%s) - start))}" >"$demos/time.json"
 else
   reused=1
 fi
@@ -105,6 +108,7 @@ else
   model_reused=0
   rm -rf "$out/model"
   "$cavla" train --config configs/train/default.yaml --data "$demos/part0" "$demos/part1" --out "$out/model" "${steps[@]}" >/dev/null
+  echo "{\"train_s\": $(($(date +%s) - generated))}" >"$out/model/time.json"
 fi
 trained=$(date +%s)
 echo "training: $((trained - generated)) s"
@@ -165,6 +169,11 @@ target, out, rounds = sys.argv[1], sys.argv[2], int(sys.argv[3])
 gen_s, train_s, reused, model_reused = int(sys.argv[4]), int(sys.argv[5]), sys.argv[6] == "1", sys.argv[7] == "1"
 episodes, generate_args, dagger_episodes, dagger_steps = sys.argv[8], sys.argv[9], sys.argv[10], sys.argv[11]
 t = json.load(open(f"{target}/train.json"))
+def measured(path, key):  # a reused stage's wall time, from the run that made it
+    try:
+        return f"; {json.load(open(path))[key] / 60:.1f} min when made"
+    except (OSError, ValueError, KeyError):
+        return ""
 def figures(j):
     return f"{j.get('val_position_cm', float('nan')):.4g} cm, {j.get('val_gripper_accuracy', float('nan')):.4g}"
 with open(f"{target}/README.md", "w") as f:
@@ -174,10 +183,13 @@ with open(f"{target}/README.md", "w") as f:
     f.write(f"then {rounds} DAgger round(s): {dagger_episodes} expert demos per task from the states the previous model\n")
     f.write(f"reaches (`cavla sim generate --lead-policy`), and that model fine-tuned for {dagger_steps} steps on every demo so far.\n\n")
     f.write("| stage | wall time | figures |\n| --- | --- | --- |\n")
-    f.write(f"| expert demos | {'reused (--keep-demos)' if reused else f'{gen_s / 60:.1f} min'} | |\n")
+    demos_time = f"reused (--keep-demos{measured(out + '/demos/time.json', 'generate_s')})" if reused else f"{gen_s / 60:.1f} min"
+    model_time = (f"reused (--keep-model{measured(out + '/model/time.json', 'train_s')})" if model_reused
+                  else f"{train_s / 60:.1f} min")
+    f.write(f"| expert demos | {demos_time} | |\n")
     r0 = json.load(open(f"{out}/model/train.json"))
     f.write(f"| round 0: `cavla train` (reading the demos, training, the final validation) | "
-            f"{'reused (--keep-model)' if model_reused else f'{train_s / 60:.1f} min'} | {r0['steps']} steps; "
+            f"{model_time} | {r0['steps']} steps; "
             f"validation position error, gripper accuracy: {figures(r0)} |\n")
     for r in range(1, rounds + 1):
         info = json.load(open(f"{out}/round{r}.json"))
