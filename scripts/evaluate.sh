@@ -21,7 +21,9 @@
 # resumes from its last periodic checkpoint), an evaluation whose results.json exists is not run
 # again (--reevaluate LIST redoes those of the models listed that ran on other code; delete
 # runs/evaluate/... to redo a training). Each evaluation records the
-# commit it ran on (eval/code.txt), and results.md lists it beside the figures. Split 0's full
+# commit it ran on (eval/code.txt), and results.md lists it beside the figures, and a hash of the
+# checkpoint it evaluated (eval/checkpoint.sha1): one whose checkpoint has since been replaced at
+# the same path (a new bundled default) is run again. Split 0's full
 # model is the bundled default (test_data/models/default, from train_default.sh) unless --steps
 # is given; tabletop10's demos are made only when a training is left to do, so evaluating the
 # bundled default alone (--models full --splits 1) starts with its episodes. The runs are not
@@ -115,15 +117,40 @@ code=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)
 if [ -n "$(git status --porcelain --untracked-files=no -- src configs 2>/dev/null)" ]; then
   code="$code+changes-$(git diff HEAD -- src configs | sha1sum | cut -c1-8)"
 fi
-evaluate() {  # evaluate MODEL DIR ARGS...: sim eval into DIR/eval unless done on this code, with its code
-  local model=$1 dir=$2; shift 2
+# What an evaluation's figures belong to: a hash of the checkpoint's model files (not its README
+# or optimizer state), so that a checkpoint replaced at the same path (train_default.sh) is not
+# reported with the figures of the one before it.
+fingerprint() {
+  local f files=()
+  if [ -f "$1" ]; then
+    files=("$1")
+  else
+    for f in "$1"/model.json "$1"/depth.yaml "$1"/*.pt; do
+      if [ -f "$f" ] && [ "${f##*/}" != optimizer.pt ]; then files+=("$f"); fi
+    done
+  fi
+  [ "${#files[@]}" -gt 0 ] || { echo "evaluate.sh: no checkpoint files in '$1'" >&2; exit 1; }
+  cat "${files[@]}" | sha1sum | cut -c1-12
+}
+
+# evaluate MODEL DIR CHECKPOINT ARGS...: sim eval of CHECKPOINT into DIR/eval unless done on this
+# code (or, without --reevaluate MODEL, on any code) and on this checkpoint; records both.
+evaluate() {
+  local model=$1 dir=$2 ckpt=$3 fp
+  shift 3
+  fp=$(fingerprint "$ckpt")
   if [[ ",$reevaluate," == *",$model,"* ]] && [ -f "$dir/eval/results.json" ] &&
     [ "$(cat "$dir/eval/code.txt" 2>/dev/null)" != "$code" ]; then
     rm -rf "$dir/eval"
   fi
+  if [ -f "$dir/eval/checkpoint.sha1" ] && [ "$(cat "$dir/eval/checkpoint.sha1")" != "$fp" ]; then
+    log "$model: $ckpt is not the checkpoint $dir/eval was made with ($(cat "$dir/eval/checkpoint.sha1"), now $fp): evaluating again"
+    rm -rf "$dir/eval"
+  fi
   [ -f "$dir/eval/results.json" ] && return 0
-  "$cavla" sim eval "$@" --out "$dir/eval" >/dev/null
+  "$cavla" sim eval --policy "$ckpt" "$@" --out "$dir/eval" >/dev/null
   echo "$code" > "$dir/eval/code.txt"
+  echo "$fp" > "$dir/eval/checkpoint.sha1"
 }
 
 # train_model WHAT MODEL_DIR ARGS...: cavla train into MODEL_DIR unless it finished there (train.json,
@@ -228,7 +255,7 @@ for ((s = 0; s < splits * tabletop; s++)); do
     mkdir -p "$dir"
     echo "$ckpt" > "$dir/checkpoint.txt"
     log "split$s $m: evaluating $trials trials per task (or reusing $dir/eval)"
-    evaluate "$m" "$dir" --policy "$ckpt" --suite "$suite" --split all --split-index "$s" --tasks "$split_tasks" \
+    evaluate "$m" "$dir" "$ckpt" --suite "$suite" --split all --split-index "$s" --tasks "$split_tasks" \
       --trials "$trials" --seed 3000 "${budget_args[@]}"
   done
 done
@@ -246,7 +273,7 @@ if [ "$libero_trials" -gt 0 ]; then
     train_model "libero_object $m" "$dir/model" --suite "$lsuite" --data "$ldemos" $(ablation "$m") "${step_args[@]}"
     echo "$dir/model/checkpoint" > "$dir/checkpoint.txt"
     log "libero_object $m: evaluating (or reusing $dir/eval)"
-    evaluate "$m" "$dir" --policy "$dir/model/checkpoint" --suite "$lsuite" --split all --trials "$libero_trials" \
+    evaluate "$m" "$dir" "$dir/model/checkpoint" --suite "$lsuite" --split all --trials "$libero_trials" \
       --seed 3000 "${budget_args[@]}"
   done
 fi
