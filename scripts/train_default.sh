@@ -25,7 +25,10 @@
 #     --keep-demos       reuse runs/train_default/demos when it is complete
 #     --keep-model       with --keep-demos, also reuse stage 2's model and the DAgger rounds that
 #                        are complete (each only when everything before it was reused); the
-#                        README gives a reused stage's wall time from the run that made it
+#                        README gives a reused stage's wall time from the run that made it. A
+#                        training cut off resumes from its last periodic checkpoint, and a round
+#                        cut off in its fine-tuning keeps its DAgger demos: a run that a
+#                        session's end interrupts goes on in the next with the same weights
 #     --dagger-rounds N  DAgger rounds (default 2)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -102,13 +105,20 @@ fi
 generated=$(date +%s)
 echo "demos: $((generated - start)) s"
 
+# A training cut off (a session's end) resumes, with --keep-model, from its last periodic
+# checkpoint (checkpoint_every in the config) and ends as it would have (cavla train --resume).
+resume_args() {  # resume_args MODEL_DIR REUSABLE: --resume when REUSABLE and MODEL_DIR has a checkpoint
+  if [ "$2" -eq 1 ] && [ -f "$1/checkpoint/trainer_state.json" ]; then echo --resume; else rm -rf "$1"; fi
+}
 if [ "$reused" -eq 1 ] && [ "$keep_model" -eq 1 ] && [ -f "$out/model/train.json" ]; then
   model_reused=1
 else
   model_reused=0
-  rm -rf "$out/model"
-  "$cavla" train --config configs/train/default.yaml --data "$demos/part0" "$demos/part1" --out "$out/model" "${steps[@]}" >/dev/null
-  echo "{\"train_s\": $(($(date +%s) - generated))}" >"$out/model/time.json"
+  resume=$(resume_args "$out/model" $((reused * keep_model)))
+  # shellcheck disable=SC2086
+  "$cavla" train --config configs/train/default.yaml --data "$demos/part0" "$demos/part1" --out "$out/model" \
+    "${steps[@]}" $resume >/dev/null
+  echo "{\"train_s\": $(($(date +%s) - generated)), \"resumed\": $(if [ -n "$resume" ]; then echo true; else echo false; fi)}" >"$out/model/time.json"
 fi
 trained=$(date +%s)
 echo "training: $((trained - generated)) s"
@@ -128,19 +138,32 @@ for round in $(seq 1 "$dagger_rounds"); do
   if [ "$chain" -eq 1 ] && [ -f "$model/train.json" ] && [ -f "$out/round$round.json" ]; then
     echo "DAgger round $round: reused"
   else
+    # A round cut off in its fine-tuning keeps its demos (dagger/time.json, written when both
+    # halves are done) and resumes the fine-tuning, when everything before it was reused.
+    if [ "$chain" -eq 1 ] && [ -f "$dagger/time.json" ]; then
+      echo "DAgger round $round demos: reused"
+      aggregated=$(date +%s)
+      dagger_s=$(/usr/bin/python3 -c "import json; print(json.load(open('$dagger/time.json'))['dagger_s'])")
+      resume=$(resume_args "$model" 1)
+    else
+      round_start=$(date +%s)
+      rm -rf "$dagger" "$model"
+      mkdir -p "$dagger"
+      OMP_NUM_THREADS=1 generate_halves "$dagger" "$out/dagger$round" --episodes-per-task "$dagger_episodes" \
+        "${dagger_args[@]}"
+      aggregated=$(date +%s)
+      dagger_s=$((aggregated - round_start))
+      echo "{\"dagger_s\": $dagger_s}" >"$dagger/time.json"
+      echo "DAgger round $round demos: $dagger_s s"
+      resume=
+    fi
     chain=0
-    round_start=$(date +%s)
-    rm -rf "$dagger" "$model"
-    mkdir -p "$dagger"
-    OMP_NUM_THREADS=1 generate_halves "$dagger" "$out/dagger$round" --episodes-per-task "$dagger_episodes" \
-      "${dagger_args[@]}"
-    aggregated=$(date +%s)
-    echo "DAgger round $round demos: $((aggregated - round_start)) s"
+    # shellcheck disable=SC2086
     "$cavla" train --config configs/train/default.yaml --finetune-from "$previous" --steps "$dagger_steps" \
-      --data "${data[@]}" --out "$model" >/dev/null
+      --data "${data[@]}" --out "$model" $resume >/dev/null
     finetuned=$(date +%s)
     echo "DAgger round $round fine-tuning: $((finetuned - aggregated)) s"
-    echo "{\"round\": $round, \"dagger_s\": $((aggregated - round_start)), \"finetune_s\": $((finetuned - aggregated)), \"generate_args\": \"${dagger_args[*]}\"}" >"$out/round$round.json"
+    echo "{\"round\": $round, \"dagger_s\": $dagger_s, \"finetune_s\": $((finetuned - aggregated)), \"resumed\": $(if [ -n "$resume" ]; then echo true; else echo false; fi), \"generate_args\": \"${dagger_args[*]}\"}" >"$out/round$round.json"
   fi
   previous=$model/checkpoint
 done
@@ -184,8 +207,12 @@ with open(f"{target}/README.md", "w") as f:
     f.write(f"reaches (`cavla sim generate --lead-policy`), and that model fine-tuned for {dagger_steps} steps on every demo so far.\n\n")
     f.write("| stage | wall time | figures |\n| --- | --- | --- |\n")
     demos_time = f"reused (--keep-demos{measured(out + '/demos/time.json', 'generate_s')})" if reused else f"{gen_s / 60:.1f} min"
+    try:
+        r0_resumed = json.load(open(f"{out}/model/time.json")).get("resumed", False)
+    except (OSError, ValueError):
+        r0_resumed = False
     model_time = (f"reused (--keep-model{measured(out + '/model/time.json', 'train_s')})" if model_reused
-                  else f"{train_s / 60:.1f} min")
+                  else f"{train_s / 60:.1f} min" + (" (this run's part: it resumed one cut off)" if r0_resumed else ""))
     f.write(f"| expert demos | {demos_time} | |\n")
     r0 = json.load(open(f"{out}/model/train.json"))
     f.write(f"| round 0: `cavla train` (reading the demos, training, the final validation) | "
@@ -199,7 +226,8 @@ with open(f"{target}/README.md", "w") as f:
         m = json.load(open(f"{out}/model_dagger{r}/train.json"))
         f.write(f"| round {r}: DAgger demos (`{info['generate_args']}`) | {info['dagger_s'] / 60:.1f} min | "
                 f"{kept} kept of {attempts} attempts; the lead policy had already succeeded in {solved} |\n")
-        f.write(f"| round {r}: fine-tuning | {info['finetune_s'] / 60:.1f} min | validation position error, "
+        resumed = " (this run's part: it resumed one cut off)" if info.get("resumed") else ""
+        f.write(f"| round {r}: fine-tuning | {info['finetune_s'] / 60:.1f} min{resumed} | validation position error, "
                 f"gripper accuracy: {figures(m)} |\n")
     f.write("\n| the committed checkpoint | figure |\n| --- | --- |\n")
     rows = [("optimizer steps (its last fine-tuning)", t["steps"]), ("demos (train + validation)", t["demos"]),

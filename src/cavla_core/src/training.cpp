@@ -76,6 +76,12 @@ struct Trainer::Impl {
   std::mt19937_64 rng;
   std::int64_t roi_drawn = 0, roi_enabled = 0;
   std::vector<TrainMetrics> metrics;
+  // The running mean of the training loss since the last validation row, and the wall time of
+  // the runs before a resume: kept in the checkpoint, so that a resumed run writes the same
+  // metrics.csv as one that was never cut off (elapsed_s aside).
+  double loss_sum = 0.0;
+  int loss_n = 0;
+  double elapsed_before_s = 0.0;
   nlohmann::json data_record = nlohmann::json::array();
 
   Checkpoint checkpoint() const {
@@ -247,16 +253,27 @@ struct Trainer::Impl {
         trainable, torch::optim::AdamWOptions(config.training.lr).weight_decay(config.training.weight_decay));
   }
 
-  void save(const std::string& dir) {
+  void save(const std::string& dir, double elapsed_s) {
     save_checkpoint(dir, net, checkpoint(), depth_yaml);
     torch::save(*optimizer, (fs::path(dir) / "optimizer.pt").string());
     std::ostringstream rng_state;
     rng_state << rng;
-    std::ofstream(fs::path(dir) / "trainer_state.json") << nlohmann::json{
-        {"step", step},
-        {"rng", rng_state.str()},
-        {"roi_drawn", roi_drawn},
-        {"roi_enabled", roi_enabled}}.dump(2);
+    nlohmann::json rows = nlohmann::json::array();
+    for (const TrainMetrics& r : metrics) {
+      nlohmann::json row = {{"step", r.step}, {"lr", r.lr}, {"train_l1", r.train_l1}, {"elapsed_s", r.elapsed_s}};
+      if (r.val_l1) {
+        row["val_l1"] = *r.val_l1;
+        row["val_position_cm"] = *r.val_position_cm;
+        row["val_gripper_accuracy"] = *r.val_gripper_accuracy;
+      }
+      rows.push_back(std::move(row));
+    }
+    std::ofstream(fs::path(dir) / "trainer_state.json")
+        << nlohmann::json{{"step", step},           {"rng", rng_state.str()},
+                          {"roi_drawn", roi_drawn}, {"roi_enabled", roi_enabled},
+                          {"metrics", rows},        {"loss_sum", loss_sum},
+                          {"loss_n", loss_n},       {"elapsed_s", elapsed_s}}
+               .dump(2);
   }
 
   void write_metrics_csv() const {
@@ -463,6 +480,24 @@ bool Trainer::resume() {
   rng_state >> m.rng;
   m.roi_drawn = state.at("roi_drawn");
   m.roi_enabled = state.at("roi_enabled");
+  // Checkpoints from before these were kept resume with an empty history.
+  m.metrics.clear();
+  for (const auto& row : state.value("metrics", nlohmann::json::array())) {
+    TrainMetrics r;
+    r.step = row.at("step");
+    r.lr = row.at("lr");
+    r.train_l1 = row.at("train_l1");
+    r.elapsed_s = row.at("elapsed_s");
+    if (row.contains("val_l1")) {
+      r.val_l1 = row.at("val_l1").get<double>();
+      r.val_position_cm = row.at("val_position_cm").get<double>();
+      r.val_gripper_accuracy = row.at("val_gripper_accuracy").get<double>();
+    }
+    m.metrics.push_back(r);
+  }
+  m.loss_sum = state.value("loss_sum", 0.0);
+  m.loss_n = state.value("loss_n", 0);
+  m.elapsed_before_s = state.value("elapsed_s", 0.0);
   // The vocabulary and normalization the weights were trained with.
   m.tokenizer = c.tokenizer;
   m.actions = c.actions;
@@ -487,10 +522,10 @@ TrainSummary Trainer::run(const std::function<void(const TrainMetrics&, int)>& p
   m.net->train();
   fs::create_directories(m.out);
   const auto t0 = std::chrono::steady_clock::now();
-  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+  auto elapsed = [&] {
+    return m.elapsed_before_s + std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  };
   std::uniform_int_distribution<std::size_t> pick(0, m.train.size() - 1);
-  double loss_sum = 0.0;
-  int loss_n = 0;
   std::vector<torch::Tensor> trainable;
   for (const auto& p : m.net->parameters(true)) {
     if (p.requires_grad()) trainable.push_back(p);
@@ -507,12 +542,12 @@ TrainSummary Trainer::run(const std::function<void(const TrainMetrics&, int)>& p
     if (t.grad_clip > 0.0) torch::nn::utils::clip_grad_norm_(trainable, t.grad_clip);
     m.optimizer->step();
     ++m.step;
-    loss_sum += loss.item<double>();
-    ++loss_n;
+    m.loss_sum += loss.item<double>();
+    ++m.loss_n;
     TrainMetrics row;
     row.step = m.step;
     row.lr = lr;
-    row.train_l1 = loss_sum / loss_n;
+    row.train_l1 = m.loss_sum / m.loss_n;
     row.elapsed_s = elapsed();
     const bool last = m.step == t.steps;
     if (m.step % t.validate_every == 0 || last) {
@@ -522,10 +557,10 @@ TrainSummary Trainer::run(const std::function<void(const TrainMetrics&, int)>& p
       row.val_gripper_accuracy = v.val_gripper_accuracy;
       m.metrics.push_back(row);
       m.write_metrics_csv();
-      loss_sum = 0.0;
-      loss_n = 0;
+      m.loss_sum = 0.0;
+      m.loss_n = 0;
     }
-    if (m.step % t.checkpoint_every == 0 || last) m.save((fs::path(m.out) / "checkpoint").string());
+    if (m.step % t.checkpoint_every == 0 || last) m.save((fs::path(m.out) / "checkpoint").string(), elapsed());
     if (progress) progress(row, t.steps);
   }
   TrainSummary s;

@@ -305,6 +305,56 @@ TEST(Trainer, IsDeterministicForASeedAndDisablesRoiForItsShareOfSamples) {
   EXPECT_TRUE(wa == wb) << "the same seed gave different weights";
 }
 
+TEST(Trainer, ResumedFromItsLastCheckpointEndsWithTheWeightsAndMetricsOfARunNeverCutOff) {
+  auto config = [] {
+    cavla::PolicyConfig c = tiny_config(20);
+    c.training.validate_every = 5;
+    c.training.checkpoint_every = 12;  // between validations: the running loss must be kept too
+    c.training.shift_px = 2;
+    c.training.brightness = 0.1;
+    return c;
+  };
+  cavla::Decomposer narrator;
+  auto trainer = [&](const std::string& out) {
+    auto t = std::make_unique<cavla::Trainer>(config(), out);
+    t->load_data({kEpisode}, narrator, {}, kDepthConfig, 32);
+    return t;
+  };
+  const std::string whole = temp_dir("resume_whole"), cut = temp_dir("resume_cut");
+  const cavla::TrainSummary expected = trainer(whole)->run();
+  struct Killed {};
+  // Killed at step 15: steps 13 to 15 are lost with the process, as they would be.
+  EXPECT_THROW(trainer(cut)->run([](const cavla::TrainMetrics& m, int) {
+    if (m.step == 15) throw Killed{};
+  }),
+               Killed);
+  const auto resumed = trainer(cut);
+  ASSERT_TRUE(resumed->resume());
+  const cavla::TrainSummary s = resumed->run();
+  auto bytes = [](const std::string& path) {
+    std::ifstream f(path, std::ios::binary);
+    return std::string((std::istreambuf_iterator<char>(f)), {});
+  };
+  const std::string w = bytes(whole + "/checkpoint/weights.pt");
+  ASSERT_GT(w.size(), 1000u);
+  EXPECT_TRUE(w == bytes(cut + "/checkpoint/weights.pt")) << "the resumed run ended with other weights";
+  ASSERT_EQ(s.metrics.size(), expected.metrics.size());
+  for (std::size_t i = 0; i < s.metrics.size(); ++i) {
+    EXPECT_EQ(s.metrics[i].step, expected.metrics[i].step) << "row " << i;
+    EXPECT_EQ(s.metrics[i].lr, expected.metrics[i].lr) << "row " << i;
+    EXPECT_EQ(s.metrics[i].train_l1, expected.metrics[i].train_l1) << "row " << i;
+    EXPECT_EQ(s.metrics[i].val_l1, expected.metrics[i].val_l1) << "row " << i;
+    EXPECT_EQ(s.metrics[i].val_position_cm, expected.metrics[i].val_position_cm) << "row " << i;
+  }
+  // metrics.csv has every row, the ones from before the cut too.
+  std::ifstream csv(cut + "/metrics.csv");
+  std::string line;
+  int rows = -1;  // the header
+  while (std::getline(csv, line)) ++rows;
+  EXPECT_EQ(rows, 4);
+  EXPECT_GE(s.wall_s, s.metrics[1].elapsed_s);  // the wall time counts the run before the cut
+}
+
 TEST(Trainer, FineTunesWithLoraIntoASmallAdapterFileAndLeavesTheBaseUntouched) {
   const std::string base = temp_dir("lora_base"), tuned = temp_dir("lora_tuned");
   cavla::Decomposer narrator;

@@ -50,7 +50,7 @@ struct TrainSummary {
   int train_samples = 0, val_samples = 0, demos = 0;
   std::vector<TrainMetrics> metrics;  ///< also in OUT/metrics.csv
   std::string checkpoint;             ///< OUT/checkpoint
-  double wall_s = 0.0;
+  double wall_s = 0.0;                ///< s, with the runs before a resume
   std::int64_t parameters = 0;
   std::vector<std::string> warnings;
 };
@@ -82,7 +82,9 @@ class Trainer {
   /// frozen and rank-r adapters, the depth encoders and the heads train; the adapters are
   /// saved apart (adapters.pt).
   void finetune_from(const std::string& checkpoint, int lora_rank, double lora_alpha = 16.0);
-  /// Continues from OUT/checkpoint when it exists (weights, optimizer and step); false if none.
+  /// Continues from OUT/checkpoint when it exists: weights, optimizer, step, random state and the
+  /// metrics so far, so that the run ends as one never cut off would (its wall time aside).
+  /// False if there is none.
   bool resume();
   /// Trains for the config's steps (from the resumed step). `progress` is called every step.
   TrainSummary run(const std::function<void(const TrainMetrics& latest, int steps)>& progress = {});
