@@ -16,9 +16,11 @@
 #      checkpoint it replaced (scripts/compare_metrics.py), and its README says whether they agree.
 # The evaluation seeds (scripts/evaluate.sh: 3000, and 2000 for development) are apart from
 # these and from the config's seed.
-# Expected time on this 2-core machine: demos about 10 min, training about 46 min, then per
-# DAgger round 26-32 min of demos and 28 min of fine-tuning when nothing else runs (round 2's
-# 49 min in test_data/models/default/README.md had builds beside it): about 3 h in all.
+# Expected time on this 2-core machine when nothing else runs: demos 10-13 min, training 46-59
+# min (0.42 s a step), then per DAgger round 25-32 min of demos and 23-28 min of fine-tuning
+# (reading the demos included): about 3 h in all. Anything beside it on the two cores, even a
+# niced build or test, slows the training's torch threads several-fold. A run cut off goes on
+# with --keep-demos --keep-model (below).
 #
 #   ./scripts/train_default.sh [--steps N] [--keep-demos] [--keep-model] [--dagger-rounds N]
 #     --steps N          override the config's optimizer steps of stage 2 (a quicker, weaker model)
