@@ -5,7 +5,11 @@
 # Protocol (the paper's real-robot one, on tabletop10): 5 objects x 2 areas, each split 7 seen /
 # 3 unseen single tasks plus the similar compounds of its seen motions; 50 expert demos per seen
 # task; N closed-loop trials per task. Per split, five models are trained on the same demos:
-#   full      3D-CAVLA (configs/train/default.yaml: CoT, depth tokens, TA-ROI)
+#   full      3D-CAVLA (configs/train/default.yaml: CoT, depth tokens, TA-ROI); split 0's is the
+#             bundled default, which is also fine-tuned after DAgger rounds (train_default.sh)
+#   full_no_dagger  the same without DAgger, trained like the rows below: split 0's is the
+#             bundled default's round 0 (reused from runs/train_default when it is that run's);
+#             on the other splits full has no DAgger, and the two are one run
 #   baseline  OpenVLA-OFT-like: the same backbone on RGB + instruction + proprio (--ablate cot,depth,roi)
 #   no_cot    --ablate cot      no_depth  --ablate depth      no_roi  --ablate roi
 # Also: libero_object success of full and baseline (trained on the bench's libero_object
@@ -55,7 +59,8 @@
 #                         [--reevaluate LIST] [--no-tabletop]
 #     --splits N          how many of the 5 splits, from split0 (default 5)
 #     --trials N          closed-loop trials per task (default 10)
-#     --models LIST       comma-separated among full,baseline,no_cot,no_depth,no_roi (default all)
+#     --models LIST       comma-separated among full,full_no_dagger,baseline,no_cot,no_depth,no_roi
+#                         (default all)
 #     --steps N           optimizer steps per training (default: the config's)
 #     --demos N           demos per seen task (default 50)
 #     --max-steps N       step budget per episode (default: the suite's, 500 single / 900 compound)
@@ -74,7 +79,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 source scripts/demo_settings.sh
-splits=5 trials=10 models=full,baseline,no_cot,no_depth,no_roi steps="" demos=$demo_episodes libero_trials=10 libero_models=full,baseline
+splits=5 trials=10 models=full,full_no_dagger,baseline,no_cot,no_depth,no_roi steps="" demos=$demo_episodes libero_trials=10 libero_models=full,baseline
 threshold=0.1 pos_threshold=2.0 max_steps="" out=runs/evaluate results=docs reevaluate="" tabletop=1
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -98,7 +103,7 @@ while [ $# -gt 0 ]; do
   shift
 done
 for m in ${models//,/ } ${reevaluate//,/ }; do
-  case "$m" in full|baseline|no_cot|no_depth|no_roi) ;; *) echo "evaluate.sh: unknown model '$m'" >&2; exit 2 ;; esac
+  case "$m" in full|full_no_dagger|baseline|no_cot|no_depth|no_roi) ;; *) echo "evaluate.sh: unknown model '$m'" >&2; exit 2 ;; esac
 done
 for m in ${libero_models//,/ }; do
   case "$m" in full|baseline) ;; *) echo "evaluate.sh: --libero-models takes full and baseline, not '$m'" >&2; exit 2 ;; esac
@@ -171,7 +176,7 @@ train_model() {
 
 ablation() {
   case "$1" in
-    full) echo "" ;; baseline) echo "--ablate cot,depth,roi" ;; no_cot) echo "--ablate cot" ;;
+    full|full_no_dagger) echo "" ;; baseline) echo "--ablate cot,depth,roi" ;; no_cot) echo "--ablate cot" ;;
     no_depth) echo "--ablate depth" ;; no_roi) echo "--ablate roi" ;;
   esac
 }
@@ -225,12 +230,25 @@ generate_demos() {
 # Split 0's full model is the bundled default (train_default.sh made it from the same demos,
 # config and seed) unless the steps or the demo count differ.
 bundled_default() { [ "$1" = full ] && [ "$2" = 0 ] && [ -z "$steps" ] && [ "$demos" = "$demo_episodes" ]; }
+# model_dir MODEL SPLIT: where the model's training and evaluation go. full_no_dagger is full
+# itself where full has no DAgger (it is not the bundled default): one run, reported in both rows.
+model_dir() {
+  if [ "$1" = full_no_dagger ] && ! bundled_default full "$2"; then echo "$out/split$2/full"; else echo "$out/split$2/$1"; fi
+}
+# Whether runs/train_default/model is the bundled default's round 0 (its training from scratch,
+# before DAgger): the same metrics row for row. Split 0's full_no_dagger is then that run.
+train_default_round0() {
+  [ -f runs/train_default/model/train.json ] && [ -f test_data/models/default/metrics_round0.csv ] &&
+    /usr/bin/python3 scripts/compare_metrics.py runs/train_default/model/metrics.csv \
+      test_data/models/default/metrics_round0.csv >/dev/null 2>&1
+}
 # The demos are needed only by a training that has not finished: evaluating the bundled default
 # again, or models trained before, does not make them (10.5 min for split0's 7 tasks).
 trainings_left=0
 for ((s = 0; s < splits * tabletop; s++)); do
   for m in ${models//,/ }; do
-    bundled_default "$m" "$s" || [ -f "$out/split$s/$m/model/train.json" ] || trainings_left=1
+    bundled_default "$m" "$s" || [ -f "$(model_dir "$m" "$s")/model/train.json" ] ||
+      { [ "$m" = full_no_dagger ] && train_default_round0; } || trainings_left=1
   done
 done
 if [ "$trainings_left" = 1 ]; then
@@ -244,11 +262,20 @@ for ((s = 0; s < splits * tabletop; s++)); do
   split_tasks=$(/usr/bin/python3 -c "import yaml; s=yaml.safe_load(open('$suite'))['splits'][$s]; print(','.join(s['seen']+s['similar']+s['unseen']))")
   files=(); for t in $seen; do files+=("$demo_dir/$t.hdf5"); done
   for m in ${models//,/ }; do
-    dir=$out/split$s/$m
+    dir=$(model_dir "$m" "$s")
     ckpt=$dir/model/checkpoint
+    if [ "$dir" != "$out/split$s/$m" ]; then
+      mkdir -p "$out/split$s"
+      ln -sfn "$(basename "$dir")" "$out/split$s/$m"  # the python below reads each row's own path
+    fi
     if bundled_default "$m" "$s"; then
       ckpt=test_data/models/default
     else
+      if [ "$m" = full_no_dagger ] && [ ! -e "$dir/model" ] && train_default_round0; then
+        mkdir -p "$dir"
+        ln -s "$(realpath runs/train_default/model)" "$dir/model"
+        log "split$s $m: the bundled default's round 0, runs/train_default/model"
+      fi
       # shellcheck disable=SC2046
       train_model "split$s $m (${#files[@]} tasks)" "$dir/model" --data "${files[@]}" $(ablation "$m") "${step_args[@]}"
     fi
@@ -295,7 +322,7 @@ pos_threshold = float(pos_threshold)
 splits, trials, demos, libero_trials, threshold = int(splits), int(trials), int(demos), int(libero_trials), float(threshold)
 # Every model is reported, not only --models: what is in $out, else carried over, so that
 # evaluating one again keeps the others' rows.
-all_models = ("full", "baseline", "no_cot", "no_depth", "no_roi")
+all_models = ("full", "full_no_dagger", "baseline", "no_cot", "no_depth", "no_roi")
 
 def wilson(k, n, z=1.959964):
     if n == 0:
@@ -422,7 +449,8 @@ protocol = {"suite": "tabletop10", "splits": splits, "trials_per_task": trials, 
 result = {"protocol": protocol, "tabletop10": table, "paper": paper, "libero_object": libero,
           "convergence_step": conv, "policy_rate": rate, "wall_s_by_model": cost, "carried_over": carried}
 
-names = {"full": "3D-CAVLA (ours, full)", "baseline": "baseline (OFT-like: RGB + instruction + proprio)",
+names = {"full": "3D-CAVLA (ours, full)", "full_no_dagger": "3D-CAVLA without DAgger (trained like the rows below)",
+         "baseline": "baseline (OFT-like: RGB + instruction + proprio)",
          "no_cot": "without CoT", "no_depth": "without depth", "no_roi": "without TA-ROI"}
 def cell(v):
     if not v or not v["trials"]:
@@ -437,7 +465,9 @@ md = ["# Results on the bench", "",
       f"This invocation took {int(wall) // 60} min (a resumed run reuses the trainings and evaluations it finds)."
       + (" Split 0's full model is the bundled default: trained like the others, then fine-tuned after DAgger "
          "rounds (expert demos from its own states, `scripts/train_default.sh`, test_data/models/default/README.md); "
-         "the other models have no DAgger, so the comparison with them is not like for like."
+         "the other models have no DAgger, so the comparison with them is not like for like"
+         + ("; the row without DAgger is its round 0, trained like them: compare that one."
+            if table["full_no_dagger"]["seen"]["trials"] else ".")
          if bundled_full else "")
       + (f" Carried over from the previous results.json, made under this protocol by runs that are not in {out} "
          f"(another machine): {', '.join(carried)}." if carried else ""), "",
