@@ -17,7 +17,7 @@
 # The evaluation seeds (scripts/evaluate.sh: 3000, and 2000 for development) are apart from
 # these and from the config's seed.
 # Expected time on this 2-core machine when nothing else runs: demos 10-13 min, training 46-59
-# min (0.42 s a step), then per DAgger round 25-32 min of demos and 23-28 min of fine-tuning
+# min (0.42 s a step), then per DAgger round 25-32 min of demos and 23-32 min of fine-tuning
 # (reading the demos included): about 3 h in all. Anything beside it on the two cores, even a
 # niced build or test, slows the training's torch threads several-fold. A run cut off goes on
 # with --keep-demos --keep-model (below).
