@@ -169,11 +169,13 @@
       </qos>
       <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
     </data_writer>
+    <!-- As deep as the writer: samples that arrive after a lost one wait in the reader's history
+         until the repair, and a full keep-last history discards the repaired sample when it comes. -->
     <data_reader profile_name="cavla_command_reader">
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
-          <depth>10</depth>
+          <depth>50</depth>
         </historyQos>
       </topic>
       <qos>
