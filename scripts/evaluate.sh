@@ -38,17 +38,18 @@
 # Expected time on this 2-core machine, per split at the full protocol: demos 10.5 to 17.4 min for
 # split0's 7 tasks (two generators at a time; all splits' 10 tasks about 10/7 of that),
 # 5 trainings x 32-36 min, and 5 models x 19 tasks x 10 trials of closed-loop episodes at 15 to
-# 45 s each: about 3 h of training and 8 h of evaluation (split 0 has a sixth model, full_no_dagger:
-# about 55 min more of training unless train_default.sh's round 0 is in runs/, and 1.6 h of evaluation). Measured: `--splits 1 --trials 3
-# --models full,baseline --libero-trials 0` took 83 min from nothing (demos 10.5, the full
-# model's evaluation 22, the baseline's training 32 and evaluation 16); adding no_roi to the
+# 45 s each: about 3 h of training and 8 h of evaluation (split 0 has a sixth model,
+# full_no_dagger: about 55 min more of training unless train_default.sh's round 0 is in runs/,
+# and 1.6 h of evaluation). Measured: `--splits 1 --trials 3 --models full,baseline
+# --libero-trials 0` took 83 min from nothing (demos 10.5, the full model's evaluation 22, the
+# baseline's training 32 and evaluation 16); adding no_roi to the
 # same run, with the demos and the baseline's training reused, 115 min (no_roi's training 53,
 # its evaluation 22); no_cot then took 73 min to train (sharing the cores with builds for about
 # half of it; about 35 alone) and 22 to evaluate; no_depth 26 to train on an idle machine and
 # 23 to evaluate; `--models full,full_no_dagger` with train_default.sh's round 0 in runs/ 63 min
-# (evaluations 30 and 33). libero_object, per model: its demos (10 tasks x 50, once) took 25 min with two
-# generators, reading them into a training 3.5 to 9 min; the config's 5000 steps took 71 min for
-# the full model (nice-19 builds sharing the cores) and 39 min for the baseline (idle), and 3
+# (evaluations 30 and 33). libero_object, per model: its demos (10 tasks x 50, once) took 25 min
+# with two generators, reading them into a training 3.5 to 9 min; the config's 5000 steps took 71
+# min for the full model (nice-19 builds sharing the cores) and 39 min for the baseline (idle), and 3
 # trials x 10 tasks 9 to 11 min. The two models do not fit in a 3-hour session on a new machine,
 # so run one per invocation (--no-tabletop --libero-models full, then baseline): the second
 # carries the first over.
@@ -237,10 +238,11 @@ bundled_default() { [ "$1" = full ] && [ "$2" = 0 ] && [ -z "$steps" ] && [ "$de
 model_dir() {
   if [ "$1" = full_no_dagger ] && ! bundled_default full "$2"; then echo "$out/split$2/full"; else echo "$out/split$2/$1"; fi
 }
-# Whether runs/train_default/model is the bundled default's round 0 (its training from scratch,
-# before DAgger): the same metrics row for row. Split 0's full_no_dagger is then that run.
-train_default_round0() {
-  [ -f runs/train_default/model/train.json ] && [ -f test_data/models/default/metrics_round0.csv ] &&
+# reuses_round0 MODEL SPLIT: whether the model is the bundled default's round 0 (its training from
+# scratch, before DAgger) and runs/train_default/model is that run (the same metrics row for row).
+reuses_round0() {
+  [ "$1" = full_no_dagger ] && bundled_default full "$2" &&
+    [ -f runs/train_default/model/train.json ] && [ -f test_data/models/default/metrics_round0.csv ] &&
     /usr/bin/python3 scripts/compare_metrics.py runs/train_default/model/metrics.csv \
       test_data/models/default/metrics_round0.csv >/dev/null 2>&1
 }
@@ -249,8 +251,8 @@ train_default_round0() {
 trainings_left=0
 for ((s = 0; s < splits * tabletop; s++)); do
   for m in ${models//,/ }; do
-    bundled_default "$m" "$s" || [ -f "$(model_dir "$m" "$s")/model/train.json" ] ||
-      { [ "$m" = full_no_dagger ] && train_default_round0; } || trainings_left=1
+    bundled_default "$m" "$s" || [ -f "$(model_dir "$m" "$s")/model/train.json" ] || reuses_round0 "$m" "$s" ||
+      trainings_left=1
   done
 done
 if [ "$trainings_left" = 1 ]; then
@@ -273,7 +275,7 @@ for ((s = 0; s < splits * tabletop; s++)); do
     if bundled_default "$m" "$s"; then
       ckpt=test_data/models/default
     else
-      if [ "$m" = full_no_dagger ] && [ ! -e "$dir/model" ] && train_default_round0; then
+      if [ ! -e "$dir/model" ] && reuses_round0 "$m" "$s"; then
         mkdir -p "$dir"
         ln -s "$(realpath runs/train_default/model)" "$dir/model"
         log "split$s $m: the bundled default's round 0, runs/train_default/model"
