@@ -20,6 +20,7 @@ set(CMAKE_INSTALL_RPATH_USE_LINK_PATH ON)
 
 add_executable(cavla
   src/main.cpp
+  src/chunk_execution.cpp
   src/cli_bridge.cpp
   src/cli_depth.cpp
   src/cli_episode.cpp
@@ -55,6 +56,10 @@ if(BUILD_TESTING)
   cavla_add_tests(cavla_pipeline_cli_tests LINK cavla_common::cavla_common SOURCES test/test_cli.cpp)
   target_compile_definitions(cavla_pipeline_cli_tests PRIVATE CAVLA_EXE="$<TARGET_FILE:cavla>")
   add_dependencies(cavla_pipeline_cli_tests cavla)
+  # The loop's private pieces that need no libtorch, tested on their own.
+  cavla_add_tests(cavla_pipeline_unit_tests LINK cavla_common::cavla_common
+                  SOURCES test/test_chunk_execution.cpp src/chunk_execution.cpp)
+  target_include_directories(cavla_pipeline_unit_tests PRIVATE src)
   if(cavla_core_FOUND)
     target_compile_definitions(cavla_pipeline_cli_tests PRIVATE CAVLA_HAVE_CORE=1)
   endif()

@@ -11,7 +11,10 @@
 #include <cavla_sim/evaluation.hpp>
 #include <cavla_waypoints/robot_model.hpp>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <vector>
+
+#include "chunk_execution.hpp"
 
 namespace cavla::cli {
 
@@ -55,8 +58,10 @@ struct DdsEpisodeOptions {
   std::string suite;                                   ///< the evaluation's suite (its cameras and robot)
   std::string checkpoint;                              ///< overrides policy.checkpoint when set
   std::string executable;                              ///< the cavla binary for the policy side
-  std::string log_dir;              ///< per episode: <task>_trial<k>.jsonl (run's log), .json (its summary), .log
-  int domain = -1;                  ///< overrides dds.domain when >= 0
+  std::string log_dir;  ///< per episode: <task>_trial<k>.jsonl (run's log), .json (its summary), .log
+  int domain = -1;      ///< overrides dds.domain when >= 0
+  /// Overrides policy.execution when set (`cavla run --execution`).
+  std::optional<Execution> execution;
   double startup_timeout_s = 60.0;  ///< for the first trajectory (loading the checkpoint, discovery)
 };
 EpisodeRunner dds_episode_runner(const DdsEpisodeOptions& options);  // cli_serve.cpp

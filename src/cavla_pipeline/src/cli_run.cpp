@@ -5,6 +5,7 @@
 #include <atomic>
 #include <cavla_bridge/endpoints.hpp>
 #include <cavla_common/config.hpp>
+#include <cavla_common/errors.hpp>
 #include <cavla_common/logging.hpp>
 #include <cavla_common/task.hpp>
 #include <cavla_sim/evaluation.hpp>
@@ -16,6 +17,7 @@
 #include <map>
 #include <thread>
 
+#include "chunk_execution.hpp"
 #include "cli.hpp"
 #include "learned_policy.hpp"
 
@@ -35,10 +37,10 @@ struct RunConfig {
   BridgeOptions bridge;
   std::vector<std::string> finger_joints{"panda_finger_joint1", "panda_finger_joint2"};
   double rate_hz = 20.0;
-  double state_deadline_s = 0.1;   ///< older joint states: hold (the bridge's watchdog)
-  double frame_deadline_s = 0.3;   ///< no new frame of a camera for this long: hold
-  double startup_timeout_s = 5.0;  ///< a camera that never published by then: hold, and name it
-  bool open_loop = false;          ///< run each chunk to its end before the next (the paper's way)
+  double state_deadline_s = 0.1;                 ///< older joint states: hold (the bridge's watchdog)
+  double frame_deadline_s = 0.3;                 ///< no new frame of a camera for this long: hold
+  double startup_timeout_s = 5.0;                ///< a camera that never published by then: hold, and name it
+  Execution execution = Execution::kClosedLoop;  ///< or each chunk run to its end (the paper's way)
 
   static RunConfig load(const std::string& path) {
     const ConfigNode root = ConfigNode::load_file(path);
@@ -59,11 +61,12 @@ struct RunConfig {
     c.frame_deadline_s = p.get_in<double>("frame_deadline_s", 1e-3, 10.0, c.frame_deadline_s);
     c.startup_timeout_s = p.get_in<double>("startup_timeout_s", 0.0, 600.0, c.startup_timeout_s);
     c.finger_joints = p.get<std::vector<std::string>>("finger_joints", c.finger_joints);
-    const std::string execution = p.get<std::string>("execution", "closed_loop");
-    if (execution != "closed_loop" && execution != "open_loop") {
-      p.fail("execution", "expected closed_loop or open_loop, got '" + execution + "'");
+    const std::string execution = p.get<std::string>("execution", to_string(c.execution));
+    try {
+      c.execution = parse_execution(execution);
+    } catch (const InvalidArgument&) {
+      p.fail("execution", "expected closed_loop, ensembled or open_loop, got '" + execution + "'");
     }
-    c.open_loop = execution == "open_loop";
     p.finish();
     root.finish();
     if (!fs::exists(c.checkpoint)) {
@@ -86,7 +89,7 @@ CameraModel with_extrinsics(const CameraModel& info, const CameraModel& calibrat
 
 void add_run_verb(CLI::App& app) {
   struct Args {
-    std::string config = "configs/deploy/sim_dds.yaml", checkpoint, log, task;
+    std::string config = "configs/deploy/sim_dds.yaml", checkpoint, log, task, execution;
     double seconds = 0.0;
     int domain = -1;
   };
@@ -106,18 +109,24 @@ void add_run_verb(CLI::App& app) {
   run->add_option("--task", a->task, "Override the config's task id");
   run->add_option("--seconds", a->seconds, "Stop after this long (0: until Ctrl-C)")->capture_default_str();
   run->add_option("--domain", a->domain, "Override the config's DDS domain")->check(CLI::Range(0, 232));
+  run->add_option("--execution", a->execution,
+                  "Override policy.execution: closed_loop (replan every step), ensembled (replan every step, "
+                  "blending each chunk with the earlier ones) or open_loop (run each chunk to its end, the "
+                  "paper's way)")
+      ->check(CLI::IsMember({"closed_loop", "ensembled", "open_loop"}));
   run->callback([a] {
     RunConfig c = RunConfig::load(a->config);
     if (!a->checkpoint.empty()) c.checkpoint = a->checkpoint;
     if (!a->log.empty()) c.log = a->log;
     if (!a->task.empty()) c.task = a->task;
     if (a->domain >= 0) c.bridge.domain_id = a->domain;
+    if (!a->execution.empty()) c.execution = parse_execution(a->execution, "--execution");
     c.bridge.participant_name = "cavla_run";
     const Suite suite = Suite::load(c.suite);
     const TaskSpec task = load_bddl(suite.task(c.task).bddl_path);
     const BenchSetup setup = BenchSetup::load(suite);
     const RobotModel& robot = setup.robot;
-    PolicyStep step(robot, c.checkpoint, suite.catalog_path, c.lexicon, 1.0 / c.rate_hz);
+    PolicyStep step(robot, c.checkpoint, suite.catalog_path, c.lexicon, 1.0 / c.rate_hz, c.execution);
     step.reset(task);
     const ModelOptions& model = step.policy().info().model;
     auto calibration = [&](const std::string& cam) -> const CameraModel& {
@@ -136,7 +145,7 @@ void add_run_verb(CLI::App& app) {
     std::ofstream log(c.log);
     if (!log) throw Error("cannot write the log '" + c.log + "'");
     logger()->info("run: task '{}' with {} on domain {}, {} Hz, {}", task.language, c.checkpoint, c.bridge.domain_id,
-                   c.rate_hz, c.open_loop ? "open loop" : "closed loop");
+                   c.rate_hz, to_string(c.execution));
     std::signal(SIGINT, [](int) { stop_running = true; });
     std::signal(SIGTERM, [](int) { stop_running = true; });
 
@@ -149,10 +158,7 @@ void add_run_verb(CLI::App& app) {
     std::map<std::string, long> held_for;
     std::map<std::string, std::vector<double>> stage_ms;
     long steps = 0, sent = 0, holds = 0, kept = 0, followed = 0;
-    double busy_until_s = 0.0;          // open loop: the running chunk's end
-    std::optional<Trajectory> running;  // open loop: the chunk being executed, from running_stamp_s
-    double running_stamp_s = 0.0;       // on the clock of joint_states
-    const double period_s = 1.0 / c.rate_hz;
+    ChunkExecution execution(c.execution, 1.0 / c.rate_hz);
     auto next = start;
     while (!stop_running && (a->seconds <= 0.0 || since(start) < a->seconds)) {
       std::this_thread::sleep_until(next);
@@ -162,7 +168,7 @@ void add_run_verb(CLI::App& app) {
       nlohmann::json line = {{"t_s", t}, {"step", steps++}};
       auto hold = [&](const std::string& reason) {
         step.held();
-        running.reset();
+        execution.held();
         const SendStatus s = link.hold(robot.joint_names(), reason);
         line["status"] = to_string(s);
         line["reason"] = reason;
@@ -171,7 +177,7 @@ void add_run_verb(CLI::App& app) {
       };
       auto not_sent = [&](SendStatus s) {  // the link held instead (it says why)
         step.held();
-        running.reset();
+        execution.held();
         line["reason"] = link.last_reason();
         ++holds;
         ++held_for[to_string(s)];
@@ -214,15 +220,18 @@ void add_run_verb(CLI::App& app) {
         log << line.dump() << std::endl;  // flushed: a crash loses no step
         continue;
       }
-      // The paper's execution: the whole chunk first. The next is planned one period before the
-      // running one ends, so that it starts from that one's state (continuous, warm-started)
-      // rather than from a standstill, which smoothing cannot do within the step's budget.
-      if (c.open_loop && running && t + period_s < busy_until_s) {
-        // The chunk goes out again with its stamp: the controller skips what has run, so the
-        // motion is the same, and its watchdog (controller.deadline_s) sees the policy is alive.
-        const SendStatus s = link.send(*running, kStride, running_stamp_s);
-        line["status"] = s == SendStatus::kSent ? "executing" : to_string(s);
+      // A step that sends nothing new sends the running trajectory again with its stamp: the
+      // controller skips what has run, so the motion is the same, and its watchdog
+      // (controller.deadline_s, two steps by default) sees the loop alive. `status` on success.
+      auto resend = [&](const std::string& status) {
+        const Trajectory* running = execution.running(in.robot.stamp_s);
+        if (!running) return;  // it ended: the controller stops at its last sample
+        const SendStatus s = link.send(*running, kStride, execution.running_stamp_s());
+        line["status"] = s == SendStatus::kSent ? status : to_string(s);
         if (s != SendStatus::kSent) not_sent(s);
+      };
+      if (!execution.plans(in.robot.stamp_s)) {  // open loop: the running chunk first
+        resend("executing");
         log << line.dump() << std::endl;  // flushed: a crash loses no step
         continue;
       }
@@ -236,11 +245,7 @@ void add_run_verb(CLI::App& app) {
         line["status"] = to_string(s);
         if (s == SendStatus::kSent) {
           ++sent;
-          busy_until_s = t + cmd.trajectory->samples.back().t_s;
-          if (c.open_loop) {
-            running = *cmd.trajectory;
-            running_stamp_s = in.robot.stamp_s;
-          }
+          execution.sent(std::move(*cmd.trajectory), in.robot.stamp_s);
         } else {
           not_sent(s);
         }
@@ -248,6 +253,7 @@ void add_run_verb(CLI::App& app) {
         line["status"] = "kept_running";  // the trajectory sent last goes on; not a hold
         line["reason"] = cmd.refusal;
         ++kept;
+        resend("kept_running");
       } else {
         hold("refused: " + cmd.refusal);
       }

@@ -213,6 +213,7 @@ EpisodeRunner dds_episode_runner(const DdsEpisodeOptions& o) {
         "--task",     task_id,         "--domain",  std::to_string(c.bridge.domain_id),
         "--log",      stem + ".jsonl", "--seconds", std::to_string(budget_s + o.startup_timeout_s + 5.0)};
     if (!o.checkpoint.empty()) args.insert(args.end(), {"--checkpoint", o.checkpoint});
+    if (o.execution) args.insert(args.end(), {"--execution", to_string(*o.execution)});
     Child child(args, stem + ".json", stem + ".log");
     RolloutResult r;
     std::optional<double> first;  // simulated time of the first accepted trajectory: the budget starts

@@ -108,20 +108,26 @@ std::vector<std::string> split_list(const std::string& s) {
   return out;
 }
 
-PolicyFactory policy_factory(const std::string& policy, const Suite& suite, const std::string& lexicon) {
+PolicyFactory policy_factory(const std::string& policy, const Suite& suite, const std::string& lexicon,
+                             Execution execution = Execution::kClosedLoop) {
   if (policy == "expert") {
+    if (execution != Execution::kClosedLoop) {
+      throw InvalidArgument("--execution " + std::string(to_string(execution)) +
+                            " needs a checkpoint: the expert runs its own script");
+    }
     return [](const BenchSetup& setup) -> std::unique_ptr<Policy> {
       return std::make_unique<ScriptedExpert>(setup.robot);
     };
   }
 #ifdef CAVLA_HAVE_CORE
   if (fs::is_directory(policy) || fs::is_regular_file(policy))
-    return learned_policy_factory(policy, suite.catalog_path, lexicon, RolloutOptions{}.control_period_s);
+    return learned_policy_factory(policy, suite.catalog_path, lexicon, RolloutOptions{}.control_period_s, execution);
   throw InvalidArgument("unknown policy '" + policy +
                         "': give 'expert' or a checkpoint directory or its TorchScript export");
 #else
   (void)suite;
   (void)lexicon;
+  (void)execution;
   throw InvalidArgument("unknown policy '" + policy +
                         "': this build offers 'expert' (it was built without cavla_core, so no checkpoints)");
 #endif
@@ -305,7 +311,7 @@ void add_sim_verbs(CLI::App& app) {
   // --- sim eval
   struct EvalArgs {
     std::string suite, out, policy = "expert", split = "all", tasks, lexicon = "configs/lexicon.yaml";
-    std::string transport = "inproc", config = "configs/deploy/sim_dds.yaml";
+    std::string transport = "inproc", config = "configs/deploy/sim_dds.yaml", execution = "closed_loop";
     int trials = 10, split_index = 0, video = 0, record = 0, max_steps = 0, domain = -1;
     std::uint64_t seed = 0;
   };
@@ -349,6 +355,12 @@ void add_sim_verbs(CLI::App& app) {
       ->check(CLI::ExistingFile);
   eval->add_option("--domain", e->domain, "With --transport dds: override the config's DDS domain")
       ->check(CLI::Range(0, 232));
+  eval->add_option("--execution", e->execution,
+                   "How a checkpoint's chunks run: closed_loop (replan every step, each chunk replacing the "
+                   "running one), ensembled (replan every step, each chunk blended with the earlier ones, as "
+                   "ACT's temporal ensembling) or open_loop (each chunk to its end, the paper's way)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"closed_loop", "ensembled", "open_loop"}));
   eval->add_option("--out", e->out, "Output directory")->required();
   eval->callback([e] {
     const Suite suite = Suite::load(e->suite);
@@ -378,6 +390,7 @@ void add_sim_verbs(CLI::App& app) {
       bar.update(done, task);
     };
     PolicyFactory factory;
+    const Execution execution = parse_execution(e->execution, "--execution");
     if (e->transport == "dds") {
       if (e->policy == "expert") {
         throw InvalidArgument(
@@ -393,10 +406,11 @@ void add_sim_verbs(CLI::App& app) {
       dds.executable = fs::read_symlink("/proc/self/exe").string();
       dds.log_dir = e->out + "/dds";
       dds.domain = e->domain;
+      dds.execution = execution;
       options.runner = dds_episode_runner(dds);
-      options.policy_name = "checkpoint:" + e->policy + " over DDS";
+      options.policy_name = "checkpoint:" + e->policy + " over DDS" + execution_suffix(execution);
     } else {
-      factory = policy_factory(e->policy, suite, e->lexicon);
+      factory = policy_factory(e->policy, suite, e->lexicon, execution);
     }
     const EvalResult r = evaluate(suite, factory, options);
     bar.finish();

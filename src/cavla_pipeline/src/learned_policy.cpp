@@ -44,6 +44,10 @@ constexpr double kLoopOutsideSmoothingS = 0.008;
 /// goes on or the chunk's joint targets are followed.
 constexpr double kLoopMinSmoothingBudgetS = 0.005;
 
+/// Execution::kEnsembled: a chunk planned this long ago weighs exp(-decay * age) against the
+/// new one's 1 (1/s). 0: every chunk that covers an instant alike, as ACT's near-uniform weights.
+constexpr double kEnsembleDecayPerS = 0.0;
+
 /// Obstacles: the static camera's points more than this above the base frame's z = 0, the
 /// table top the arm is mounted on (m). The table itself is the workspace floor's business.
 constexpr double kSupportSurfaceM = 0.015;
@@ -118,7 +122,7 @@ OccupancyMap obstacle_map(BackProjector& projector, const RgbdFrame& frame, cons
 
 struct PolicyStep::Impl {
   Impl(const RobotModel& r, const std::string& checkpoint, const std::string& catalog, const std::string& lexicon,
-       double period)
+       double period, Execution execution)
       : period_s(period),
         robot(r),
         policy(CavlaPolicy::load(checkpoint)),
@@ -129,6 +133,7 @@ struct PolicyStep::Impl {
     if (!(period_s > 0.0) || !std::isfinite(period_s)) {
       throw InvalidArgument("PolicyStep: period_s = " + std::to_string(period_s) + ": expected > 0 (s)");
     }
+    if (execution == Execution::kEnsembled) ensemble.emplace(kEnsembleDecayPerS);
   }
   /// The loop's period (s): a step's whole budget, frames in to trajectory published.
   double period_s;
@@ -159,6 +164,13 @@ struct PolicyStep::Impl {
   double last_stamp_s = 0.0;
   /// While a reach around an obstacle runs (until this stamp), the policy's chunks wait.
   std::optional<double> reaching_until_s;
+  /// Execution::kEnsembled: the recent chunks each new one is blended with.
+  std::optional<ChunkEnsemble> ensemble;
+  /// The arm stops following the chunks (a hold, a refusal, a reach): start both afresh.
+  void restart() {
+    last.reset();
+    if (ensemble) ensemble->clear();
+  }
 
   /// Plans with OMPL from the arm at rest to `q_goal` around the map's obstacles and sends
   /// that; the policy's chunks wait until its last period. Moving, it holds first (OMPL's
@@ -178,6 +190,7 @@ struct PolicyStep::Impl {
 };
 
 void PolicyStep::Impl::begin_subtask(std::size_t i) {
+  if (ensemble) ensemble->clear();  // the last motion's chunks say nothing of this one
   subtask = i;
   placed_steps = 0;
   return_to_rest = i > 0;
@@ -206,7 +219,7 @@ bool PolicyStep::Impl::motion_done(const RobotState& state) {
 StepCommand PolicyStep::Impl::reach_around(StepCommand out, const PolicyInput& in, const Eigen::VectorXd& q_goal,
                                            const OccupancyMap& map, const std::string& why, const std::string& holding,
                                            const std::optional<Eigen::Isometry3d>& X_BE_goal) {
-  last.reset();
+  restart();
   const bool at_rest = in.robot.dq.size() != in.robot.q.size() || in.robot.dq.cwiseAbs().maxCoeff() < kAtRestRadS;
   if (!at_rest) {
     logger()->debug("{} at t = {:.2f} s while moving: holding", why, in.robot.stamp_s);
@@ -256,13 +269,13 @@ StepCommand PolicyStep::Impl::reach_around(StepCommand out, const PolicyInput& i
 }
 
 PolicyStep::PolicyStep(const RobotModel& robot, const std::string& checkpoint, const std::string& catalog_path,
-                       const std::string& lexicon_path, double period_s)
-    : impl_(std::make_unique<Impl>(robot, checkpoint, catalog_path, lexicon_path, period_s)) {}
+                       const std::string& lexicon_path, double period_s, Execution execution)
+    : impl_(std::make_unique<Impl>(robot, checkpoint, catalog_path, lexicon_path, period_s, execution)) {}
 PolicyStep::~PolicyStep() = default;
 
 const CavlaPolicy& PolicyStep::policy() const { return impl_->policy; }
 const TaskContext& PolicyStep::task() const { return impl_->task; }
-void PolicyStep::held() { impl_->last.reset(); }
+void PolicyStep::held() { impl_->restart(); }
 
 void PolicyStep::reset(const TaskSpec& task) {
   Impl& m = *impl_;
@@ -298,7 +311,7 @@ void PolicyStep::reset(const TaskSpec& task) {
   m.positions_B.clear();
   m.reaching_until_s.reset();
   m.begin_subtask(0);
-  m.last.reset();
+  m.restart();
 }
 
 StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
@@ -335,6 +348,10 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
   if (model.use_roi && roi_weights) m.task.roi_weights = std::move(roi_weights);
   out.times.roi_ms = ms_since(t0);
   out.chunk = m.policy.act(in, m.task);
+  if (m.ensemble) {
+    out.chunk = m.ensemble->blend(out.chunk, in.robot.stamp_s);
+    logger()->debug("chunk at t = {:.2f} s ensembled with {} earlier", in.robot.stamp_s, m.ensemble->blended());
+  }
   m.gripper_closed = gripper_command(out.chunk) >= 0.5;
   if (logger()->should_log(spdlog::level::debug)) {
     std::string g;
@@ -461,7 +478,7 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
   out.time_scale = r.time_scale;
   if (!r.ok()) {
     out.refusal = "smoothing: " + r.message;
-    m.last.reset();  // the controller stops at the end of what it has: start afresh
+    m.restart();  // the controller stops at the end of what it has: start afresh
     return out;
   }
   // The last gate: limits, and continuity with the state the trajectory starts from.
@@ -471,7 +488,7 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
                           JointStart{request.current.position, request.current.velocity, request.current.acceleration});
   out.times.validate_ms = ms_since(t0);
   if (!v.valid) {
-    m.last.reset();
+    m.restart();
     out.refusal = "validation: " + v.message();
     return out;
   }
@@ -486,13 +503,20 @@ namespace {
 class LearnedPolicy : public Policy {
  public:
   LearnedPolicy(const BenchSetup& setup, const std::string& checkpoint, const std::string& catalog,
-                const std::string& lexicon, double period_s)
-      : step_(setup.robot, checkpoint, catalog, lexicon, period_s), name_("checkpoint:" + checkpoint) {}
+                const std::string& lexicon, double period_s, Execution execution)
+      : step_(setup.robot, checkpoint, catalog, lexicon, period_s, execution),
+        execution_(execution, period_s),
+        name_("checkpoint:" + checkpoint + execution_suffix(execution)) {}
 
   std::string name() const override { return name_; }
-  void reset(const TaskSpec& task, const Simulation&) override { step_.reset(task); }
+  void reset(const TaskSpec& task, const Simulation&) override {
+    step_.reset(task);
+    execution_.held();
+  }
 
   PolicyCommand act(const Observation& obs, const Simulation& sim) override {
+    // Open loop: the running chunk goes on (the bench has no watchdog, so nothing is re-sent).
+    if (!execution_.plans(obs.robot.stamp_s)) return {};
     PolicyInput in;
     in.robot = obs.robot;
     for (const auto& [name, frame] : obs.frames) {
@@ -502,10 +526,14 @@ class LearnedPolicy : public Policy {
     }
     StepCommand s = step_.step(in);
     PolicyCommand cmd;
-    if (s.trajectory) cmd.trajectory = std::move(*s.trajectory);
+    if (s.trajectory) {
+      execution_.sent(*s.trajectory, obs.robot.stamp_s);
+      cmd.trajectory = std::move(*s.trajectory);
+    }
     // A refusal holds the arm, as `cavla run` does over DDS; a step that keeps the running
     // trajectory (a reach under way, smoothing late) does not.
     cmd.hold = !s.trajectory && !s.keep_running;
+    if (cmd.hold) execution_.held();
     if (cmd.hold && !s.refusal.empty()) logger()->debug("held at t = {:.2f} s: {}", obs.robot.stamp_s, s.refusal);
     cmd.gripper_width_m = s.gripper_width_m;
     return cmd;
@@ -513,16 +541,17 @@ class LearnedPolicy : public Policy {
 
  private:
   PolicyStep step_;
+  ChunkExecution execution_;
   std::string name_;
 };
 
 }  // namespace
 
 PolicyFactory learned_policy_factory(const std::string& checkpoint, const std::string& catalog_path,
-                                     const std::string& lexicon_path, double period_s) {
+                                     const std::string& lexicon_path, double period_s, Execution execution) {
   CavlaPolicy::load(checkpoint);  // a bad checkpoint fails here, before any episode
   return [=](const BenchSetup& setup) -> std::unique_ptr<Policy> {
-    return std::make_unique<LearnedPolicy>(setup, checkpoint, catalog_path, lexicon_path, period_s);
+    return std::make_unique<LearnedPolicy>(setup, checkpoint, catalog_path, lexicon_path, period_s, execution);
   };
 }
 

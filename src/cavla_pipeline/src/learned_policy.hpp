@@ -16,6 +16,8 @@
 #include <optional>
 #include <string>
 
+#include "chunk_execution.hpp"
+
 namespace cavla::cli {
 
 /// Wall time of each stage of one step, in milliseconds.
@@ -30,7 +32,7 @@ struct StageTimes {
 
 /// What one step decided.
 struct StepCommand {
-  ActionChunk chunk;                     ///< the policy's K waypoints
+  ActionChunk chunk;                     ///< the policy's K waypoints (blended when ensembled)
   std::optional<Trajectory> trajectory;  ///< none: hold, for the reason in `refusal`
   std::string refusal;                   ///< why there is no trajectory (smoothing or validation)
   /// No trajectory, but the one sent last goes on: smoothing ran out of its time budget while
@@ -52,9 +54,11 @@ class PolicyStep {
  public:
   /// `checkpoint`: a checkpoint directory or its TorchScript export. `period_s`: the loop's
   /// period (s, > 0), the time a step has from frames in to trajectory published; smoothing
-  /// gets what the earlier stages leave of it.
+  /// gets what the earlier stages leave of it. With Execution::kEnsembled each chunk is blended
+  /// with the earlier ones (ChunkEnsemble) before the gripper command and smoothing; when a
+  /// step runs is the caller's business (ChunkExecution).
   PolicyStep(const RobotModel& robot, const std::string& checkpoint, const std::string& catalog_path,
-             const std::string& lexicon_path, double period_s);
+             const std::string& lexicon_path, double period_s, Execution execution = Execution::kClosedLoop);
   ~PolicyStep();
   /// Once per task: entities, the narrative, and a fresh ROI tracker.
   void reset(const TaskSpec& task);
@@ -76,9 +80,10 @@ class PolicyStep {
 };
 
 /// A factory of bench policies for `checkpoint` (a CavlaPolicy directory or its export), called
-/// every `period_s` (s) of simulated time.
+/// every `period_s` (s) of simulated time, executing chunks as `execution` says.
 PolicyFactory learned_policy_factory(const std::string& checkpoint, const std::string& catalog_path,
-                                     const std::string& lexicon_path, double period_s);
+                                     const std::string& lexicon_path, double period_s,
+                                     Execution execution = Execution::kClosedLoop);
 
 /// Open-loop prediction along a recorded demo: at every step the policy reads the recorded
 /// frames and state and predicts a chunk; row t + 1 is its first waypoint (row 0 is the

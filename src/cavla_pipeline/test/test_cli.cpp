@@ -300,6 +300,16 @@ TEST(CavlaCli, SimEvalRefusesUnknownPoliciesSplitsAndTasks) {
   EXPECT_NE(r.err.find("no task 'pick_banana_green'"), std::string::npos) << r.err;
 }
 
+TEST(CavlaCli, SimEvalRefusesAnUnknownExecutionAndOpenLoopForTheExpert) {
+  const std::string dir = (fs::path(::testing::TempDir()) / "sim_eval_execution").string();
+  CliRun r = cavla_cli("sim eval --suite " + kTabletop10 + " --execution sideways --out " + dir);
+  EXPECT_GE(r.exit_code, 100) << r.err;  // CLI11's usage error
+  EXPECT_NE(r.err.find("--execution"), std::string::npos) << r.err;
+  r = cavla_cli("sim eval --suite " + kTabletop10 + " --execution open_loop --tasks pick_soda_can_green --out " + dir);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("--execution open_loop needs a checkpoint"), std::string::npos) << r.err;
+}
+
 TEST(CavlaCli, SimGenerateWritesLiberoLayoutDemosThatReplayRuns) {
   const std::string dir = (fs::path(::testing::TempDir()) / "sim_generate").string();
   fs::remove_all(dir);
@@ -783,4 +793,45 @@ TEST(CavlaCli, SimEvalRunsACompoundOneMotionAtATimeAndStartsTheNextOnceTheFirstO
   EXPECT_TRUE(r.err.find(": reach direct", second) != std::string::npos ||
               r.err.find(": reach planned", second) != std::string::npos)
       << r.err.substr(second);
+}
+
+TEST(CavlaCli, SimEvalInOpenLoopRunsEachChunkToItsEndBeforeThePolicyPlansAgain) {
+  REQUIRE_CORE();
+  const std::string dir = (fs::path(::testing::TempDir()) / "sim_eval_open_loop").string();
+  fs::remove_all(dir);
+  constexpr int kSteps = 30;
+  const CliRun r = cavla_cli("--log-level debug sim eval --policy " + kDefaultModel + " --lexicon " +
+                             std::string(CAVLA_CONFIG_DIR) + "/lexicon.yaml --suite " + kTabletop10 +
+                             " --tasks pick_soda_can_green --trials 1 --seed 5 --max-steps " + std::to_string(kSteps) +
+                             " --execution open_loop --out " + dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto results = nlohmann::json::parse(std::ifstream(dir + "/results.json"));
+  EXPECT_NE(results["policy"].get<std::string>().find("(open loop)"), std::string::npos) << results["policy"];
+  // The policy's debug line "chunk at t = ..." is one per step it runs: a chunk spans 8 periods,
+  // so open loop runs it about once in 7 steps, closed loop every step.
+  int chunks = 0;
+  for (auto at = r.err.find("chunk at t = "); at != std::string::npos; at = r.err.find("chunk at t = ", at + 1))
+    ++chunks;
+  EXPECT_GE(chunks, 2) << r.err;
+  EXPECT_LE(chunks, kSteps / 2) << r.err;
+}
+
+TEST(CavlaCli, SimEvalEnsembledBlendsEachChunkWithTheEarlierOnesAtEveryStep) {
+  REQUIRE_CORE();
+  const std::string dir = (fs::path(::testing::TempDir()) / "sim_eval_ensembled").string();
+  fs::remove_all(dir);
+  const CliRun r = cavla_cli("--log-level debug sim eval --policy " + kDefaultModel + " --lexicon " +
+                             std::string(CAVLA_CONFIG_DIR) + "/lexicon.yaml --suite " + kTabletop10 +
+                             " --tasks pick_soda_can_green --trials 1 --seed 5 --max-steps 20 --execution ensembled" +
+                             " --out " + dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto results = nlohmann::json::parse(std::ifstream(dir + "/results.json"));
+  EXPECT_NE(results["policy"].get<std::string>().find("(ensembled)"), std::string::npos) << results["policy"];
+  // A chunk spans 8 periods: from the second step on, each is blended with up to 7 earlier ones.
+  EXPECT_NE(r.err.find("ensembled with 0 earlier"), std::string::npos) << r.err;
+  bool overlapped = false;
+  for (int n = 2; n <= 7; ++n)
+    overlapped |= r.err.find("ensembled with " + std::to_string(n) + " earlier") != std::string::npos;
+  EXPECT_TRUE(overlapped) << r.err;
+  EXPECT_EQ(r.err.find("ensembled with 8 earlier"), std::string::npos) << r.err;
 }

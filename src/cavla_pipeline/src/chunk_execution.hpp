@@ -1,0 +1,92 @@
+#pragma once
+// Private to `cavla`: how the loop executes the policy's chunks, shared by `cavla run` (over DDS)
+// and the bench's lockstep loop (`sim eval --transport inproc`), so that both decide alike when a
+// step plans and what keeps running when it does not.
+
+#include <cavla_common/types.hpp>
+#include <deque>
+#include <optional>
+#include <string>
+
+namespace cavla::cli {
+
+/// How the loop executes the policy's chunks.
+enum class Execution {
+  kClosedLoop,  ///< replan every step; each chunk replaces the running one (the default)
+  kEnsembled,   ///< replan every step, each chunk blended with the earlier ones (ChunkEnsemble)
+  kOpenLoop,    ///< run each chunk to its end, the next planned one period before (the paper's)
+};
+/// "closed_loop", "ensembled" or "open_loop".
+const char* to_string(Execution e);
+/// What a policy's name says of it: "" for closed loop (the default), else " (open loop)" or " (ensembled)".
+std::string execution_suffix(Execution e);
+/// The inverse of to_string; anything else throws InvalidArgument naming `what` and the value.
+Execution parse_execution(const std::string& text, const std::string& what = "execution");
+
+/// The trajectory the controller runs, as the step that sent it left it. It answers two
+/// questions of every step: does it run the policy (ChunkExecution::plans), and what goes out
+/// again when it sends nothing new (ChunkExecution::running). A controller's watchdog stops the
+/// arm when no trajectory arrives for its deadline (0.1 s by default, two steps at 20 Hz), so a
+/// step that keeps the running trajectory sends it again with its stamp; the controller skips
+/// what has run, and the motion is unchanged.
+///
+/// Times are on the robot state's clock (s): a trajectory starts at the stamp of the state it
+/// was planned from.
+class ChunkExecution {
+ public:
+  /// `period_s`: the loop's period (s, > 0); throws InvalidArgument otherwise.
+  ChunkExecution(Execution mode, double period_s);
+
+  /// Whether the step at `stamp_s` runs the policy: always in closed loop (ensembled or not) or with nothing
+  /// running; in open loop once the running chunk ends within the next period, so that the
+  /// next chunk starts from its state (continuous, warm-started) rather than from a standstill.
+  bool plans(double stamp_s) const;
+  /// A trajectory went out, starting at `stamp_s`: it replaces the running one.
+  void sent(Trajectory trajectory, double stamp_s);
+  /// The arm holds: nothing runs.
+  void held();
+  /// The running trajectory while it lasts beyond `stamp_s`; nullptr when nothing runs then.
+  const Trajectory* running(double stamp_s) const;
+  /// The stamp the running trajectory starts at (s).
+  double running_stamp_s() const { return stamp_s_; }
+  Execution mode() const { return mode_; }
+
+ private:
+  Execution mode_;
+  double period_s_;
+  std::optional<Trajectory> running_;
+  double stamp_s_ = 0.0;
+};
+
+/// Temporal ensembling of overlapping chunks, as ACT (Zhao et al., 2023) does in closed loop:
+/// each waypoint of a new chunk becomes the weighted mean of what the recent chunks predicted for
+/// the same instant (positions and gripper values averaged, rotations by their normalized
+/// quaternion mean), the new chunk weighted 1 and one planned `age_s` earlier exp(-decay * age_s).
+/// Replanning every step then reacts to each new observation without the jitter of following
+/// each chunk alone. Earlier chunks are interpolated at the new chunk's instants, so the stamps
+/// need not be one period apart (over DDS they are not).
+class ChunkEnsemble {
+ public:
+  /// `decay_per_s` (1/s, >= 0): 0 weighs every chunk that covers an instant alike. Throws
+  /// InvalidArgument otherwise.
+  explicit ChunkEnsemble(double decay_per_s = 0.0);
+  /// Adds `chunk`, planned from the state at `stamp_s` (s), and returns it blended with the
+  /// earlier chunks that cover its instants. A stamp earlier than the last one starts afresh.
+  ActionChunk blend(const ActionChunk& chunk, double stamp_s);
+  /// Forgets every chunk: after a hold, a reach or a new motion, what they predicted no longer
+  /// applies.
+  void clear() { history_.clear(); }
+  /// How many earlier chunks the last blend used for some instant.
+  std::size_t blended() const { return blended_; }
+
+ private:
+  struct Planned {
+    double stamp_s;
+    ActionChunk chunk;
+  };
+  double decay_per_s_;
+  std::deque<Planned> history_;
+  std::size_t blended_ = 0;
+};
+
+}  // namespace cavla::cli
