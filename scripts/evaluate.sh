@@ -7,8 +7,11 @@
 # task; N closed-loop trials per task. Per split, five models are trained on the same demos:
 #   full      3D-CAVLA (configs/train/default.yaml: CoT, depth tokens, TA-ROI); split 0's is the
 #             bundled default, which is also fine-tuned after DAgger rounds (train_default.sh)
+#   full_ensembled  full's checkpoint replanning every step with each chunk blended with the
+#             earlier ones (sim eval --execution ensembled, ACT's temporal ensembling)
 #   full_open_loop  full's checkpoint with each chunk run to its end before the next is planned
-#             (sim eval --execution open_loop, the paper's execution); the others replan every step
+#             (sim eval --execution open_loop, the paper's execution); every other row replans every
+#             step, each chunk replacing the last (--execution closed_loop)
 #   full_no_dagger  the same without DAgger, trained like the rows below: split 0's is the
 #             bundled default's round 0 (reused from runs/train_default when it is that run's);
 #             on the other splits full has no DAgger, and the two are one run
@@ -64,8 +67,8 @@
 #                         [--reevaluate LIST] [--no-tabletop]
 #     --splits N          how many of the 5 splits, from split0 (default 5)
 #     --trials N          closed-loop trials per task (default 10)
-#     --models LIST       comma-separated among full,full_open_loop,full_no_dagger,baseline,no_cot,
-#                         no_depth,no_roi
+#     --models LIST       comma-separated among full,full_ensembled,full_open_loop,full_no_dagger,
+#                         baseline,no_cot,no_depth,no_roi
 #                         (default all)
 #     --steps N           optimizer steps per training (default: the config's)
 #     --demos N           demos per seen task (default 50)
@@ -85,7 +88,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 source scripts/demo_settings.sh
-splits=5 trials=10 models=full,full_open_loop,full_no_dagger,baseline,no_cot,no_depth,no_roi steps="" demos=$demo_episodes libero_trials=10 libero_models=full,baseline
+splits=5 trials=10 models=full,full_ensembled,full_open_loop,full_no_dagger,baseline,no_cot,no_depth,no_roi steps="" demos=$demo_episodes libero_trials=10 libero_models=full,baseline
 threshold=0.1 pos_threshold=2.0 max_steps="" out=runs/evaluate results=docs reevaluate="" tabletop=1
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -109,7 +112,7 @@ while [ $# -gt 0 ]; do
   shift
 done
 for m in ${models//,/ } ${reevaluate//,/ }; do
-  case "$m" in full|full_open_loop|full_no_dagger|baseline|no_cot|no_depth|no_roi) ;; *) echo "evaluate.sh: unknown model '$m'" >&2; exit 2 ;; esac
+  case "$m" in full|full_ensembled|full_open_loop|full_no_dagger|baseline|no_cot|no_depth|no_roi) ;; *) echo "evaluate.sh: unknown model '$m'" >&2; exit 2 ;; esac
 done
 for m in ${libero_models//,/ }; do
   case "$m" in full|baseline) ;; *) echo "evaluate.sh: --libero-models takes full and baseline, not '$m'" >&2; exit 2 ;; esac
@@ -182,7 +185,7 @@ train_model() {
 
 ablation() {
   case "$1" in
-    full|full_open_loop|full_no_dagger) echo "" ;; baseline) echo "--ablate cot,depth,roi" ;; no_cot) echo "--ablate cot" ;;
+    full|full_ensembled|full_open_loop|full_no_dagger) echo "" ;; baseline) echo "--ablate cot,depth,roi" ;; no_cot) echo "--ablate cot" ;;
     no_depth) echo "--ablate depth" ;; no_roi) echo "--ablate roi" ;;
   esac
 }
@@ -233,10 +236,14 @@ generate_demos() {
     [ -f "$dir/$task.hdf5" ] || { echo "evaluate.sh: no demos of $task in $dir" >&2; exit 1; }
   done
 }
-# trained MODEL: the model whose training MODEL evaluates (full_open_loop runs full's checkpoint).
-trained() { if [ "$1" = full_open_loop ]; then echo full; else echo "$1"; fi; }
-# execution_args MODEL: how sim eval executes the model's chunks.
-execution_args() { [ "$1" = full_open_loop ] && echo "--execution open_loop" || true; }
+# trained MODEL: the model whose training MODEL evaluates (full_ensembled and full_open_loop run
+# full's checkpoint).
+trained() { case "$1" in full_ensembled|full_open_loop) echo full ;; *) echo "$1" ;; esac; }
+# execution_args MODEL: how sim eval executes the model's chunks, given whatever its default is.
+execution_args() {
+  case "$1" in full_ensembled) echo "--execution ensembled" ;; full_open_loop) echo "--execution open_loop" ;;
+    *) echo "--execution closed_loop" ;; esac
+}
 # Split 0's full model is the bundled default (train_default.sh made it from the same demos,
 # config and seed) unless the steps or the demo count differ.
 bundled_default() { [ "$1" = full ] && [ "$2" = 0 ] && [ -z "$steps" ] && [ "$demos" = "$demo_episodes" ]; }
@@ -337,7 +344,7 @@ pos_threshold = float(pos_threshold)
 splits, trials, demos, libero_trials, threshold = int(splits), int(trials), int(demos), int(libero_trials), float(threshold)
 # Every model is reported, not only --models: what is in $out, else carried over, so that
 # evaluating one again keeps the others' rows.
-all_models = ("full", "full_open_loop", "full_no_dagger", "baseline", "no_cot", "no_depth", "no_roi")
+all_models = ("full", "full_ensembled", "full_open_loop", "full_no_dagger", "baseline", "no_cot", "no_depth", "no_roi")
 
 def wilson(k, n, z=1.959964):
     if n == 0:
@@ -465,6 +472,7 @@ result = {"protocol": protocol, "tabletop10": table, "paper": paper, "libero_obj
           "convergence_step": conv, "policy_rate": rate, "wall_s_by_model": cost, "carried_over": carried}
 
 names = {"full": "3D-CAVLA (ours, full)",
+         "full_ensembled": "3D-CAVLA, chunks ensembled (replanning every step, each chunk blended with the earlier ones)",
          "full_open_loop": "3D-CAVLA, each chunk run to its end (open loop, the paper's execution)", "full_no_dagger": "3D-CAVLA without DAgger (trained like the rows below)",
          "baseline": "baseline (OFT-like: RGB + instruction + proprio)",
          "no_cot": "without CoT", "no_depth": "without depth", "no_roi": "without TA-ROI"}
@@ -477,7 +485,7 @@ md = ["# Results on the bench", "",
       "Written by `scripts/evaluate.sh`; do not edit. Success rates in %, with Wilson 95% intervals and",
       "successes/trials. The paper's rows are its real-robot numbers, for comparison only.", "",
       f"Protocol of this run: tabletop10, **{splits} of 5 splits**, {trials} closed-loop trials per task "
-      f"(replanning every step, unless the row says open loop), "
+      f"(replanning every step, each chunk replacing the last, unless the row says otherwise), "
       f"{demos} demos per seen task, training steps: {steps}, evaluation seed 3000 (demos 1001). "
       f"This invocation took {int(wall) // 60} min (a resumed run reuses the trainings and evaluations it finds)."
       + (" Split 0's full model is the bundled default: trained like the others, then fine-tuned after DAgger "
@@ -501,7 +509,7 @@ md += ["", "Compute of the runs in this table, as each recorded it (min; a resum
 for m in (m for m in all_models if table.get(m, {}).get("seen", {}).get("trials")):
     own = cost[m]["train_s"] > 0
     train = f'{cost[m]["train_s"] / 60:.0f}' if own else ("bundled (train_default.sh)" if m == "full" else
-                                                         "full's" if m == "full_open_loop" else "-")
+                                                         "full's" if m in ("full_ensembled", "full_open_loop") else "-")
     md.append(f"| {names[m]} | {train} | {cost[m]['eval_s'] / 60:.0f} | {', '.join(cost[m]['code']) or '-'} |")
 # How the failed trials of each model fail, from the failure messages (GoalProgress): the fate of
 # the first goal object whose atom does not hold. Messages from before they said whether an object

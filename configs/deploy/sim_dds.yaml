@@ -24,7 +24,7 @@ rates:
 policy:
   checkpoint: test_data/models/default   # a checkpoint directory or its TorchScript export
   rate_hz: 20                   # policy steps per second
-  execution: closed_loop        # closed_loop: replan every step; ensembled: replan, blending chunks; open_loop: each chunk to its end
+  execution: ensembled          # replan every step, each chunk blended with the earlier ones; closed_loop: each replaces the last; open_loop: each to its end
   state_deadline_s: 0.1         # joint states older than this: hold
   frame_deadline_s: 0.3         # no new frame of a camera for this long: hold
   startup_timeout_s: 5          # a camera silent this long after start: hold, naming its topic

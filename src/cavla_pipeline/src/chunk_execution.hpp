@@ -16,6 +16,11 @@ enum class Execution {
   kEnsembled,   ///< replan every step, each chunk blended with the earlier ones (ChunkEnsemble)
   kOpenLoop,    ///< run each chunk to its end, the next planned one period before (the paper's)
 };
+/// What the deployed loop and `sim eval` run unless told otherwise: replanning every step with
+/// each chunk blended with the earlier ones. On split0's seen tasks (dev seed 2000, 4 trials per
+/// task, docs/ARCHITECTURE.md "Temporal ensembling") it succeeded 14 of 28 times where each chunk
+/// replacing the last did 5 and each chunk run to its end 4.
+constexpr Execution kDefaultExecution = Execution::kEnsembled;
 /// "closed_loop", "ensembled" or "open_loop".
 const char* to_string(Execution e);
 /// What a policy's name says of it: "" for closed loop (the default), else " (open loop)" or " (ensembled)".

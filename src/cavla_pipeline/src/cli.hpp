@@ -65,6 +65,11 @@ struct DdsEpisodeOptions {
   double startup_timeout_s = 60.0;  ///< for the first trajectory (loading the checkpoint, discovery)
 };
 EpisodeRunner dds_episode_runner(const DdsEpisodeOptions& options);  // cli_serve.cpp
+/// The `execution` key of a deploy config's policy: block (kDefaultExecution when absent);
+/// another value is a ConfigError naming the key.
+Execution policy_execution(const ConfigNode& policy);  // cli_serve.cpp
+/// The deploy config's policy.execution (kDefaultExecution when it has none).
+Execution deployed_execution(const std::string& config);  // cli_serve.cpp
 
 // Shared by the bench verbs (cli_waypoints.cpp).
 /// Percentile statistics of `v` in the design brief's metric shape (p50, p99, min, max, mean, n).

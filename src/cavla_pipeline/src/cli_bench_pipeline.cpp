@@ -66,7 +66,7 @@ void add_pipeline_bench_verb(CLI::App& bench) {
     if (info.bddl_file_content.empty()) throw InvalidArgument(a->episode + ": no BDDL task in the file");
     // The deployed loop's rate: the 50 ms target is the period of configs/deploy's 20 Hz.
     const double period_s = 1.0 / a->rate_hz;
-    PolicyStep step(setup.robot, a->checkpoint, suite.catalog_path, a->lexicon, period_s);
+    PolicyStep step(setup.robot, a->checkpoint, suite.catalog_path, a->lexicon, period_s, kDefaultExecution);
     step.reset(parse_bddl(info.bddl_file_content, info.bddl_file_name));
     const ModelOptions& model = step.policy().info().model;
 

@@ -37,10 +37,10 @@ struct RunConfig {
   BridgeOptions bridge;
   std::vector<std::string> finger_joints{"panda_finger_joint1", "panda_finger_joint2"};
   double rate_hz = 20.0;
-  double state_deadline_s = 0.1;                 ///< older joint states: hold (the bridge's watchdog)
-  double frame_deadline_s = 0.3;                 ///< no new frame of a camera for this long: hold
-  double startup_timeout_s = 5.0;                ///< a camera that never published by then: hold, and name it
-  Execution execution = Execution::kClosedLoop;  ///< or each chunk run to its end (the paper's way)
+  double state_deadline_s = 0.1;            ///< older joint states: hold (the bridge's watchdog)
+  double frame_deadline_s = 0.3;            ///< no new frame of a camera for this long: hold
+  double startup_timeout_s = 5.0;           ///< a camera that never published by then: hold, and name it
+  Execution execution = kDefaultExecution;  ///< when a step plans, and whether chunks are blended
 
   static RunConfig load(const std::string& path) {
     const ConfigNode root = ConfigNode::load_file(path);
@@ -61,12 +61,7 @@ struct RunConfig {
     c.frame_deadline_s = p.get_in<double>("frame_deadline_s", 1e-3, 10.0, c.frame_deadline_s);
     c.startup_timeout_s = p.get_in<double>("startup_timeout_s", 0.0, 600.0, c.startup_timeout_s);
     c.finger_joints = p.get<std::vector<std::string>>("finger_joints", c.finger_joints);
-    const std::string execution = p.get<std::string>("execution", to_string(c.execution));
-    try {
-      c.execution = parse_execution(execution);
-    } catch (const InvalidArgument&) {
-      p.fail("execution", "expected closed_loop, ensembled or open_loop, got '" + execution + "'");
-    }
+    c.execution = policy_execution(p);
     p.finish();
     root.finish();
     if (!fs::exists(c.checkpoint)) {

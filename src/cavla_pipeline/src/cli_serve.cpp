@@ -35,6 +35,7 @@ struct ServeConfig {
   BridgeOptions bridge;
   double deadline_s = 0.1, start_tolerance_rad = 0.1, state_hz = 100.0, camera_hz = 20.0;
   std::vector<std::string> finger_joints{"panda_finger_joint1", "panda_finger_joint2"};
+  Execution execution = kDefaultExecution;  ///< cavla run's policy.execution (what the policy side runs)
 
   static ServeConfig load(const std::string& path) {
     const ConfigNode root = ConfigNode::load_file(path);
@@ -52,7 +53,9 @@ struct ServeConfig {
     c.state_hz = rates.get_in<double>("joint_states_hz", 1.0, 1000.0, 100.0);
     c.camera_hz = rates.get_in<double>("cameras_hz", 0.0, 60.0, 20.0);
     rates.finish();
-    if (root.has("policy")) (void)root.child("policy");  // cavla run's block
+    if (root.has("policy")) {  // cavla run's block: it validates the rest
+      c.execution = policy_execution(root.child("policy"));
+    }
     root.finish();
     return c;
   }
@@ -194,6 +197,17 @@ class Child {
 };
 
 }  // namespace
+
+Execution policy_execution(const ConfigNode& policy) {
+  const std::string e = policy.get<std::string>("execution", to_string(kDefaultExecution));
+  try {
+    return parse_execution(e);
+  } catch (const InvalidArgument&) {
+    policy.fail("execution", "expected closed_loop, ensembled or open_loop, got '" + e + "'");
+  }
+}
+
+Execution deployed_execution(const std::string& config) { return ServeConfig::load(config).execution; }
 
 EpisodeRunner dds_episode_runner(const DdsEpisodeOptions& o) {
   ServeConfig base = ServeConfig::load(o.config);

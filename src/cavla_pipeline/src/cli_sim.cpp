@@ -108,11 +108,14 @@ std::vector<std::string> split_list(const std::string& s) {
   return out;
 }
 
+/// `execution`: how a checkpoint's chunks run (kDefaultExecution when not given); the expert
+/// runs its own script and refuses one.
 PolicyFactory policy_factory(const std::string& policy, const Suite& suite, const std::string& lexicon,
-                             Execution execution = Execution::kClosedLoop) {
+                             std::optional<Execution> given = std::nullopt) {
+  const Execution execution = given.value_or(kDefaultExecution);
   if (policy == "expert") {
-    if (execution != Execution::kClosedLoop) {
-      throw InvalidArgument("--execution " + std::string(to_string(execution)) +
+    if (given) {
+      throw InvalidArgument("--execution " + std::string(to_string(*given)) +
                             " needs a checkpoint: the expert runs its own script");
     }
     return [](const BenchSetup& setup) -> std::unique_ptr<Policy> {
@@ -311,7 +314,7 @@ void add_sim_verbs(CLI::App& app) {
   // --- sim eval
   struct EvalArgs {
     std::string suite, out, policy = "expert", split = "all", tasks, lexicon = "configs/lexicon.yaml";
-    std::string transport = "inproc", config = "configs/deploy/sim_dds.yaml", execution = "closed_loop";
+    std::string transport = "inproc", config = "configs/deploy/sim_dds.yaml", execution;
     int trials = 10, split_index = 0, video = 0, record = 0, max_steps = 0, domain = -1;
     std::uint64_t seed = 0;
   };
@@ -358,8 +361,8 @@ void add_sim_verbs(CLI::App& app) {
   eval->add_option("--execution", e->execution,
                    "How a checkpoint's chunks run: closed_loop (replan every step, each chunk replacing the "
                    "running one), ensembled (replan every step, each chunk blended with the earlier ones, as "
-                   "ACT's temporal ensembling) or open_loop (each chunk to its end, the paper's way)")
-      ->capture_default_str()
+                   "ACT's temporal ensembling) or open_loop (each chunk to its end, the paper's way). Default: "
+                   "ensembled in process, the deploy config's policy.execution over DDS")
       ->check(CLI::IsMember({"closed_loop", "ensembled", "open_loop"}));
   eval->add_option("--out", e->out, "Output directory")->required();
   eval->callback([e] {
@@ -390,7 +393,8 @@ void add_sim_verbs(CLI::App& app) {
       bar.update(done, task);
     };
     PolicyFactory factory;
-    const Execution execution = parse_execution(e->execution, "--execution");
+    std::optional<Execution> execution;
+    if (!e->execution.empty()) execution = parse_execution(e->execution, "--execution");
     if (e->transport == "dds") {
       if (e->policy == "expert") {
         throw InvalidArgument(
@@ -408,7 +412,8 @@ void add_sim_verbs(CLI::App& app) {
       dds.domain = e->domain;
       dds.execution = execution;
       options.runner = dds_episode_runner(dds);
-      options.policy_name = "checkpoint:" + e->policy + " over DDS" + execution_suffix(execution);
+      options.policy_name = "checkpoint:" + e->policy + " over DDS" +
+                            execution_suffix(execution ? *execution : deployed_execution(e->config));
     } else {
       factory = policy_factory(e->policy, suite, e->lexicon, execution);
     }

@@ -560,7 +560,9 @@ RowMatrixXd predict_waypoints(const std::string& checkpoint, const EpisodeFileIn
                               const std::string& lexicon_path) {
   if (info.bddl_file_content.empty()) throw InvalidArgument("the episode has no BDDL task (its entities name the ROI)");
   // No smoothing here, so the period only has to be valid: the bench records at its control rate.
-  PolicyStep step(robot, checkpoint, catalog_path, lexicon_path, RolloutOptions{}.control_period_s);
+  // Each prediction on its own: blending would mix in the earlier steps' (this measures the network).
+  PolicyStep step(robot, checkpoint, catalog_path, lexicon_path, RolloutOptions{}.control_period_s,
+                  Execution::kClosedLoop);
   step.reset(parse_bddl(info.bddl_file_content, info.bddl_file_name));
   const ModelOptions& m = step.policy().info().model;
   RowMatrixXd out = e.waypoints;

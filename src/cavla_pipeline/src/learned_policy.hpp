@@ -58,7 +58,7 @@ class PolicyStep {
   /// with the earlier ones (ChunkEnsemble) before the gripper command and smoothing; when a
   /// step runs is the caller's business (ChunkExecution).
   PolicyStep(const RobotModel& robot, const std::string& checkpoint, const std::string& catalog_path,
-             const std::string& lexicon_path, double period_s, Execution execution = Execution::kClosedLoop);
+             const std::string& lexicon_path, double period_s, Execution execution);
   ~PolicyStep();
   /// Once per task: entities, the narrative, and a fresh ROI tracker.
   void reset(const TaskSpec& task);
@@ -82,8 +82,7 @@ class PolicyStep {
 /// A factory of bench policies for `checkpoint` (a CavlaPolicy directory or its export), called
 /// every `period_s` (s) of simulated time, executing chunks as `execution` says.
 PolicyFactory learned_policy_factory(const std::string& checkpoint, const std::string& catalog_path,
-                                     const std::string& lexicon_path, double period_s,
-                                     Execution execution = Execution::kClosedLoop);
+                                     const std::string& lexicon_path, double period_s, Execution execution);
 
 /// Open-loop prediction along a recorded demo: at every step the policy reads the recorded
 /// frames and state and predicts a chunk; row t + 1 is its first waypoint (row 0 is the

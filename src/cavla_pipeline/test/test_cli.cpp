@@ -574,7 +574,7 @@ struct Child {
 
 /// A deploy config for `sim serve` and `run` on a domain of this test's own.
 std::string deploy_config(const fs::path& dir, int domain, double cameras_hz, const std::string& checkpoint,
-                          const std::string& task = "pick_soda_can_green", const std::string& execution = "closed_loop",
+                          const std::string& task = "pick_soda_can_green", const std::string& execution = "ensembled",
                           double deadline_s = 0.1) {
   const std::string c = CAVLA_CONFIG_DIR;
   const std::string path = (dir / "deploy.yaml").string();
