@@ -36,7 +36,7 @@ def main(out):
         lines.append(f"| {t['task']} | {t['split']} | {t['successes']}/{t['trials']} | {t['mean_steps']:.0f} | {why} |")
 
     # Per-stage latency and holds, from every episode's log.
-    stages, holds, statuses, reaches, steps, followed = {}, {}, {}, {}, 0, 0
+    stages, holds, kept, statuses, reaches, steps, followed = {}, {}, {}, {}, {}, 0, 0
     for log in sorted(glob.glob(os.path.join(out, "policy_eval", "dds", "*.jsonl"))):
         for raw in open(log):
             try:
@@ -45,9 +45,10 @@ def main(out):
                 continue  # a line cut by the end of the run
             steps += 1
             statuses[line.get("status", "?")] = statuses.get(line.get("status", "?"), 0) + 1
-            if "reason" in line:
+            if "reason" in line:  # a hold's, or why a step kept the running trajectory (not a hold)
                 key = line["reason"].split(":")[0]
-                holds[key] = holds.get(key, 0) + 1
+                into = kept if line.get("status") == "kept_running" else holds
+                into[key] = into.get(key, 0) + 1
             followed += bool(line.get("followed_targets"))
             if "reach" in line:
                 reaches[line["reach"]] = reaches.get(line["reach"], 0) + 1
@@ -65,6 +66,9 @@ def main(out):
             lines.append(f"| {name} | {percentile(v, 50):.2f} | {percentile(v, 99):.2f} | {len(v)} |")
     if holds:
         lines += ["", "Holds by reason: " + ", ".join(f"{k} {v}" for k, v in sorted(holds.items())) + "."]
+    if kept:
+        lines += ["", "Steps that kept the running trajectory (sent again with its stamp), by reason: "
+                  + ", ".join(f"{k} {v}" for k, v in sorted(kept.items())) + "."]
     lines += ["", f"Steps whose smoothing ran out of time with nothing left running, which followed the chunk's "
               f"joint targets without the solver instead of holding: {followed}."]
     lines += ["", "Blocked ways (a joint-space straight line to the chunk within 1 cm of an obstacle in the "
