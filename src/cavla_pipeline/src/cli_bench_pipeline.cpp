@@ -141,7 +141,7 @@ void add_pipeline_bench_verb(CLI::App& bench) {
       in.robot.gripper_width_m = recorded.robot.gripper_width_m;
       for (auto& [cam, m] : in.cameras) m = with_extrinsics(m, recorded.cameras.at(cam), in.robot.X_BE);
       const double frames_ms = ms(t_frames);
-      const StepCommand cmd = step.step(in);
+      const StepCommand cmd = step.step(in, true, t_frames);
       const auto t_publish = clock::now();
       if (cmd.trajectory) {
         trajectories.publish(*cmd.trajectory);

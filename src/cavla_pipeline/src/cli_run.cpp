@@ -231,7 +231,7 @@ void add_run_verb(CLI::App& app) {
         continue;
       }
       const double frames_ms = std::chrono::duration<double, std::milli>(clock::now() - t_step).count();
-      StepCommand cmd = step.step(in);  // its trajectory moves into `execution` once sent
+      StepCommand cmd = step.step(in, true, t_step);  // its trajectory moves into `execution` once sent
       const auto t_publish = clock::now();
       if (cmd.trajectory) {
         // Stamped with the state it starts from: the controller skips the step's own latency.

@@ -14,6 +14,7 @@
 #include <cavla_waypoints/validator.hpp>
 #include <chrono>
 #include <cmath>
+#include <future>
 
 #include "task_roi.hpp"
 
@@ -36,9 +37,9 @@ constexpr double kLoopPositionMarginRad = 0.01;
 /// Smoothing's share of a step (s) at most, whatever the period leaves: past it the running
 /// trajectory goes on, or the arm holds.
 constexpr double kLoopSmoothingBudgetS = 0.025;
-/// What a step spends outside PolicyStep's stages before smoothing: taking the frames in
-/// (p99 about 4 ms), Ipopt's overshoot of its deadline (one iteration, about 1.5 ms), validation
-/// and publishing (under 1 ms), with a margin (s).
+/// What a step spends after smoothing's deadline: Ipopt's overshoot of it (one iteration, p99
+/// 2.9 ms over DDS in demo.sh), validation and publishing (p99 1 ms), with a margin for the
+/// scheduler of two busy cores (s). Taking the frames in is counted, from the caller's start.
 constexpr double kLoopOutsideSmoothingS = 0.008;
 /// Smoothing is never given less than this (s); it then times out, and the running trajectory
 /// goes on or the chunk's joint targets are followed.
@@ -61,11 +62,14 @@ constexpr double kObstaclePaddingM = 0.01;
 constexpr double kBlockedCheckStepRad = 0.02;
 /// Below this joint speed (rad/s, every joint) the arm counts as at rest: a reach starts at rest.
 constexpr double kAtRestRadS = 0.05;
-/// OMPL's planning time when the way is blocked (s); the step that plans is late by as much.
+/// OMPL's planning time when the way is blocked (s), twice when the goal is in collision. It
+/// runs on a worker thread while the steps hold the arm at rest, so no step waits for it.
 constexpr double kReachBudgetS = 0.2;
 /// When the chunk's last IK target is in collision, IK of its pose from this many random
 /// configurations too (a few ms at rest, where the arm holds anyway).
 constexpr int kRandomIkStarts = 12;
+/// The reason of the reach back to the rest posture between a compound's motions.
+constexpr const char* kBetweenMotions = "between motions";
 
 /// The gripper follows the chunk's waypoint this many steps ahead (index 2: 150 ms at 20 Hz),
 /// not its first: the network learns the close and the release as "a few steps from now"
@@ -166,21 +170,37 @@ struct PolicyStep::Impl {
   std::optional<double> reaching_until_s;
   /// Execution::kEnsembled: the recent chunks each new one is blended with.
   std::optional<ChunkEnsemble> ensemble;
+  /// A reach OMPL plans on a worker thread from the arm at rest, up to 2 x kReachBudgetS, eight
+  /// periods: the steps go on at the loop's rate meanwhile, holding the arm (so the
+  /// controller's watchdog sees the loop alive), and send the reach once it is planned.
+  struct PendingReach {
+    std::future<ReachResult> result;  ///< its destructor waits for the worker
+    Eigen::VectorXd q_start;          ///< rad, where the arm rests
+    std::string why;                  ///< "blocked", "between motions"
+    std::chrono::steady_clock::time_point started;
+  };
+  std::optional<PendingReach> pending_reach;
   /// The arm stops following the chunks (a hold, a refusal, a reach): start both afresh.
   void restart() {
     last.reset();
     if (ensemble) ensemble->clear();
   }
 
-  /// Plans with OMPL from the arm at rest to `q_goal` around the map's obstacles and sends
-  /// that; the policy's chunks wait until its last period. Moving, it holds first (OMPL's
-  /// trajectory starts at rest), refusing with `holding`. `why` begins the log lines and the
-  /// other refusals ("blocked", "between motions").
+  /// Starts OMPL planning from the arm at rest to `q_goal` around the map's obstacles
+  /// (pending_reach) and holds, refusing with `holding`; reach_result sends the reach once it is
+  /// planned. Moving, it holds without planning (OMPL's trajectory starts at rest). `why` begins
+  /// the log lines and the other refusals ("blocked", "between motions").
   /// `X_BE_goal`, when given, is q_goal's pose: a q_goal in collision is then replaced by
   /// another IK solution of it that is free, if the reacher finds one.
   StepCommand reach_around(StepCommand out, const PolicyInput& in, const Eigen::VectorXd& q_goal,
                            const OccupancyMap& map, const std::string& why, const std::string& holding,
                            const std::optional<Eigen::Isometry3d>& X_BE_goal = std::nullopt);
+  /// The reacher's answer, on the worker thread.
+  ReachResult plan_reach(ReachRequest request, const OccupancyMap& map,
+                         const std::optional<Eigen::Isometry3d>& X_BE_goal) const;
+  /// A step while pending_reach plans: holds until the plan is in, then sends the reach (the
+  /// policy's chunks wait until its last period) or refuses with its status.
+  StepCommand reach_result(StepCommand out, const PolicyInput& in);
   /// After a compound's motion: back to the rest posture, where the demos start, before the
   /// next (from just above what it released, the policy would grasp that again).
   bool return_to_rest = false;
@@ -233,6 +253,16 @@ StepCommand PolicyStep::Impl::reach_around(StepCommand out, const PolicyInput& i
   request.planning_budget_s = kReachBudgetS;
   request.padding_m = kObstaclePaddingM;
   request.check_end_effector = false;
+  logger()->debug("{} at t = {:.2f} s: planning a reach on the worker thread, holding", why, in.robot.stamp_s);
+  pending_reach = PendingReach{
+      std::async(std::launch::async, [this, request, map, X_BE_goal] { return plan_reach(request, map, X_BE_goal); }),
+      in.robot.q, why, std::chrono::steady_clock::now()};
+  out.refusal = why + ": " + holding;
+  return out;
+}
+
+ReachResult PolicyStep::Impl::plan_reach(ReachRequest request, const OccupancyMap& map,
+                                         const std::optional<Eigen::Isometry3d>& X_BE_goal) const {
   ReachResult r = reacher.reach(request, map);
   if (r.status == ReachStatus::kGoalInCollision && X_BE_goal) {
     // The policy would ask for the same target at the next step, and the arm would hold for
@@ -249,15 +279,36 @@ StepCommand PolicyStep::Impl::reach_around(StepCommand out, const PolicyInput& i
       r.message += " (nor is another IK solution of its pose: " + std::string(to_string(other.status)) + ")";
     }
   }
+  return r;
+}
+
+StepCommand PolicyStep::Impl::reach_result(StepCommand out, const PolicyInput& in) {
+  PendingReach& p = *pending_reach;
+  const std::string why = p.why;
+  if (p.result.wait_for(std::chrono::seconds(0)) != std::future_status::ready) {
+    out.refusal = fmt::format("{}: holding while OMPL plans a reach ({:.0f} ms so far)", why, ms_since(p.started));
+    return out;
+  }
+  const ReachResult r = p.result.get();  // rethrows the worker's exception
+  const Eigen::VectorXd q_start = p.q_start;
+  pending_reach.reset();
+  if (why == kBetweenMotions) return_to_rest = false;  // reached or not, the policy goes on next
   out.reach = r.status;
   logger()->debug("{} at t = {:.2f} s: reach {} in {:.1f} ms{}", why, in.robot.stamp_s, to_string(r.status),
                   r.total_time_ms, r.message.empty() ? "" : ": " + r.message);
   if (!r.ok()) {
     out.refusal = why + ": reach: " + to_string(r.status) + ": " + r.message;
+    if (why == kBetweenMotions) logger()->info("no way back to the rest posture ({}): the policy goes on", out.refusal);
+    return out;
+  }
+  if ((in.robot.q - q_start).cwiseAbs().maxCoeff() >= kHandoffToleranceRad) {
+    // Pushed, or a hold that did not hold: the plan starts where the arm is no longer.
+    out.refusal = fmt::format("{}: reach: the arm moved {:.3f} rad from the plan's start while OMPL planned", why,
+                              (in.robot.q - q_start).cwiseAbs().maxCoeff());
     return out;
   }
   const Eigen::VectorXd zero = Eigen::VectorXd::Zero(in.robot.q.size());
-  const ValidationResult v = validate_trajectory(r.trajectory, robot.limits(), JointStart{in.robot.q, zero, zero});
+  const ValidationResult v = validate_trajectory(r.trajectory, robot.limits(), JointStart{q_start, zero, zero});
   if (!v.valid) {
     out.refusal = why + ": reach: validation: " + v.message();
     return out;
@@ -310,17 +361,19 @@ void PolicyStep::reset(const TaskSpec& task) {
   m.gripper_closed = false;
   m.positions_B.clear();
   m.reaching_until_s.reset();
+  m.pending_reach.reset();  // waits for a plan under way
   m.begin_subtask(0);
   m.restart();
 }
 
-StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
+StepCommand PolicyStep::step(const PolicyInput& in, bool smooth,
+                             std::optional<std::chrono::steady_clock::time_point> started) {
   Impl& m = *impl_;
   if (!m.roi) throw InvalidArgument("PolicyStep::step before reset(task)");
   const ModelOptions& model = m.policy.info().model;
   StepCommand out;
-  const auto step_start = std::chrono::steady_clock::now();
-  auto t0 = step_start;
+  const auto step_start = started.value_or(std::chrono::steady_clock::now());
+  auto t0 = std::chrono::steady_clock::now();
   const auto frame = in.frames.find(model.static_camera);
   const auto camera = in.cameras.find(model.static_camera);
   const bool sees = frame != in.frames.end() && camera != in.cameras.end();
@@ -347,6 +400,14 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
   }
   if (model.use_roi && roi_weights) m.task.roi_weights = std::move(roi_weights);
   out.times.roi_ms = ms_since(t0);
+  if (m.pending_reach && smooth) {  // the arm holds at rest: the chunk would wait, so no network
+    t0 = std::chrono::steady_clock::now();
+    out.gripper_width_m = m.gripper_closed ? 0.0 : m.robot.gripper_max_width_m();
+    out.subtask = m.subtask;
+    StepCommand r = m.reach_result(std::move(out), in);
+    r.times.reach_ms = ms_since(t0);
+    return r;
+  }
   out.chunk = m.policy.act(in, m.task);
   if (m.ensemble) {
     out.chunk = m.ensemble->blend(out.chunk, in.robot.stamp_s);
@@ -380,11 +441,9 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth) {
     const OccupancyMap map =
         sees_roi ? obstacle_map(m.projector, frame->second, camera->second, roi->mask, m.robot, in.robot.q)
                  : OccupancyMap::from_points({}, kObstacleVoxelM);
-    StepCommand r = m.reach_around(std::move(out), in, m.robot.rest_posture(), map, "between motions",
+    StepCommand r = m.reach_around(std::move(out), in, m.robot.rest_posture(), map, kBetweenMotions,
                                    "holding to plan the way back to the rest posture");
     r.times.reach_ms = ms_since(t0);
-    if (r.trajectory || r.reach) m.return_to_rest = false;
-    if (r.reach && !r.trajectory) logger()->info("no way back to the rest posture ({}): the policy goes on", r.refusal);
     return r;
   }
   // Closed loop: each step's chunk replaces the running trajectory.

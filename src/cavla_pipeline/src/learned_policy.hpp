@@ -12,6 +12,7 @@
 #include <cavla_sim/policy.hpp>
 #include <cavla_waypoints/reach.hpp>
 #include <cavla_waypoints/robot_model.hpp>
+#include <chrono>
 #include <memory>
 #include <optional>
 #include <string>
@@ -38,7 +39,8 @@ struct StepCommand {
   /// No trajectory, but the one sent last goes on: smoothing ran out of its time budget while
   /// that one (validated when it was sent) still covers more than a period. Not a hold.
   bool keep_running = false;
-  /// Set when the way was blocked and OMPL was asked to plan around the obstacle.
+  /// OMPL's answer, on the step it arrives: the way was blocked (or the arm goes back to rest
+  /// between motions) and a reach was planned on a worker thread while the steps held.
   std::optional<ReachStatus> reach;
   double gripper_width_m = 0.0;  ///< from the chunk's third waypoint (kGripperLookahead)
   std::size_t subtask = 0;       ///< the motion of a compound this step ran, from 0 (Narrative::subtasks)
@@ -68,7 +70,10 @@ class PolicyStep {
   /// refusal, or when the arm is more than 0.02 rad from where that trajectory says. A step
   /// whose smoothing times out keeps the running trajectory when it lasts another period, and
   /// otherwise follows the chunk's joint targets without the solver.
-  StepCommand step(const PolicyInput& input, bool smooth = true);
+  /// `started`: when the caller began the step (took the frames in); the period, and so the
+  /// smoothing budget, counts from there. Default: the call itself.
+  StepCommand step(const PolicyInput& input, bool smooth = true,
+                   std::optional<std::chrono::steady_clock::time_point> started = std::nullopt);
   /// The caller held instead of sending the last trajectory: the next starts from the measured state.
   void held();
   const CavlaPolicy& policy() const;

@@ -788,11 +788,14 @@ TEST(CavlaCli, SimEvalRunsACompoundOneMotionAtATimeAndStartsTheNextOnceTheFirstO
       << r.err;
   const auto second = r.err.find("subtask 2 of 2: locate the mustard bottle");
   ASSERT_NE(second, std::string::npos) << r.err;
-  // Then back to the rest posture, where the demos start, before the policy goes on.
-  EXPECT_NE(r.err.find("between motions at t = ", second), std::string::npos) << r.err.substr(second);
-  EXPECT_TRUE(r.err.find(": reach direct", second) != std::string::npos ||
-              r.err.find(": reach planned", second) != std::string::npos)
-      << r.err.substr(second);
+  // Then back to the rest posture, where the demos start, before the policy goes on. OMPL
+  // plans on a worker thread while the steps hold; a later step sends the reach.
+  const auto planning = r.err.find("between motions at t = ", second);
+  ASSERT_NE(planning, std::string::npos) << r.err.substr(second);
+  const auto launched = r.err.find(": planning a reach on the worker thread, holding", planning);
+  ASSERT_NE(launched, std::string::npos) << r.err.substr(planning);
+  const auto reached = std::min(r.err.find(": reach direct", launched), r.err.find(": reach planned", launched));
+  EXPECT_NE(reached, std::string::npos) << r.err.substr(launched);
 }
 
 TEST(CavlaCli, SimEvalInOpenLoopRunsEachChunkToItsEndBeforeThePolicyPlansAgain) {
