@@ -24,6 +24,7 @@ rates:
 policy:
   checkpoint: test_data/models/default   # a checkpoint directory or its TorchScript export
   rate_hz: 20                   # policy steps per second
+  threads: 1                    # libtorch threads (0: one per core); the bench shares these 2 cores
   execution: ensembled          # replan every step, each chunk blended with the earlier ones; closed_loop: each replaces the last; open_loop: each to its end
   state_deadline_s: 0.1         # joint states older than this: hold
   frame_deadline_s: 0.3         # no new frame of a camera for this long: hold

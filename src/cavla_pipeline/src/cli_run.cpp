@@ -37,9 +37,12 @@ struct RunConfig {
   BridgeOptions bridge;
   std::vector<std::string> finger_joints{"panda_finger_joint1", "panda_finger_joint2"};
   double rate_hz = 20.0;
-  double state_deadline_s = 0.1;            ///< older joint states: hold (the bridge's watchdog)
-  double frame_deadline_s = 0.3;            ///< no new frame of a camera for this long: hold
-  double startup_timeout_s = 5.0;           ///< a camera that never published by then: hold, and name it
+  double state_deadline_s = 0.1;   ///< older joint states: hold (the bridge's watchdog)
+  double frame_deadline_s = 0.3;   ///< no new frame of a camera for this long: hold
+  double startup_timeout_s = 5.0;  ///< a camera that never published by then: hold, and name it
+  /// libtorch's intra-op threads; 0 leaves its default (one per core). On a machine the
+  /// controller or simulator shares, fewer threads than cores avoid preempting each other.
+  int threads = 0;
   Execution execution = kDefaultExecution;  ///< when a step plans, and whether chunks are blended
 
   static RunConfig load(const std::string& path) {
@@ -61,6 +64,7 @@ struct RunConfig {
     c.frame_deadline_s = p.get_in<double>("frame_deadline_s", 1e-3, 10.0, c.frame_deadline_s);
     c.startup_timeout_s = p.get_in<double>("startup_timeout_s", 0.0, 600.0, c.startup_timeout_s);
     c.finger_joints = p.get<std::vector<std::string>>("finger_joints", c.finger_joints);
+    c.threads = p.get_in<int>("threads", 0, 256, c.threads);
     c.execution = policy_execution(p);
     p.finish();
     root.finish();
@@ -121,6 +125,7 @@ void add_run_verb(CLI::App& app) {
     const TaskSpec task = load_bddl(suite.task(c.task).bddl_path);
     const BenchSetup setup = BenchSetup::load(suite);
     const RobotModel& robot = setup.robot;
+    if (c.threads > 0) CavlaPolicy::set_threads(c.threads);
     PolicyStep step(robot, c.checkpoint, suite.catalog_path, c.lexicon, 1.0 / c.rate_hz, c.execution);
     step.reset(task);
     const ModelOptions& model = step.policy().info().model;

@@ -582,7 +582,7 @@ std::string deploy_config(const fs::path& dir, int domain, double cameras_hz, co
                       << "dds: {domain: " << domain << ", transport: profile, profiles: " << c << "/dds/profiles.xml}\n"
                       << "controller: {deadline_s: " << deadline_s << ", start_tolerance_rad: 0.1}\n"
                       << "rates: {joint_states_hz: 100, cameras_hz: " << cameras_hz << "}\n"
-                      << "policy: {checkpoint: " << checkpoint << ", rate_hz: 10, startup_timeout_s: 1.5, "
+                      << "policy: {checkpoint: " << checkpoint << ", rate_hz: 10, threads: 1, startup_timeout_s: 1.5, "
                       << "execution: " << execution << ", "
                       << "lexicon: " << c << "/lexicon.yaml, log: " << (dir / "log.jsonl").string() << "}\n";
   return path;
@@ -703,6 +703,22 @@ TEST(CavlaCli, RunRefusesAMissingCheckpointAndAnUnknownTask) {
       cavla_cli("run --seconds 1 --config " + deploy_config(dir, 5, 0, kDefaultModel, "pick_the_moon"));
   EXPECT_EQ(unknown.exit_code, 1);
   EXPECT_NE(unknown.err.find("pick_the_moon"), std::string::npos) << unknown.err;
+}
+
+TEST(CavlaCli, RunRefusesANegativeThreadCountNamingTheKey) {
+  REQUIRE_CORE();
+  const ScratchDir scratch("cavla_run_threads");
+  const std::string path = deploy_config(scratch.path, 5, 0, kDefaultModel);
+  std::ifstream in(path);
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  in.close();
+  ASSERT_NE(text.find("threads: 1"), std::string::npos);
+  text.replace(text.find("threads: 1"), 10, "threads: -2");
+  std::ofstream(path) << text;
+  const CliRun r = cavla_cli("run --seconds 1 --config " + path);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("threads"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("-2"), std::string::npos) << r.err;
 }
 
 TEST(CavlaCli, SimEvalOverDdsRunsEachEpisodeWithRunAsThePolicySideAndEndsInAHold) {
