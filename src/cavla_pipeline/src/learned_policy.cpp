@@ -34,6 +34,12 @@ constexpr double kLoopMaxTimeScale = 20.0;
 /// joint against its limit (IK saturates there) was tracked up to 7 mrad past it, and every
 /// trajectory from there failed validation at t = 0 until the arm drifted back.
 constexpr double kLoopPositionMarginRad = 0.01;
+/// The chunk's TCP targets are moved this far inside the robot's workspace box (m) before IK:
+/// the policy aims up to a few cm into the table when it grasps low, and every trajectory
+/// through such a target failed validation ("workspace axis 3"), holding the arm where the next
+/// chunk asked the same (159 of 2,447 steps in one demo.sh). The margin covers the spline's
+/// sag between targets.
+constexpr double kWorkspaceMarginM = 0.005;
 /// Smoothing's share of a step (s) at most, whatever the period leaves: past it the running
 /// trajectory goes on, or the arm holds.
 constexpr double kLoopSmoothingBudgetS = 0.025;
@@ -467,6 +473,17 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth,
     }
   }
   request.chunk = out.chunk;
+  out.clamped_waypoints = clamp_to_workspace(request.chunk, m.robot.limits(), kWorkspaceMarginM);
+  if (out.clamped_waypoints > 0) {
+    logger()->debug("chunk at t = {:.2f} s: {} waypoints moved into the workspace (lowest z asked {:.3f} m)",
+                    in.robot.stamp_s, out.clamped_waypoints,
+                    std::min_element(out.chunk.waypoints.begin(), out.chunk.waypoints.end(),
+                                     [](const Waypoint& a, const Waypoint& b) {
+                                       return a.X_BE.translation().z() < b.X_BE.translation().z();
+                                     })
+                        ->X_BE.translation()
+                        .z());
+  }
   // Inverse kinematics first, chained from the start: tracking joint targets makes the problem
   // quadratic, which Ipopt solves in a few iterations instead of tens through forward
   // kinematics. A pose IK cannot reach exactly (a joint limit, out of reach) keeps IK's nearest

@@ -3,6 +3,8 @@
 #include <cmath>
 #include <sstream>
 
+#include "cavla_waypoints/errors.hpp"
+
 namespace cavla {
 
 std::string Violation::to_string() const {
@@ -98,6 +100,27 @@ ValidationResult validate_trajectory(const Trajectory& traj, const Limits& L, co
   if (traj.samples.empty()) return fail("empty", -1, 0.0, 0.0, 0.0);
   r.valid = true;
   return r;
+}
+
+int clamp_to_workspace(ActionChunk& chunk, const Limits& limits, double margin_m) {
+  const Eigen::Vector3d extent = limits.workspace_max_m - limits.workspace_min_m;
+  if (!(margin_m >= 0.0) || !(2.0 * margin_m < extent.minCoeff())) {
+    throw WaypointsError("clamp_to_workspace: margin_m = " + std::to_string(margin_m) +
+                         ": expected >= 0 and less than half the workspace's smallest extent (" +
+                         std::to_string(extent.minCoeff()) + " m)");
+  }
+  const Eigen::Vector3d lo = limits.workspace_min_m.array() + margin_m;
+  const Eigen::Vector3d hi = limits.workspace_max_m.array() - margin_m;
+  int moved = 0;
+  for (Waypoint& w : chunk.waypoints) {
+    const Eigen::Vector3d p = w.X_BE.translation();
+    const Eigen::Vector3d inside = p.cwiseMax(lo).cwiseMin(hi);
+    if (inside != p) {
+      w.X_BE.translation() = inside;
+      ++moved;
+    }
+  }
+  return moved;
 }
 
 }  // namespace cavla

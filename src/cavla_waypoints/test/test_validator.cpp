@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <cavla_waypoints/errors.hpp>
 #include <cavla_waypoints/validator.hpp>
 
 #include "common.hpp"
@@ -69,4 +70,41 @@ TEST(TrajectoryValidator, RefusesNanJerkWorkspaceAndDiscontinuity) {
   EXPECT_EQ(c.violation->quantity, "continuity_position");
   EXPECT_EQ(c.violation->joint, 6);
   EXPECT_FALSE(cavla::validate_trajectory(cavla::Trajectory{}, panda().limits()).valid);
+}
+
+TEST(ClampToWorkspace, MovesOnlyTargetsOutsideTheShrunkBoxAndKeepsTheirOrientation) {
+  const cavla::Limits& L = panda().limits();
+  cavla::ActionChunk chunk;
+  chunk.period_s = 0.05;
+  const Eigen::Quaterniond q(Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()));
+  const std::vector<Eigen::Vector3d> positions = {
+      {0.5, 0.0, 0.2},                             // inside: untouched
+      {0.5, 0.0, L.workspace_min_m.z() - 0.03},    // into the table
+      {L.workspace_max_m.x() + 0.1, 0.0, 0.2},     // beyond the far wall
+      {0.5, 0.0, L.workspace_min_m.z() + 0.002}};  // inside the box, within the margin
+  for (std::size_t i = 0; i < positions.size(); ++i) {
+    cavla::Waypoint w;
+    w.time_from_start_s = 0.05 * (i + 1);
+    w.X_BE = Eigen::Translation3d(positions[i]) * q;
+    w.gripper = 0.5;
+    chunk.waypoints.push_back(w);
+  }
+  EXPECT_EQ(cavla::clamp_to_workspace(chunk, L, 0.005), 3);
+  EXPECT_TRUE(chunk.waypoints[0].X_BE.translation().isApprox(positions[0]));
+  EXPECT_DOUBLE_EQ(chunk.waypoints[1].X_BE.translation().z(), L.workspace_min_m.z() + 0.005);
+  EXPECT_DOUBLE_EQ(chunk.waypoints[1].X_BE.translation().x(), 0.5);
+  EXPECT_DOUBLE_EQ(chunk.waypoints[2].X_BE.translation().x(), L.workspace_max_m.x() - 0.005);
+  EXPECT_DOUBLE_EQ(chunk.waypoints[3].X_BE.translation().z(), L.workspace_min_m.z() + 0.005);
+  for (const cavla::Waypoint& w : chunk.waypoints) {
+    EXPECT_TRUE(Eigen::Quaterniond(w.X_BE.rotation()).isApprox(q));
+    EXPECT_EQ(w.gripper, 0.5);
+  }
+  // Clamped once, nothing moves again.
+  EXPECT_EQ(cavla::clamp_to_workspace(chunk, L, 0.005), 0);
+}
+
+TEST(ClampToWorkspace, RefusesANegativeMarginOrOneThatEmptiesTheBox) {
+  cavla::ActionChunk chunk;
+  EXPECT_THROW(cavla::clamp_to_workspace(chunk, panda().limits(), -0.001), cavla::WaypointsError);
+  EXPECT_THROW(cavla::clamp_to_workspace(chunk, panda().limits(), 10.0), cavla::WaypointsError);
 }

@@ -48,6 +48,12 @@ struct ValidationResult {
 std::optional<double> position_limit_passed(const Limits& limits, int j, double q_rad,
                                             const ValidationOptions& options = {});
 
+/// Moves each waypoint's TCP position into the workspace box of `limits` shrunk by `margin_m`
+/// (m, >= 0, less than half the box on every axis) on every axis, orientation untouched, and
+/// returns how many waypoints moved. A policy's chunk may aim past the box (into the table when
+/// it grasps low); a trajectory through such a target fails validate_trajectory.
+int clamp_to_workspace(ActionChunk& chunk, const Limits& limits, double margin_m);
+
 /// Checks a dense trajectory. Joint checks apply when samples carry q; Cartesian speed and the
 /// workspace always apply. Never throws for a bad trajectory: that is what it reports.
 ValidationResult validate_trajectory(const Trajectory& trajectory, const Limits& limits,
