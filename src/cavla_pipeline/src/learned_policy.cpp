@@ -35,10 +35,10 @@ constexpr double kLoopMaxTimeScale = 20.0;
 /// trajectory from there failed validation at t = 0 until the arm drifted back.
 constexpr double kLoopPositionMarginRad = 0.01;
 /// The chunk's TCP targets are moved this far inside the robot's workspace box (m) before IK:
-/// the policy aims up to a few cm into the table when it grasps low, and every trajectory
-/// through such a target failed validation ("workspace axis 3"), holding the arm where the next
-/// chunk asked the same (159 of 2,447 steps in one demo.sh). The margin covers the spline's
-/// sag between targets.
+/// a trajectory through a target past the box fails validation and the arm holds, where the
+/// next chunk may ask the same. (One demo.sh run had 159 of 2,447 steps refused for the box's
+/// floor; whether targets or the arm's own state were past it is not known, see ARCHITECTURE.)
+/// The margin covers the spline's sag between targets.
 constexpr double kWorkspaceMarginM = 0.005;
 /// Smoothing's share of a step (s) at most, whatever the period leaves: past it the running
 /// trajectory goes on, or the arm holds.
