@@ -532,9 +532,20 @@ def fate(failure):
             return "never touched"
         return "lifted, not placed" if float(lift) >= 2.0 else "touched, not lifted"
     return "other"
+def first_touch(failure):
+    """The first failing goal object's first touch: (TCP off its axis, cm; below its top, cm), or None
+    (never touched, or a message from before it said)."""
+    failing = re.findall(r"\((?:On|In) (\S+) \S+\) does not hold", failure)
+    for name, along, across, below in re.findall(
+            r"(\S+) touched by the fingers, [^;]*?first touched with the TCP (-?[0-9.]+) cm along the fingers' axis "
+            r"and (-?[0-9.]+) across from its axis, (-?[0-9.]+) cm below its top", failure):
+        if failing and name != failing[0]:
+            continue
+        return math.hypot(float(along), float(across)), float(below)
+    return None
 failure_rows = {}
 for m in all_models:
-    counts, held = {f: 0 for f in fates + ["other", "not classified"]}, 0
+    counts, held, touches = {f: 0 for f in fates + ["other", "not classified"]}, 0, []
     for s in range(splits):
         r = load(f"{out}/split{s}/{m}/eval/results.json")
         for t in (r or {}).get("tasks", []):
@@ -543,8 +554,16 @@ for m in all_models:
                 h = re.search(r"the arm held at ([0-9]+) of them", f)
                 n = re.search(r"no success within ([0-9]+) steps", f)
                 held += bool(h and n and 2 * int(h.group(1)) >= int(n.group(1)))
+                touch = first_touch(f)
+                if touch:
+                    touches.append(touch)
     if sum(counts.values()):
         failure_rows[m] = {"counts": {k: v for k, v in counts.items() if v}, "held_half": held}
+        if touches:
+            off = sorted(t[0] for t in touches)
+            failure_rows[m]["first_touch"] = {
+                "trials": len(touches), "on_top": sum(t[1] <= 1.0 for t in touches),
+                "off_axis_cm_median": off[len(off) // 2]}
 for m, v in prev_failures.items():
     failure_rows.setdefault(m, v)
 failure_rows = {m: failure_rows[m] for m in all_models if m in failure_rows}  # the main table's order
@@ -555,13 +574,19 @@ md += ["", "## How the trials fail", "",
        "failure messages in each evaluation's results.json): knocked over (tilted 45 degrees or more), never "
        "touched by the fingers, touched but its lowest point never 2 cm off the table, lifted but not placed, "
        "or placed but still moving when the steps ran out. \"Not classified\": evaluated before the messages said "
-       "whether an object stands. \"Held half\": trials whose arm was held at half of their steps or more.", "",
-       "| model | failed | " + " | ".join(fates) + " | other | not classified | held half |",
-       "|---" * (len(fates) + 5) + "|"]
+       "whether an object stands. \"Held half\": trials whose arm was held at half of their steps or more. "
+       "\"First touch\": of the failed trials that touched that object (where the messages say how), in how "
+       "many the fingers first touched it within 1 cm of its top, landing on it rather than closing around it, "
+       "and the median distance of the TCP from the object's axis then (the open fingers clear a 6.6 cm can by "
+       "0.7 cm on each side).", "",
+       "| model | failed | " + " | ".join(fates) + " | other | not classified | held half | first touch: on its top | "
+       "TCP off its axis (cm) |",
+       "|---" * (len(fates) + 7) + "|"]
 for m, v in failure_rows.items():
-    c = v["counts"]
+    c, t = v["counts"], v.get("first_touch")
     md.append(f"| {names[m]} | {sum(c.values())} | " + " | ".join(str(c.get(f, 0)) for f in fates)
-              + f" | {c.get('other', 0)} | {c.get('not classified', 0)} | {v['held_half']} |")
+              + f" | {c.get('other', 0)} | {c.get('not classified', 0)} | {v['held_half']} | "
+              + (f"{t['on_top']} of {t['trials']} | {t['off_axis_cm_median']:.1f} |" if t else "- | - |"))
 md += ["", "## LIBERO-Object (bench)", ""]
 if libero:
     def minutes(x):

@@ -74,8 +74,12 @@ constexpr double kReachBudgetS = 0.2;
 /// When the chunk's last IK target is in collision, IK of its pose from this many random
 /// configurations too (a few ms at rest, where the arm holds anyway).
 constexpr int kRandomIkStarts = 12;
-/// The reason of the reach back to the rest posture between a compound's motions.
-constexpr const char* kBetweenMotions = "between motions";
+/// Why the loop plans a reach with OMPL: its log lines and refusals begin with reach_text.
+enum class ReachWhy {
+  kBlocked,         ///< the straight way to the chunk passes an obstacle
+  kBetweenMotions,  ///< back to the rest posture between a compound's motions
+};
+const char* reach_text(ReachWhy why) { return why == ReachWhy::kBlocked ? "blocked" : "between motions"; }
 
 /// The gripper follows the chunk's waypoint this many steps ahead (index 2: 150 ms at 20 Hz),
 /// not its first: the network learns the close and the release as "a few steps from now"
@@ -182,7 +186,7 @@ struct PolicyStep::Impl {
   struct PendingReach {
     std::future<ReachResult> result;  ///< its destructor waits for the worker
     Eigen::VectorXd q_start;          ///< rad, where the arm rests
-    std::string why;                  ///< "blocked", "between motions"
+    ReachWhy why;
     std::chrono::steady_clock::time_point started;
   };
   std::optional<PendingReach> pending_reach;
@@ -194,12 +198,12 @@ struct PolicyStep::Impl {
 
   /// Starts OMPL planning from the arm at rest to `q_goal` around the map's obstacles
   /// (pending_reach) and holds, refusing with `holding`; reach_result sends the reach once it is
-  /// planned. Moving, it holds without planning (OMPL's trajectory starts at rest). `why` begins
-  /// the log lines and the other refusals ("blocked", "between motions").
+  /// planned. Moving, it holds without planning (OMPL's trajectory starts at rest). `why`'s
+  /// reach_text begins the log lines and the other refusals.
   /// `X_BE_goal`, when given, is q_goal's pose: a q_goal in collision is then replaced by
   /// another IK solution of it that is free, if the reacher finds one.
   StepCommand reach_around(StepCommand out, const PolicyInput& in, const Eigen::VectorXd& q_goal,
-                           const OccupancyMap& map, const std::string& why, const std::string& holding,
+                           const OccupancyMap& map, ReachWhy why, const std::string& holding,
                            const std::optional<Eigen::Isometry3d>& X_BE_goal = std::nullopt);
   /// The reacher's answer, on the worker thread.
   ReachResult plan_reach(ReachRequest request, const OccupancyMap& map,
@@ -243,9 +247,10 @@ bool PolicyStep::Impl::motion_done(const RobotState& state) {
 }
 
 StepCommand PolicyStep::Impl::reach_around(StepCommand out, const PolicyInput& in, const Eigen::VectorXd& q_goal,
-                                           const OccupancyMap& map, const std::string& why, const std::string& holding,
+                                           const OccupancyMap& map, ReachWhy why_code, const std::string& holding,
                                            const std::optional<Eigen::Isometry3d>& X_BE_goal) {
   restart();
+  const std::string why = reach_text(why_code);
   const bool at_rest = in.robot.dq.size() != in.robot.q.size() || in.robot.dq.cwiseAbs().maxCoeff() < kAtRestRadS;
   if (!at_rest) {
     logger()->debug("{} at t = {:.2f} s while moving: holding", why, in.robot.stamp_s);
@@ -262,7 +267,7 @@ StepCommand PolicyStep::Impl::reach_around(StepCommand out, const PolicyInput& i
   logger()->debug("{} at t = {:.2f} s: planning a reach on the worker thread, holding", why, in.robot.stamp_s);
   pending_reach = PendingReach{
       std::async(std::launch::async, [this, request, map, X_BE_goal] { return plan_reach(request, map, X_BE_goal); }),
-      in.robot.q, why, std::chrono::steady_clock::now()};
+      in.robot.q, why_code, std::chrono::steady_clock::now()};
   out.refusal = why + ": " + holding;
   return out;
 }
@@ -290,7 +295,8 @@ ReachResult PolicyStep::Impl::plan_reach(ReachRequest request, const OccupancyMa
 
 StepCommand PolicyStep::Impl::reach_result(StepCommand out, const PolicyInput& in) {
   PendingReach& p = *pending_reach;
-  const std::string why = p.why;
+  const bool to_rest = p.why == ReachWhy::kBetweenMotions;
+  const std::string why = reach_text(p.why);
   if (p.result.wait_for(std::chrono::seconds(0)) != std::future_status::ready) {
     out.refusal = fmt::format("{}: holding while OMPL plans a reach ({:.0f} ms so far)", why, ms_since(p.started));
     return out;
@@ -298,13 +304,13 @@ StepCommand PolicyStep::Impl::reach_result(StepCommand out, const PolicyInput& i
   const ReachResult r = p.result.get();  // rethrows the worker's exception
   const Eigen::VectorXd q_start = p.q_start;
   pending_reach.reset();
-  if (why == kBetweenMotions) return_to_rest = false;  // reached or not, the policy goes on next
+  if (to_rest) return_to_rest = false;  // reached or not, the policy goes on next
   out.reach = r.status;
   logger()->debug("{} at t = {:.2f} s: reach {} in {:.1f} ms{}", why, in.robot.stamp_s, to_string(r.status),
                   r.total_time_ms, r.message.empty() ? "" : ": " + r.message);
   if (!r.ok()) {
     out.refusal = why + ": reach: " + to_string(r.status) + ": " + r.message;
-    if (why == kBetweenMotions) logger()->info("no way back to the rest posture ({}): the policy goes on", out.refusal);
+    if (to_rest) logger()->info("no way back to the rest posture ({}): the policy goes on", out.refusal);
     return out;
   }
   if ((in.robot.q - q_start).cwiseAbs().maxCoeff() >= kHandoffToleranceRad) {
@@ -447,7 +453,7 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth,
     const OccupancyMap map =
         sees_roi ? obstacle_map(m.projector, frame->second, camera->second, roi->mask, m.robot, in.robot.q)
                  : OccupancyMap::from_points({}, kObstacleVoxelM);
-    StepCommand r = m.reach_around(std::move(out), in, m.robot.rest_posture(), map, kBetweenMotions,
+    StepCommand r = m.reach_around(std::move(out), in, m.robot.rest_posture(), map, ReachWhy::kBetweenMotions,
                                    "holding to plan the way back to the rest posture");
     r.times.reach_ms = ms_since(t0);
     return r;
@@ -507,7 +513,7 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth,
     const CollisionChecker checker(m.robot, map, kObstaclePaddingM, /*check_end_effector=*/false);
     if (checker.path_collides(request.current.position, request.joint_targets, kBlockedCheckStepRad)) {
       const Eigen::Isometry3d X_BE_last = out.chunk.waypoints.back().X_BE;  // before out is moved
-      StepCommand r = m.reach_around(std::move(out), in, request.joint_targets.back(), map, "blocked",
+      StepCommand r = m.reach_around(std::move(out), in, request.joint_targets.back(), map, ReachWhy::kBlocked,
                                      "the arm's way to the chunk passes within 1 cm of an obstacle in the point "
                                      "cloud; holding to plan around it",
                                      X_BE_last);

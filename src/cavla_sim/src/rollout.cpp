@@ -95,8 +95,8 @@ GoalProgress::GoalProgress(const Simulation& sim, const TaskSpec& task) {
     const auto it = std::find_if(placed.begin(), placed.end(), [&](const PlacedObject& o) { return o.name == name; });
     if (it == placed.end()) continue;
     const Eigen::Isometry3d X_BO = sim.object_pose(name);
-    objects_.push_back(
-        {name, *it, X_BO.translation(), X_BO.translation(), X_BO.linear(), lowest_z_m(*it, X_BO), 0.0, 0.0, false});
+    objects_.push_back({name, *it, X_BO.translation(), X_BO.translation(), X_BO.linear(), lowest_z_m(*it, X_BO), 0.0,
+                        0.0, false, std::nullopt});
   }
 }
 
@@ -107,7 +107,19 @@ void GoalProgress::observe(const Simulation& sim) {
     const double c = o.R0_B.col(2).dot(X_BO.linear().col(2));
     o.tilt_rad = std::acos(std::clamp(c, -1.0, 1.0));
     o.max_lift_m = std::max(o.max_lift_m, lowest_z_m(o.placed, X_BO) - o.lowest0_m);
-    o.touched = o.touched || sim.gripper_touches(o.name);
+    const bool touches = sim.gripper_touches(o.name);
+    if (touches && !o.touched) {
+      const Eigen::Isometry3d X_BE = sim.robot_state().X_BE;
+      const Eigen::Vector3d d = X_BE.translation() - X_BO.translation();
+      // The closing axis projected on the table: the offset a parallel grasp tolerates is along it.
+      Eigen::Vector3d y = X_BE.linear().col(1);
+      y.z() = 0.0;
+      y = y.norm() > 1e-9 ? y.normalized() : Eigen::Vector3d::UnitY();
+      const Eigen::Vector3d x = Eigen::Vector3d::UnitZ().cross(y);
+      const Eigen::Vector2d fingers = sim.finger_positions_m();
+      o.first_touch = Object::Touch{d.dot(y), d.dot(x), d.z(), fingers.sum()};
+    }
+    o.touched = o.touched || touches;
   }
 }
 
@@ -120,16 +132,23 @@ std::string GoalProgress::describe(const GoalReport& goals) const {
   }
   if (all_hold && !goals.objects_at_rest) add("the goals hold but the objects are not at rest");
   for (const Object& o : objects_) {
-    char line[200], pose[48];
+    char line[480], pose[48], touch[200] = "";
     const double tilt_deg = o.tilt_rad * 180.0 / M_PI;
     if (o.tilt_rad < kStandingRad)
       std::snprintf(pose, sizeof pose, "standing");
     else
       std::snprintf(pose, sizeof pose,
                     o.tilt_rad < kKnockedOverRad ? "tilted %.0f deg" : "knocked over (tilted %.0f deg)", tilt_deg);
-    std::snprintf(line, sizeof line, "%s %s, lifted %.1f cm at most, ends %.1f cm from its start, %s", o.name.c_str(),
+    if (o.first_touch) {
+      std::snprintf(touch, sizeof touch,
+                    ", first touched with the TCP %.1f cm along the fingers' axis and %.1f across from its axis, "
+                    "%.1f cm below its top, the fingers %.1f cm apart",
+                    100.0 * o.first_touch->along_m, 100.0 * o.first_touch->across_m,
+                    100.0 * (o.placed.size_m.z() - o.first_touch->up_m), 100.0 * o.first_touch->opening_m);
+    }
+    std::snprintf(line, sizeof line, "%s %s, lifted %.1f cm at most, ends %.1f cm from its start, %s%s", o.name.c_str(),
                   o.touched ? "touched by the fingers" : "never touched by the fingers", 100.0 * o.max_lift_m,
-                  100.0 * (o.p_B - o.p0_B).norm(), pose);
+                  100.0 * (o.p_B - o.p0_B).norm(), pose, touch);
     add(line);
   }
   return out;

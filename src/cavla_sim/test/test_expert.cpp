@@ -187,10 +187,12 @@ class SweepThrough : public cavla::Policy {
 };
 
 /// The "lifted X cm at most" figure of a failure message, or -1.
-double lifted_cm(const std::string& failure) {
-  const auto at = failure.find("lifted ");
-  return at == std::string::npos ? -1.0 : std::stod(failure.substr(at + 7));
+/// The number after `marker` in a failure message, NaN without it.
+double figure_after(const std::string& failure, const std::string& marker) {
+  const auto at = failure.find(marker);
+  return at == std::string::npos ? std::nan("") : std::stod(failure.substr(at + marker.size()));
 }
+double lifted_cm(const std::string& failure) { return figure_after(failure, "lifted "); }
 }  // namespace
 
 TEST(Rollout, AnEpisodeOutOfStepsSaysWhatBecameOfItsGoalObjectsAndHowOftenTheArmHeld) {
@@ -217,6 +219,12 @@ TEST(Rollout, AnEpisodeOutOfStepsSaysWhatBecameOfItsGoalObjectsAndHowOftenTheArm
   EXPECT_GT(lifted_cm(cut.failure), 2.0) << cut.failure;
   EXPECT_NE(cut.failure.find("the arm held at 0 of them"), std::string::npos) << cut.failure;
   EXPECT_NE(cut.failure.find("start, standing"), std::string::npos) << cut.failure;
+  // The expert's fingers first touch the can closing on it, centred about its axis.
+  EXPECT_LT(std::abs(figure_after(cut.failure, "first touched with the TCP ")), 1.0) << cut.failure;
+  EXPECT_GT(figure_after(cut.failure, "from its axis, "), 2.0) << cut.failure;  // the pads below its top
+  const double opening_cm = figure_after(cut.failure, "the fingers ");
+  EXPECT_GT(opening_cm, 6.0) << cut.failure;
+  EXPECT_LT(opening_cm, 8.1) << cut.failure;
 }
 
 TEST(Rollout, AnObjectKnockedOverIsSaidSoAndNotCountedAsLifted) {

@@ -70,7 +70,10 @@ class GoalProgress {
   /// The goal atoms that do not hold in `goals` (or that the objects are not at rest), then
   /// each goal object's touched, highest lift (of its lowest point, cm), distance from its start
   /// and how it ends: "standing" (tilted under 10 degrees), "tilted N deg" or "knocked over
-  /// (tilted N deg)" from 45 degrees.
+  /// (tilted N deg)" from 45 degrees; for a touched one, where the TCP was at the first touch:
+  /// from the object's axis along the fingers' closing axis and across it, and below the
+  /// object's top (cm), and the fingers' opening (cm). A grasp that pushed an object over shows
+  /// there whether the fingers landed on its top, and how far off to the side the TCP was.
   std::string describe(const GoalReport& goals) const;
   /// An episode's failure when its steps ran out: "no success within `max_steps` steps: "
   /// then describe(goals), then at how many of them the arm was held when that is known (in
@@ -88,6 +91,12 @@ class GoalProgress {
     double max_lift_m = 0.0;  ///< the highest its lowest point rose above lowest0_m
     double tilt_rad = 0.0;    ///< of its up axis from the start's, at the last observe
     bool touched = false;     ///< by the fingers, at any observed step
+    /// At the first observed touch: the TCP from the object's base centre, along the fingers'
+    /// closing axis (y of X_BE), across it (horizontal) and up (m), and the fingers' opening (m).
+    struct Touch {
+      double along_m = 0.0, across_m = 0.0, up_m = 0.0, opening_m = 0.0;
+    };
+    std::optional<Touch> first_touch;
   };
   std::vector<Object> objects_;
 };
