@@ -83,15 +83,18 @@ ArmMjcf arm_mjcf(const std::string& urdf_path, const std::string& base_link, con
                        "': only cylinder (capsule) and sphere collisions are supported");
       }
       if (finger) {
-        // A flat rubber pad as wide as the finger, its inner face where the capsule's was: box-box
-        // contact gives a contact patch, where a capsule's line contact lets an object pivot.
+        // A flat rubber pad as wide as the finger: box-box contact gives a contact patch, where a
+        // capsule's line contact lets an object pivot. Its inner face is on the finger joint's
+        // zero, so the pads meet closed and stand 2 q apart, the Franka Hand's 80 mm stroke at
+        // q = 0.04 (the capsule's surface, 3 mm further in, left 74 mm).
         const Eigen::Vector3d axis(link->parent_joint->axis.x, link->parent_joint->axis.y, link->parent_joint->axis.z);
         const double side = axis.y() >= 0.0 ? 1.0 : -1.0;  // +y opens the left finger
         const Eigen::Vector3d c = X.translation();
         const std::string pad = link->name + "_pad";
-        const Eigen::Vector3d p(c.x(), side * 0.001, c.z());
-        b << indent << "  <geom name=\"" << pad << "\" type=\"box\" size=\"0.011 0.004 0.017\" pos=\"" << vec(p)
-          << "\" " << arm_contact
+        constexpr double kPadHalfThicknessM = 0.004;
+        const Eigen::Vector3d p(c.x(), side * kPadHalfThicknessM, c.z());
+        b << indent << "  <geom name=\"" << pad << "\" type=\"box\" size=\"0.011 " << num(kPadHalfThicknessM)
+          << " 0.017\" pos=\"" << vec(p) << "\" " << arm_contact
           << " condim=\"4\" friction=\"1.5 0.02 0.001\" solref=\"0.005 1\" solimp=\"0.95 0.99 0.001\" solmix=\"100\" "
              "rgba=\"0.2 0.2 "
              "0.2 1\"/>\n";

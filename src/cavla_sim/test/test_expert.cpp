@@ -222,9 +222,9 @@ TEST(Rollout, AnEpisodeOutOfStepsSaysWhatBecameOfItsGoalObjectsAndHowOftenTheArm
   // The expert's fingers first touch the can closing on it, centred about its axis.
   EXPECT_LT(std::abs(figure_after(cut.failure, "first touched with the TCP ")), 1.0) << cut.failure;
   EXPECT_GT(figure_after(cut.failure, "from its axis, "), 2.0) << cut.failure;  // the pads below its top
-  const double opening_cm = figure_after(cut.failure, "the fingers ");
-  EXPECT_GT(opening_cm, 6.0) << cut.failure;
-  EXPECT_LT(opening_cm, 8.1) << cut.failure;
+  // The pads stand as far apart as the finger joints say (2 q, the Franka Hand's 80 mm stroke):
+  // they touch the 6.6 cm can at 6.6 cm.
+  EXPECT_NEAR(figure_after(cut.failure, "the fingers "), 6.6, 0.2) << cut.failure;
 }
 
 TEST(Rollout, AnObjectKnockedOverIsSaidSoAndNotCountedAsLifted) {
