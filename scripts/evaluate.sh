@@ -515,34 +515,35 @@ for m in (m for m in all_models if table.get(m, {}).get("seen", {}).get("trials"
 # the first goal object whose atom does not hold. Messages from before they said whether an object
 # stands read "lifted 3 cm" for one knocked over, so those are not classified.
 fates = ["knocked over", "never touched", "touched, not lifted", "lifted, not placed", "placed, still moving"]
+def first_failing(failure, pattern):
+    """The groups after the name of `pattern`'s match (its first group the object's name) for the
+    first goal object whose atom does not hold, or None."""
+    failing = re.findall(r"\((?:On|In) (\S+) \S+\) does not hold", failure)
+    for groups in re.findall(pattern, failure):
+        if not failing or groups[0] == failing[0]:
+            return groups[1:]
+    return None
 def fate(failure):
     if "the goals hold but the objects are not at rest" in failure:
         return "placed, still moving"
     if not re.search(r"from its start, (standing|tilted|knocked over)", failure):
         return "not classified"
-    failing = re.findall(r"\((?:On|In) (\S+) \S+\) does not hold", failure)
-    for name, touched, lift, pose in re.findall(
-            r"(\S+) (touched|never touched) by the fingers, lifted ([0-9.]+) cm at most, ends [0-9.]+ cm from its start, "
-            r"(standing|tilted [0-9]+ deg|knocked over)", failure):
-        if failing and name != failing[0]:
-            continue
-        if pose == "knocked over":
-            return "knocked over"
-        if touched == "never touched":
-            return "never touched"
-        return "lifted, not placed" if float(lift) >= 2.0 else "touched, not lifted"
-    return "other"
+    m = first_failing(failure, r"(\S+) (touched|never touched) by the fingers, lifted ([0-9.]+) cm at most, ends "
+                               r"[0-9.]+ cm from its start, (standing|tilted [0-9]+ deg|knocked over)")
+    if m is None:
+        return "other"
+    touched, lift, pose = m
+    if pose == "knocked over":
+        return "knocked over"
+    if touched == "never touched":
+        return "never touched"
+    return "lifted, not placed" if float(lift) >= 2.0 else "touched, not lifted"
 def first_touch(failure):
     """The first failing goal object's first touch: (TCP off its axis, cm; below its top, cm), or None
     (never touched, or a message from before it said)."""
-    failing = re.findall(r"\((?:On|In) (\S+) \S+\) does not hold", failure)
-    for name, along, across, below in re.findall(
-            r"(\S+) touched by the fingers, [^;]*?first touched with the TCP (-?[0-9.]+) cm along the fingers' axis "
-            r"and (-?[0-9.]+) across from its axis, (-?[0-9.]+) cm below its top", failure):
-        if failing and name != failing[0]:
-            continue
-        return math.hypot(float(along), float(across)), float(below)
-    return None
+    m = first_failing(failure, r"(\S+) touched by the fingers, [^;]*?first touched with the TCP (-?[0-9.]+) cm along "
+                               r"the fingers' axis and (-?[0-9.]+) across from its axis, (-?[0-9.]+) cm below its top")
+    return None if m is None else (math.hypot(float(m[0]), float(m[1])), float(m[2]))
 failure_rows = {}
 for m in all_models:
     counts, held, touches = {f: 0 for f in fates + ["other", "not classified"]}, 0, []
