@@ -28,7 +28,7 @@ cavla_add_examples(cavla_roi 01_roi_from_a_point_cloud)
 include(CTest)
 if(BUILD_TESTING)
   find_package(cavla_sim REQUIRED)
-  cavla_add_tests(cavla_roi_tests LINK cavla_roi cavla_sim::cavla_sim cavla_waypoints::cavla_waypoints opencv_core
+  cavla_add_tests(cavla_roi_tests LINK cavla_roi cavla_sim::cavla_sim cavla_depth::cavla_depth cavla_waypoints::cavla_waypoints opencv_core
     opencv_imgcodecs SOURCES test/test_entities.cpp test/test_masks.cpp
     test/test_cloud_detector.cpp)
   target_include_directories(cavla_roi_tests SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})

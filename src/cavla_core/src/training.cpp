@@ -29,7 +29,7 @@ struct Sample {
   Eigen::Matrix<float, Eigen::Dynamic, kActionDims> target;  // raw, K x 10
   int text = 0;                                              // index into Impl::texts
   std::optional<Eigen::MatrixXf> roi;
-  std::vector<std::optional<Eigen::Vector3f>> entities_B;  // with the ROI: its entities' centroids
+  std::vector<std::optional<Eigen::Vector3f>> entities_B;  // with the ROI: its entities' positions (top-face centres)
   int demo = 0;
 };
 

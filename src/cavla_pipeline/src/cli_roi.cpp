@@ -54,11 +54,15 @@ struct TrackedStep {
   double update_ms = 0.0;                           ///< the detector's time at step 0, the tracker's after
   std::map<std::string, double> iou;                ///< against the segmentation, when the truth is known
   std::map<std::string, std::size_t> truth_pixels;  ///< what the segmentation sees of each
-  /// Each entity's mask centroid (what the policy reads as its position), base frame, m.
+  /// Each entity's top-face centre (what the policy reads as its position), base frame, m.
   std::vector<std::optional<Eigen::Vector3f>> positions_B;
-  /// Distance of that centroid from the segmentation mask's, m, when the truth is known.
+  /// Distance of that position from the one of the segmentation mask's, m, when the truth is known.
   std::map<std::string, double> position_error_m;
 };
+
+/// Where the scene put each entity (its top face's centre, what mask_top_centre_B estimates),
+/// base frame, m: true until the arm moves it.
+using ScenePositions = std::map<std::string, Eigen::Vector3d>;
 
 /// Detects `names` in the first frame with the point-cloud detector, then tracks them; each
 /// step's ROI is the union of the tracked masks and the gripper's (from kinematics, when q is
@@ -199,8 +203,10 @@ void add_roi_verbs(CLI::App& app) {
       "every step; the ROI is their union with the gripper's mask from the recorded joints, dilated.\n"
       "Writes DIR/step_<t>.png (RGB with the ROI lit, each entity outlined, the patch grid with its\n"
       "weights), DIR/strip.png (steps across the episode) and DIR/roi.json (per step: found, missing,\n"
-      "coverage, tracking time, each entity's 3-D position as the policy reads it, and the IoU and\n"
-      "position error against the recorded segmentation when there is one).");
+      "coverage, tracking time, each entity's 3-D position as the policy reads it (the centre of its\n"
+      "top face), the IoU and position error against the recorded segmentation when there is one,\n"
+      "and, until the gripper first closes, the position's error against the scene rebuilt from the\n"
+      "episode's seed: horizontal distance from the object's axis, height above its top).");
   show->add_option("--episode", sa->episode, "HDF5 episode recorded by `cavla sim generate`")
       ->required()
       ->check(CLI::ExistingFile);
@@ -239,9 +245,19 @@ void add_roi_verbs(CLI::App& app) {
     }
     // The segmentation ids name the bodies of the scene the episode was recorded in: rebuilt from its seed.
     std::optional<std::vector<std::string>> truth_names;
-    if (frames.front().frame.segmentation && rec.episode.seed) {
+    ScenePositions scene_B;
+    if (rec.episode.seed) {
       const BenchSetup setup{robot, Catalog::load(sa->catalog), rec.info.cameras};
-      truth_names = make_simulation(setup, task, *rec.episode.seed, true)->segment_names();
+      const auto sim = make_simulation(setup, task, *rec.episode.seed, true);
+      if (frames.front().frame.segmentation) truth_names = sim->segment_names();
+      for (const PlacedObject& o : sim->scene().objects) {
+        scene_B[o.name] = sim->object_pose(o.name).translation() + Eigen::Vector3d(0.0, 0.0, o.size_m.z());
+      }
+    }
+    // The scene's positions hold until the gripper first closes (the recorded command).
+    int untouched_steps = scene_B.empty() ? 0 : steps;
+    for (int t = 0; t < untouched_steps; ++t) {
+      if (rec.episode.waypoints.rows() == steps && rec.episode.waypoints(t, 7) >= 0.5) untouched_steps = t;
     }
     RoiOptions roi_options;
     roi_options.dilation_px = sa->dilation;
@@ -282,7 +298,8 @@ void add_roi_verbs(CLI::App& app) {
     nlohmann::json per_step = nlohmann::json::array();
     std::vector<double> track_ms;
     std::map<std::string, double> worst;
-    std::map<std::string, std::vector<double>> errors;  // cm
+    std::map<std::string, std::vector<double>> errors;                   // cm
+    std::map<std::string, std::vector<double>> axis_errors, top_errors;  // cm, against the scene
     for (int t = 0; t < steps; ++t) {
       const TrackedStep& s = tracked[static_cast<std::size_t>(t)];
       nlohmann::json found = nlohmann::json::array();
@@ -301,6 +318,14 @@ void add_roi_verbs(CLI::App& app) {
       }
       j["position_B_m"] = positions;
       if (!s.position_error_m.empty()) j["position_error_m"] = s.position_error_m;
+      for (std::size_t i = 0; t < untouched_steps && i < names.size(); ++i) {
+        const auto it = scene_B.find(names[i]);
+        if (it == scene_B.end() || !s.positions_B[i]) continue;
+        const Eigen::Vector3d d = s.positions_B[i]->cast<double>() - it->second;
+        j["scene_error_m"][names[i]] = {{"axis", d.head<2>().norm()}, {"top", d.z()}};
+        axis_errors[names[i]].push_back(100.0 * d.head<2>().norm());
+        top_errors[names[i]].push_back(100.0 * d.z());
+      }
       if (!s.detections.warnings.empty()) j["warnings"] = s.detections.warnings;
       per_step.push_back(j);
       if (t > 0) track_ms.push_back(s.update_ms);
@@ -321,6 +346,9 @@ void add_roi_verbs(CLI::App& app) {
                               {"steps", per_step}};
     if (!worst.empty()) summary["worst_iou_vs_segmentation"] = worst;
     for (const auto& [n, e] : errors) summary["position_error_cm"][n] = stats(e);
+    if (!axis_errors.empty()) summary["scene_error_steps"] = untouched_steps;
+    for (const auto& [n, e] : axis_errors) summary["scene_axis_error_cm"][n] = stats(e);
+    for (const auto& [n, e] : top_errors) summary["scene_top_error_cm"][n] = stats(e);
     std::ofstream(std::filesystem::path(sa->out) / "roi.json") << summary.dump(2) << "\n";
     nlohmann::json brief = summary;
     brief.erase("steps");

@@ -87,7 +87,7 @@ const char* reach_text(ReachWhy why) { return why == ReachWhy::kBlocked ? "block
 /// close keeps predicting the close a few steps ahead, never at the first waypoint.
 constexpr std::size_t kGripperLookahead = 2;
 
-/// A compound's motion is done once its object lies released in its place: the tracked centroids
+/// A compound's motion is done once its object lies released in its place: the tracked positions
 /// within this of each other along x and y (m; the bench's areas are 14 cm wide) ...
 constexpr double kPlacedToleranceM = 0.06;
 /// ... with the gripper commanded open and its fingers at least this fraction of their full

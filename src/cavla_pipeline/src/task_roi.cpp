@@ -34,7 +34,7 @@ std::vector<std::optional<Eigen::Vector3f>> entity_positions_B(const Detections&
   for (const std::string& name : names) {
     const auto it =
         std::find_if(d.found.begin(), d.found.end(), [&](const Detection& x) { return x.instance == name; });
-    out.push_back(it == d.found.end() ? std::nullopt : mask_centroid_B(depth, camera, it->mask));
+    out.push_back(it == d.found.end() ? std::nullopt : mask_top_centre_B(depth, camera, it->mask));
   }
   return out;
 }

@@ -23,7 +23,7 @@ std::vector<std::string> entity_instances(const Entities& e, const TaskSpec& tas
 /// The scene instance one entity names (entity_instances' element for it).
 std::string entity_instance(const Entity& x, const TaskSpec& task);
 
-/// Each of `names`' mask centroid in the base frame (mask_centroid_B), in that order; none for
+/// Each of `names`' top-face centre in the base frame (mask_top_centre_B), in that order; none for
 /// a name not detected or without depth: the policy's ROI entities (TaskContext::entity_positions_B).
 std::vector<std::optional<Eigen::Vector3f>> entity_positions_B(const Detections& d,
                                                                const std::vector<std::string>& names,

@@ -477,6 +477,13 @@ TEST(CavlaCli, RoiShowTracksTheTaskThroughAnEpisodeAndDrawsIt) {
   EXPECT_GE(j["worst_iou_vs_segmentation"]["soda_can_1"].get<double>(), 0.7);
   EXPECT_EQ(j["steps"].size(), j["track_update_ms"]["n"].get<std::size_t>() + 1);
   EXPECT_EQ(j["steps"][0]["coverage"], "partial");
+  // Against the scene rebuilt from the seed, until the gripper closes (then the can moves): the
+  // can's top-face centre within half a centimetre of its axis while the hand leaves it in view.
+  EXPECT_GT(j["scene_error_steps"].get<int>(), 50);
+  EXPECT_LT(j["scene_error_steps"].get<std::size_t>(), j["steps"].size());
+  EXPECT_LT(j["scene_axis_error_cm"]["soda_can_1"]["p50"].get<double>(), 0.5);
+  EXPECT_LT(std::abs(j["scene_top_error_cm"]["soda_can_1"]["p50"].get<double>()), 0.2);
+  EXPECT_LT(j["scene_axis_error_cm"]["green_area_1"]["p50"].get<double>(), 0.5);
   const CliRun bad = cavla_cli("roi show --episode " + episode + " --camera overhead --out " + dir + configs);
   EXPECT_EQ(bad.exit_code, 1);
   EXPECT_NE(bad.err.find("unknown camera 'overhead' (the file has: agentview, eye_in_hand)"), std::string::npos)

@@ -1,6 +1,8 @@
 #include "cavla_roi/masks.hpp"
 
+#include <algorithm>
 #include <cavla_depth/point_cloud.hpp>
+#include <limits>
 #include <opencv2/imgproc.hpp>
 
 #include "cavla_roi/entities.hpp"
@@ -26,13 +28,16 @@ const char* to_string(RoiCoverage c) {
   return "?";
 }
 
-std::optional<Eigen::Vector3f> mask_centroid_B(const Image<float>& depth, const CameraModel& camera, const Mask& mask) {
+std::optional<Eigen::Vector3f> mask_top_centre_B(const Image<float>& depth, const CameraModel& camera, const Mask& mask,
+                                                 float top_band_m) {
   if (mask.width != depth.width || mask.height != depth.height || depth.width != camera.width ||
       depth.height != camera.height) {
-    throw RoiError("mask_centroid_B: the mask is " + size_of(mask) + ", the depth image " +
+    throw RoiError("mask_top_centre_B: the mask is " + size_of(mask) + ", the depth image " +
                    std::to_string(depth.width) + "x" + std::to_string(depth.height) + ", camera '" + camera.name +
                    "' " + std::to_string(camera.width) + "x" + std::to_string(camera.height));
   }
+  if (!(top_band_m >= 0.0f))
+    throw RoiError("mask_top_centre_B: top_band_m must be >= 0, got " + std::to_string(top_band_m));
   // Depth outside the mask reads as "no return", so back-projection keeps the mask's points only.
   Image<float> masked = depth;
   for (std::size_t i = 0; i < masked.data.size(); ++i) {
@@ -41,7 +46,22 @@ std::optional<Eigen::Vector3f> mask_centroid_B(const Image<float>& depth, const 
   thread_local BackProjector projector;  // one ray table per camera
   const PointCloud cloud = projector.backproject(masked, camera, CloudFrame::kBase);
   if (cloud.empty()) return std::nullopt;
-  return Eigen::Vector3f(cloud.xyz.rowwise().mean());
+  // The 90th percentile, not the highest point: a mask's edge may catch a pixel of something taller.
+  std::vector<float> z(static_cast<std::size_t>(cloud.size()));
+  for (Eigen::Index i = 0; i < cloud.size(); ++i) z[static_cast<std::size_t>(i)] = cloud.xyz(2, i);
+  const auto at = z.begin() + static_cast<std::ptrdiff_t>(0.9 * static_cast<double>(z.size() - 1));
+  std::nth_element(z.begin(), at, z.end());
+  const float top = *at;
+  // The middle of the top band's extent, not its mean: the band also takes in the side's upper
+  // rim where the camera sees it, which stands at the top face's edge, not inside it.
+  Eigen::Vector2f lo = Eigen::Vector2f::Constant(std::numeric_limits<float>::max()), hi = -lo;
+  for (Eigen::Index i = 0; i < cloud.size(); ++i) {
+    if (cloud.xyz(2, i) < top - top_band_m) continue;
+    lo = lo.cwiseMin(cloud.xyz.col(i).head<2>());
+    hi = hi.cwiseMax(cloud.xyz.col(i).head<2>());
+  }
+  const Eigen::Vector2f xy = 0.5f * (lo + hi);  // the percentile's own point is in the band
+  return Eigen::Vector3f(xy.x(), xy.y(), top);
 }
 
 std::size_t count(const Mask& m) {

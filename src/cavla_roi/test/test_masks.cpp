@@ -2,6 +2,7 @@
 
 #include <cavla_common/task.hpp>
 #include <cavla_common/testing/scratch_dir.hpp>
+#include <cavla_depth/point_cloud.hpp>
 #include <cavla_roi/detectors.hpp>
 #include <cavla_roi/masks.hpp>
 #include <cavla_sim/evaluation.hpp>
@@ -137,7 +138,7 @@ TEST(Detectors, SegmentationFindsTheTaskObjectsAndKinematicsFindsTheGripper) {
                cavla::RoiError);
 }
 
-TEST(MaskCentroid, IsTheMeanOfTheMasksPointsWithDepthInTheBaseFrame) {
+TEST(MaskTopCentre, IsTheMeanOfAFlatMasksPointsWithDepthInTheBaseFrame) {
   cavla::CameraModel camera;
   camera.name = "test";
   camera.width = camera.height = 64;
@@ -146,7 +147,7 @@ TEST(MaskCentroid, IsTheMeanOfTheMasksPointsWithDepthInTheBaseFrame) {
   camera.X_BC.translation() = Eigen::Vector3d(0.5, 0.0, 1.0);
   cavla::Image<float> depth(64, 64, 1, 0.8f);
   const cavla::Mask m = square(64, 64, 48, 8, 8);  // pixels 48..55 across, 8..15 down
-  const std::optional<Eigen::Vector3f> p = cavla::mask_centroid_B(depth, camera, m);
+  const std::optional<Eigen::Vector3f> p = cavla::mask_top_centre_B(depth, camera, m);
   ASSERT_TRUE(p.has_value());
   // (u - cx) / fx * Z at the mean pixel 51.5 (or 52 with pixel centres at +0.5): x 0.312-0.32 m.
   EXPECT_NEAR(p->x(), 0.5 + 0.316, 0.01);
@@ -156,10 +157,58 @@ TEST(MaskCentroid, IsTheMeanOfTheMasksPointsWithDepthInTheBaseFrame) {
   for (int v = 8; v < 16; ++v) {
     for (int u = 48; u < 52; ++u) depth.at(v, u) = 0.0f;
   }
-  EXPECT_NEAR(cavla::mask_centroid_B(depth, camera, m)->x(), 0.5 + (53.5 - 32.0) / 50.0 * 0.8, 0.01);
+  EXPECT_NEAR(cavla::mask_top_centre_B(depth, camera, m)->x(), 0.5 + (53.5 - 32.0) / 50.0 * 0.8, 0.01);
+  // Only the points near the top count: the right column 10 cm higher (the camera looks up).
+  for (int v = 8; v < 16; ++v) depth.at(v, 55) = 0.9f;
+  const std::optional<Eigen::Vector3f> top = cavla::mask_top_centre_B(depth, camera, m);
+  EXPECT_NEAR(top->z(), 1.9, 1e-5);
+  EXPECT_NEAR(top->x(), 0.5 + (55.5 - 32.0) / 50.0 * 0.9, 0.01);
   // An empty mask, or one without depth, is nowhere.
-  EXPECT_FALSE(cavla::mask_centroid_B(depth, camera, cavla::Mask(64, 64, 1, 0)).has_value());
-  EXPECT_FALSE(cavla::mask_centroid_B(depth, camera, square(64, 64, 48, 8, 4)).has_value());
-  // Sizes must agree.
-  EXPECT_THROW(cavla::mask_centroid_B(depth, camera, square(32, 32, 0, 0, 4)), cavla::RoiError);
+  EXPECT_FALSE(cavla::mask_top_centre_B(depth, camera, cavla::Mask(64, 64, 1, 0)).has_value());
+  EXPECT_FALSE(cavla::mask_top_centre_B(depth, camera, square(64, 64, 48, 8, 4)).has_value());
+  // Sizes must agree, and the band cannot be negative.
+  EXPECT_THROW(cavla::mask_top_centre_B(depth, camera, square(32, 32, 0, 0, 4)), cavla::RoiError);
+  EXPECT_THROW(cavla::mask_top_centre_B(depth, camera, m, -0.01f), cavla::RoiError);
+}
+
+TEST(MaskTopCentre, FindsTheAxisAndTopOfEachBenchObjectWhereTheMeanLeansTowardsTheCamera) {
+  const auto suite = cavla::Suite::load(CAVLA_CONFIG_DIR "/suites/tabletop10.yaml");
+  const cavla::BenchSetup setup = cavla::BenchSetup::load(suite);
+  double worst_axis_m = 0.0, worst_top_m = 0.0, least_mean_axis_m = 1.0;
+  for (const char* name : {"pick_soda_can_green", "pick_mustard_bottle_orange", "pick_sugar_box_orange",
+                           "pick_can_of_peas_orange", "pick_soup_container_green"}) {
+    const cavla::TaskSpec task = cavla::load_bddl(suite.task(name).bddl_path);
+    for (const std::uint64_t seed : {1u, 2u, 3u}) {
+      SCOPED_TRACE(std::string(name) + " seed " + std::to_string(seed));
+      cavla::Simulation sim(cavla::build_scene(task, setup.catalog, setup.cameras, seed, &setup.robot), setup.robot,
+                            setup.robot.rest_posture());
+      const cavla::RgbdFrame frame = sim.render("agentview", 128, 128);
+      const cavla::CameraModel camera = sim.camera_model("agentview", 128, 128);
+      for (const cavla::PlacedObject& o : sim.scene().objects) {
+        if (o.shape == "area") continue;
+        const cavla::Detections one = cavla::SegmentationDetector(sim.segment_names()).detect(frame, camera, {o.name});
+        ASSERT_EQ(one.found.size(), 1u) << o.name;
+        const Eigen::Vector3d p_BO = sim.object_pose(o.name).translation();
+        const Eigen::Vector3f top = *cavla::mask_top_centre_B(frame.depth, camera, one.found[0].mask);
+        // The mean of every point of the mask, for the record of why it is not the estimate.
+        cavla::Image<float> masked = frame.depth;
+        for (std::size_t i = 0; i < masked.data.size(); ++i) masked.data[i] *= one.found[0].mask.data[i] ? 1.0f : 0.0f;
+        const Eigen::Vector3f mean =
+            cavla::BackProjector().backproject(masked, camera, cavla::CloudFrame::kBase).xyz.rowwise().mean();
+        const double axis_m = (top.head<2>().cast<double>() - p_BO.head<2>()).norm();
+        const double top_m = std::abs(top.z() - (p_BO.z() + o.size_m.z()));
+        // Within a pixel's footprint (0.6 cm across, 0.8 cm deep on the table): the far edge of
+        // the top face ends at the last pixel row whose centre falls on it.
+        EXPECT_LT(axis_m, 0.005) << o.name;
+        EXPECT_LT(top_m, 0.002) << o.name;
+        worst_axis_m = std::max(worst_axis_m, axis_m);
+        worst_top_m = std::max(worst_top_m, top_m);
+        least_mean_axis_m = std::min(least_mean_axis_m, (mean.head<2>().cast<double>() - p_BO.head<2>()).norm());
+      }
+    }
+  }
+  std::printf(
+      "top-face centre: at most %.2f cm off the axis, %.2f cm off the top; the mean of every point at least "
+      "%.2f cm off the axis\n",
+      100.0 * worst_axis_m, 100.0 * worst_top_m, 100.0 * least_mean_axis_m);
 }

@@ -45,7 +45,7 @@ struct TaskContext {
   std::string instruction;
   Narrative narrative;                         ///< its steps are read when the model uses CoT
   std::optional<Eigen::MatrixXf> roi_weights;  ///< static_grid x static_grid in [0, 1]; none = no ROI
-  /// With the ROI: this step's centroid of each entity's mask, base frame, m, in the order of
+  /// With the ROI: this step's position of each entity (its mask's top-face centre), base frame, m, in the order of
   /// the task's entities (objects first); none = not seen. The model reads the first
   /// ModelOptions::roi_entities of them.
   std::vector<std::optional<Eigen::Vector3f>> entity_positions_B;

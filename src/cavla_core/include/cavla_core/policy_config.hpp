@@ -61,8 +61,8 @@ struct ModelOptions {
   bool use_depth = true;  ///< one PointNet token per camera
   bool use_roi = true;    ///< TA-ROI pooling of the static camera's tokens
   /// With TA-ROI, the first `roi_entities` of the task's entities (objects first, then places)
-  /// also enter as one token each: where the ROI's mask of that entity is in 3-D (the centroid
-  /// of its points in the base frame, and that centroid relative to the TCP). 0 = none, as in
+  /// also enter as one token each: where the ROI's mask of that entity is in 3-D (its top face's
+  /// centre in the base frame, and that relative to the TCP). 0 = none, as in
   /// checkpoints from before it existed (ARCHITECTURE.md, "3-D entity tokens").
   int roi_entities = 0;
   /// Whether the network takes entity tokens: only with TA-ROI and roi_entities > 0.
@@ -139,7 +139,7 @@ inline constexpr int kActionDims = 10;
 inline constexpr int kProprioDims = 17;
 inline constexpr int kProprioGripperIndex = 9;
 
-/// Features of one ROI entity token: its centroid p_B, centred and scaled to the workspace
+/// Features of one ROI entity token: its position p_B, centred and scaled to the workspace
 /// ((p_B - (0.5, 0, 0.25) m) / 0.25 m), then p_B - p_BE in decimetres, then 1 (present).
 /// An entity not seen at this step is all zeros.
 inline constexpr int kEntityDims = 7;

@@ -26,7 +26,8 @@ namespace cavla {
 /// The ROI of one recorded step, as the deployed loop would compute it.
 struct RoiSample {
   Eigen::MatrixXf weights;  ///< the static camera's patch weights, static_grid x static_grid
-  /// Each of the task's entities' mask centroid, base frame, m (TaskContext::entity_positions_B).
+  /// Each of the task's entities' position (its mask's top-face centre), base frame, m
+  /// (TaskContext::entity_positions_B).
   std::vector<std::optional<Eigen::Vector3f>> entity_positions_B;
 };
 

@@ -52,10 +52,17 @@ Eigen::MatrixXf patch_weights(const Mask& mask, int rows, int cols);
 /// Intersection over union; 1 when both are empty. Throws RoiError on a size mismatch.
 double iou(const Mask& a, const Mask& b);
 
-/// Where `mask` is in 3-D: the mean of its pixels' points (those with valid depth in `depth`),
-/// in the base frame through the camera's X_BC, m. None when no pixel of the mask has depth.
-/// Throws RoiError when the mask, the depth image and the camera differ in size.
-std::optional<Eigen::Vector3f> mask_centroid_B(const Image<float>& depth, const CameraModel& camera, const Mask& mask);
+/// Where the object of `mask` stands in 3-D, base frame (through the camera's X_BC), m: the
+/// centre of its top face. z is the top's height, the 90th percentile of the heights of the
+/// mask's points (those with valid depth); x and y are the mean of the points within
+/// `top_band_m` below it. A camera sees an object's side as well as its top, and the mean of
+/// every point sits a radius' worth towards the camera (1.5-2.5 cm for the bench's objects at
+/// the static camera's 47 deg); the top face of an upright box or cylinder is centred on its
+/// axis wherever the camera stands. A flat mask (an area on the table) is its mean. None when
+/// no pixel of the mask has depth. Throws RoiError when the mask, the depth image and the
+/// camera differ in size, or on a negative band.
+std::optional<Eigen::Vector3f> mask_top_centre_B(const Image<float>& depth, const CameraModel& camera, const Mask& mask,
+                                                 float top_band_m = 0.005f);
 
 /// Pixels set in `m`.
 std::size_t count(const Mask& m);
