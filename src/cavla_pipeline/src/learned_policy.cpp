@@ -187,6 +187,7 @@ struct PolicyStep::Impl {
     std::future<ReachResult> result;  ///< its destructor waits for the worker
     Eigen::VectorXd q_start;          ///< rad, where the arm rests
     ReachWhy why;
+    std::size_t subtask;  ///< the motion it was planned for
     std::chrono::steady_clock::time_point started;
   };
   std::optional<PendingReach> pending_reach;
@@ -267,7 +268,7 @@ StepCommand PolicyStep::Impl::reach_around(StepCommand out, const PolicyInput& i
   logger()->debug("{} at t = {:.2f} s: planning a reach on the worker thread, holding", why, in.robot.stamp_s);
   pending_reach = PendingReach{
       std::async(std::launch::async, [this, request, map, X_BE_goal] { return plan_reach(request, map, X_BE_goal); }),
-      in.robot.q, why_code, std::chrono::steady_clock::now()};
+      in.robot.q, why_code, subtask, std::chrono::steady_clock::now()};
   out.refusal = why + ": " + holding;
   return out;
 }
@@ -303,7 +304,13 @@ StepCommand PolicyStep::Impl::reach_result(StepCommand out, const PolicyInput& i
   }
   const ReachResult r = p.result.get();  // rethrows the worker's exception
   const Eigen::VectorXd q_start = p.q_start;
+  const std::size_t planned_for = p.subtask;
   pending_reach.reset();
+  if (planned_for != subtask) {
+    // The motion it went around for ended while OMPL planned: the next one starts from rest.
+    out.refusal = fmt::format("{}: reach planned for motion {}, which is done: dropped", why, planned_for + 1);
+    return out;
+  }
   if (to_rest) return_to_rest = false;  // reached or not, the policy goes on next
   out.reach = r.status;
   logger()->debug("{} at t = {:.2f} s: reach {} in {:.1f} ms{}", why, in.robot.stamp_s, to_string(r.status),
@@ -351,6 +358,9 @@ void PolicyStep::reset(const TaskSpec& task) {
   options.grid_rows = options.grid_cols = m.policy.info().model.static_grid;
   const std::vector<std::string> names = entity_instances(e, task);
   m.roi = std::make_unique<TaskRoi>(m.catalog, m.robot, names, instance_types(task), options);
+  std::vector<std::string> places;
+  for (const Entity& x : e.locations) places.push_back(entity_instance(x, task));
+  m.roi->set_places(std::move(places));
   std::vector<std::size_t> every(names.size());
   for (std::size_t k = 0; k < names.size(); ++k) every[k] = k;
   m.subtasks = narrative.subtasks();

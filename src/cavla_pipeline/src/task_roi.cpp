@@ -4,6 +4,13 @@
 #include <chrono>
 
 namespace cavla::cli {
+namespace {
+
+bool contains(const std::vector<std::string>& list, const std::string& name) {
+  return std::find(list.begin(), list.end(), name) != list.end();
+}
+
+}  // namespace
 
 std::string entity_instance(const Entity& x, const TaskSpec& task) {
   if (task.find_object(x.instance) != nullptr || task.find_fixture(x.instance) != nullptr) return x.instance;
@@ -29,12 +36,24 @@ std::vector<std::string> entity_instances(const Entities& e, const TaskSpec& tas
 
 std::vector<std::optional<Eigen::Vector3f>> entity_positions_B(const Detections& d,
                                                                const std::vector<std::string>& names,
-                                                               const Image<float>& depth, const CameraModel& camera) {
+                                                               const Image<float>& depth, const CameraModel& camera,
+                                                               const std::vector<std::string>& places,
+                                                               const std::vector<std::string>& occupants) {
+  std::vector<const Mask*> taken;
+  for (const Detection& x : d.found) {
+    if (contains(occupants, x.instance)) taken.push_back(&x.mask);
+  }
   std::vector<std::optional<Eigen::Vector3f>> out;
   for (const std::string& name : names) {
     const auto it =
         std::find_if(d.found.begin(), d.found.end(), [&](const Detection& x) { return x.instance == name; });
-    out.push_back(it == d.found.end() ? std::nullopt : mask_top_centre_B(depth, camera, it->mask));
+    if (it == d.found.end()) {
+      out.emplace_back();
+    } else if (contains(places, name)) {
+      out.push_back(free_place_B(depth, camera, it->mask, taken));
+    } else {
+      out.push_back(mask_top_centre_B(depth, camera, it->mask));
+    }
   }
   return out;
 }
@@ -75,12 +94,16 @@ TaskRoi::Step TaskRoi::step(const RgbdFrame& frame, const CameraModel& camera,
   if (!focus_.empty()) {
     std::vector<const Mask*> focused;
     for (const Detection& d : s.detections.found) {
-      if (std::find(focus_.begin(), focus_.end(), d.instance) != focus_.end()) focused.push_back(&d.mask);
+      if (contains(focus_, d.instance)) focused.push_back(&d.mask);
     }
     if (q) focused.push_back(&gripper);
     s.focus_roi = make_roi_mask(camera.width, camera.height, focused, options_);
   }
-  s.entity_positions_B = entity_positions_B(s.detections, names_, frame.depth, camera);
+  std::vector<std::string> occupants;  // the objects outside a compound's current motion
+  for (const std::string& name : names_) {
+    if (!focus_.empty() && !contains(focus_, name) && !contains(places_, name)) occupants.push_back(name);
+  }
+  s.entity_positions_B = entity_positions_B(s.detections, names_, frame.depth, camera, places_, occupants);
   return s;
 }
 

@@ -23,11 +23,16 @@ std::vector<std::string> entity_instances(const Entities& e, const TaskSpec& tas
 /// The scene instance one entity names (entity_instances' element for it).
 std::string entity_instance(const Entity& x, const TaskSpec& task);
 
-/// Each of `names`' top-face centre in the base frame (mask_top_centre_B), in that order; none for
-/// a name not detected or without depth: the policy's ROI entities (TaskContext::entity_positions_B).
+/// Each of `names`' position in the base frame, in that order; none for a name not detected
+/// or without depth: the policy's ROI entities (TaskContext::entity_positions_B). An object's
+/// is its top face's centre (mask_top_centre_B). One of `places` is where there is room on it
+/// (free_place_B), away from the detected ones of `occupants`; without occupants, that is its
+/// centre too.
 std::vector<std::optional<Eigen::Vector3f>> entity_positions_B(const Detections& d,
                                                                const std::vector<std::string>& names,
-                                                               const Image<float>& depth, const CameraModel& camera);
+                                                               const Image<float>& depth, const CameraModel& camera,
+                                                               const std::vector<std::string>& places = {},
+                                                               const std::vector<std::string>& occupants = {});
 
 class TaskRoi {
  public:
@@ -47,13 +52,18 @@ class TaskRoi {
   Step step(const RgbdFrame& frame, const CameraModel& camera, const std::optional<Eigen::VectorXd>& q);
   const std::vector<std::string>& names() const { return names_; }
   /// Narrows Step::focus_roi to these of names() (a compound's current motion); empty: no focus.
+  /// With a focus, the objects outside it occupy the places (entity_positions_B): the next
+  /// object goes beside the one already placed.
   void set_focus(std::vector<std::string> names) { focus_ = std::move(names); }
+  /// Which of names() are places (the instruction's locations), not objects.
+  void set_places(std::vector<std::string> names) { places_ = std::move(names); }
 
  private:
   const AppearanceCatalog& catalog_;
   const RobotModel& robot_;
   std::vector<std::string> names_;
   std::vector<std::string> focus_;
+  std::vector<std::string> places_;
   std::map<std::string, std::string> types_;
   RoiOptions options_;
   EntityTracker tracker_;

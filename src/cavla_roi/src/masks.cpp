@@ -28,40 +28,116 @@ const char* to_string(RoiCoverage c) {
   return "?";
 }
 
-std::optional<Eigen::Vector3f> mask_top_centre_B(const Image<float>& depth, const CameraModel& camera, const Mask& mask,
-                                                 float top_band_m) {
+namespace {
+
+/// The mask's points with depth, base frame. Throws RoiError, naming `who`, on a size mismatch.
+PointCloud masked_cloud_B(const char* who, const Image<float>& depth, const CameraModel& camera, const Mask& mask) {
   if (mask.width != depth.width || mask.height != depth.height || depth.width != camera.width ||
       depth.height != camera.height) {
-    throw RoiError("mask_top_centre_B: the mask is " + size_of(mask) + ", the depth image " +
+    throw RoiError(std::string(who) + ": the mask is " + size_of(mask) + ", the depth image " +
                    std::to_string(depth.width) + "x" + std::to_string(depth.height) + ", camera '" + camera.name +
                    "' " + std::to_string(camera.width) + "x" + std::to_string(camera.height));
   }
-  if (!(top_band_m >= 0.0f))
-    throw RoiError("mask_top_centre_B: top_band_m must be >= 0, got " + std::to_string(top_band_m));
   // Depth outside the mask reads as "no return", so back-projection keeps the mask's points only.
   Image<float> masked = depth;
   for (std::size_t i = 0; i < masked.data.size(); ++i) {
     if (!mask.data[i]) masked.data[i] = 0.0f;
   }
   thread_local BackProjector projector;  // one ray table per camera
-  const PointCloud cloud = projector.backproject(masked, camera, CloudFrame::kBase);
-  if (cloud.empty()) return std::nullopt;
-  // The 90th percentile, not the highest point: a mask's edge may catch a pixel of something taller.
+  return projector.backproject(masked, camera, CloudFrame::kBase);
+}
+
+/// The `q` quantile of a non-empty cloud's heights, m.
+float height_quantile(const PointCloud& cloud, double q) {
   std::vector<float> z(static_cast<std::size_t>(cloud.size()));
   for (Eigen::Index i = 0; i < cloud.size(); ++i) z[static_cast<std::size_t>(i)] = cloud.xyz(2, i);
-  const auto at = z.begin() + static_cast<std::ptrdiff_t>(0.9 * static_cast<double>(z.size() - 1));
+  const auto at = z.begin() + static_cast<std::ptrdiff_t>(q * static_cast<double>(z.size() - 1));
   std::nth_element(z.begin(), at, z.end());
-  const float top = *at;
-  // The middle of the top band's extent, not its mean: the band also takes in the side's upper
-  // rim where the camera sees it, which stands at the top face's edge, not inside it.
-  Eigen::Vector2f lo = Eigen::Vector2f::Constant(std::numeric_limits<float>::max()), hi = -lo;
+  return *at;
+}
+
+/// The x-y extent of the cloud's points at or above `z_min`, m.
+void extent_above(const PointCloud& cloud, float z_min, Eigen::Vector2f& lo, Eigen::Vector2f& hi) {
+  lo = Eigen::Vector2f::Constant(std::numeric_limits<float>::max());
+  hi = -lo;
   for (Eigen::Index i = 0; i < cloud.size(); ++i) {
-    if (cloud.xyz(2, i) < top - top_band_m) continue;
+    if (cloud.xyz(2, i) < z_min) continue;
     lo = lo.cwiseMin(cloud.xyz.col(i).head<2>());
     hi = hi.cwiseMax(cloud.xyz.col(i).head<2>());
   }
+}
+
+}  // namespace
+
+std::optional<Eigen::Vector3f> mask_top_centre_B(const Image<float>& depth, const CameraModel& camera, const Mask& mask,
+                                                 float top_band_m) {
+  if (!(top_band_m >= 0.0f))
+    throw RoiError("mask_top_centre_B: top_band_m must be >= 0, got " + std::to_string(top_band_m));
+  const PointCloud cloud = masked_cloud_B("mask_top_centre_B", depth, camera, mask);
+  if (cloud.empty()) return std::nullopt;
+  // The 90th percentile, not the highest point: a mask's edge may catch a pixel of something taller.
+  const float top = height_quantile(cloud, 0.9);
+  // The middle of the top band's extent, not its mean: the band also takes in the side's upper
+  // rim where the camera sees it, which stands at the top face's edge, not inside it.
+  Eigen::Vector2f lo, hi;
+  extent_above(cloud, top - top_band_m, lo, hi);
   const Eigen::Vector2f xy = 0.5f * (lo + hi);  // the percentile's own point is in the band
   return Eigen::Vector3f(xy.x(), xy.y(), top);
+}
+
+std::optional<Eigen::Vector3f> free_place_B(const Image<float>& depth, const CameraModel& camera, const Mask& place,
+                                            const std::vector<const Mask*>& occupants, const FreePlaceOptions& o) {
+  if (!(o.cell_m > 0.0) || !(o.margin_m >= 0.0) || !(o.flat_m >= 0.0)) {
+    throw RoiError("free_place_B: cell_m must be > 0, margin_m and flat_m >= 0; got " + std::to_string(o.cell_m) +
+                   ", " + std::to_string(o.margin_m) + ", " + std::to_string(o.flat_m));
+  }
+  const std::optional<Eigen::Vector3f> centre = mask_top_centre_B(depth, camera, place);
+  if (!centre) return centre;
+  const PointCloud cloud = masked_cloud_B("free_place_B", depth, camera, place);
+  // Only a flat place (an area on the table) has room to measure; a basket is its top's centre.
+  if (height_quantile(cloud, 0.9) - height_quantile(cloud, 0.1) > o.flat_m) return centre;
+  Eigen::Vector2f lo, hi;
+  extent_above(cloud, -std::numeric_limits<float>::max(), lo, hi);
+  std::vector<Eigen::Vector2f> taken;  // where the occupants stand, near the place
+  for (std::size_t k = 0; k < occupants.size(); ++k) {
+    if (!occupants[k]) continue;
+    const PointCloud c = masked_cloud_B("free_place_B (occupant)", depth, camera, *occupants[k]);
+    for (Eigen::Index i = 0; i < c.size(); ++i) {
+      const Eigen::Vector2f xy = c.xyz.col(i).head<2>();
+      if ((xy.array() >= lo.array() - 0.1f).all() && (xy.array() <= hi.array() + 0.1f).all()) taken.push_back(xy);
+    }
+  }
+  if (taken.empty()) return centre;  // the empty place: its centre, as in every single motion
+  // Candidates on a grid centred on the place, out to margin_m inside its edge: the one farthest from
+  // every occupant's point, and of those within half a cell of it, the one nearest the centre
+  // (the middle of an edge rather than a corner a few millimetres clearer).
+  const Eigen::Vector2f mid = centre->head<2>();
+  const Eigen::Vector2f half = (0.5f * (hi - lo)).array() - static_cast<float>(o.margin_m);
+  const auto cell = static_cast<float>(o.cell_m);
+  // At most a cell apart, with the outermost on the margin itself.
+  const int nx = std::max(0, static_cast<int>(std::ceil(half.x() / cell)));
+  const int ny = std::max(0, static_cast<int>(std::ceil(half.y() / cell)));
+  const Eigen::Vector2f step(nx > 0 ? half.x() / static_cast<float>(nx) : 0.0f,
+                             ny > 0 ? half.y() / static_cast<float>(ny) : 0.0f);
+  std::vector<std::pair<Eigen::Vector2f, float>> candidates;  // with their clearance, m
+  float most = 0.0f;
+  for (int i = -nx; i <= nx; ++i) {
+    for (int j = -ny; j <= ny; ++j) {
+      const Eigen::Vector2f p = mid + step.cwiseProduct(Eigen::Vector2f(static_cast<float>(i), static_cast<float>(j)));
+      float nearest = std::numeric_limits<float>::max();
+      for (const Eigen::Vector2f& t : taken) nearest = std::min(nearest, (p - t).squaredNorm());
+      candidates.emplace_back(p, std::sqrt(nearest));
+      most = std::max(most, candidates.back().second);
+    }
+  }
+  Eigen::Vector2f best = mid;
+  float best_offset = std::numeric_limits<float>::max();
+  for (const auto& [p, clearance] : candidates) {
+    if (clearance < most - 0.5f * cell || (p - mid).norm() >= best_offset) continue;
+    best = p;
+    best_offset = (p - mid).norm();
+  }
+  return Eigen::Vector3f(best.x(), best.y(), centre->z());
 }
 
 std::size_t count(const Mask& m) {

@@ -212,3 +212,78 @@ TEST(MaskTopCentre, FindsTheAxisAndTopOfEachBenchObjectWhereTheMeanLeansTowardsT
       "%.2f cm off the axis\n",
       100.0 * worst_axis_m, 100.0 * worst_top_m, 100.0 * least_mean_axis_m);
 }
+
+namespace {
+
+/// A sugar box standing on the green area (its start region is the area's), and a soda can.
+constexpr const char* kBoxOnTheArea = R"((define (problem box_on_the_area)
+  (:domain robosuite)
+  (:language Place the soda can in the green area)
+  (:regions
+    (can_region (:target main_table) (:ranges ((0.130 -0.020 0.170 0.020))))
+    (box_region (:target main_table) (:ranges ((-0.140 -0.210 -0.120 -0.190))))
+    (green_area_region (:target main_table) (:ranges ((-0.140 -0.210 -0.120 -0.190)))))
+  (:fixtures main_table - table)
+  (:objects sugar_box_1 - sugar_box soda_can_1 - soda_can green_area_1 - green_area)
+  (:init (On sugar_box_1 main_table_box_region) (On soda_can_1 main_table_can_region)
+         (On green_area_1 main_table_green_area_region))
+  (:goal (And (On soda_can_1 green_area_1)))))";
+
+/// Distance from `p_B` to the footprint of an upright box `o`, m (0 inside).
+double distance_to_footprint(const Eigen::Vector2d& p_B, const cavla::PlacedObject& o, const Eigen::Isometry3d& X_BO) {
+  const Eigen::Vector3d p_O = X_BO.inverse() * Eigen::Vector3d(p_B.x(), p_B.y(), X_BO.translation().z());
+  const Eigen::Vector2d outside = (p_O.head<2>().cwiseAbs() - 0.5 * o.size_m.head<2>()).cwiseMax(0.0);
+  return outside.norm();
+}
+
+}  // namespace
+
+TEST(FreePlace, PutsTheNextObjectBesideOneOnTheAreaAndOnAnEmptyAreaAtItsCentre) {
+  const auto suite = cavla::Suite::load(CAVLA_CONFIG_DIR "/suites/tabletop10.yaml");
+  const cavla::BenchSetup setup = cavla::BenchSetup::load(suite);
+  const cavla::TaskSpec task = cavla::parse_bddl(kBoxOnTheArea, "box_on_the_area.bddl");
+  for (const std::uint64_t seed : {1u, 2u, 3u}) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    cavla::Simulation sim(cavla::build_scene(task, setup.catalog, setup.cameras, seed, &setup.robot), setup.robot,
+                          setup.robot.rest_posture());
+    const cavla::RgbdFrame frame = sim.render("agentview", 128, 128);
+    const cavla::CameraModel camera = sim.camera_model("agentview", 128, 128);
+    const cavla::Detections d = cavla::SegmentationDetector(sim.segment_names())
+                                    .detect(frame, camera, {"green_area_1", "sugar_box_1", "soda_can_1"});
+    ASSERT_EQ(d.found.size(), 3u);
+    const cavla::Mask& area = d.found[0].mask;
+    const cavla::Mask& box = d.found[1].mask;
+    const cavla::Mask& can = d.found[2].mask;
+    const auto placed = [&](const std::string& name) {
+      return *std::find_if(sim.scene().objects.begin(), sim.scene().objects.end(),
+                           [&](const cavla::PlacedObject& o) { return o.name == name; });
+    };
+    const Eigen::Vector3d p_area = sim.object_pose("green_area_1").translation();
+    const Eigen::Isometry3d X_box = sim.object_pose("sugar_box_1");
+    ASSERT_LT((X_box.translation() - p_area).head<2>().norm(), 0.03) << "the box stands on the area";
+    // Beside the box, with room for the can (3.3 cm in radius), and its centre on the area.
+    const Eigen::Vector3f spot = *cavla::free_place_B(frame.depth, camera, area, {&box});
+    const double room_m = distance_to_footprint(spot.head<2>().cast<double>(), placed("sugar_box_1"), X_box);
+    const Eigen::Vector2d off = (spot.head<2>().cast<double>() - p_area.head<2>()).cwiseAbs();
+    std::printf(
+        "seed %u: the spot (%.3f, %.3f) m leaves %.1f cm beside the box, %.1f and %.1f cm from the area's "
+        "centre\n",
+        static_cast<unsigned>(seed), spot.x(), spot.y(), 100.0 * room_m, 100.0 * off.x(), 100.0 * off.y());
+    EXPECT_GT(room_m, 0.033);
+    EXPECT_LT(off.maxCoeff(), 0.5 * placed("green_area_1").size_m.x());
+    EXPECT_NEAR(spot.z(), p_area.z() + placed("green_area_1").size_m.z(), 0.003);
+    // No occupant, or one far away: the area's centre, as mask_top_centre_B gives it.
+    const Eigen::Vector3f alone = *cavla::free_place_B(frame.depth, camera, area, {});
+    EXPECT_EQ(alone, *cavla::mask_top_centre_B(frame.depth, camera, area));
+    EXPECT_EQ(*cavla::free_place_B(frame.depth, camera, area, {&can, nullptr}), alone);
+    // An object's mask is not flat: its top's centre, whatever stands near it.
+    EXPECT_EQ(*cavla::free_place_B(frame.depth, camera, box, {&area}),
+              *cavla::mask_top_centre_B(frame.depth, camera, box));
+  }
+  const cavla::Mask none(128, 128, 1, 0);
+  cavla::FreePlaceOptions bad;
+  bad.cell_m = 0.0;
+  EXPECT_THROW(cavla::free_place_B(cavla::Image<float>(128, 128, 1, 1.0f),
+                                   cavla::CameraModel::from_fovy("c", 128, 128, 45.0), none, {}, bad),
+               cavla::RoiError);
+}

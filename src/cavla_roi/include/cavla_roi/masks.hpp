@@ -64,6 +64,25 @@ double iou(const Mask& a, const Mask& b);
 std::optional<Eigen::Vector3f> mask_top_centre_B(const Image<float>& depth, const CameraModel& camera, const Mask& mask,
                                                  float top_band_m = 0.005f);
 
+/// How free_place_B looks for room.
+struct FreePlaceOptions {
+  double cell_m = 0.01;    ///< spacing of the candidate spots at most, m
+  double margin_m = 0.01;  ///< a spot stays this far inside the place's edge, m
+  double flat_m = 0.01;    ///< a place whose heights span more (10th to 90th percentile) is not flat, m
+};
+
+/// Where to set an object down on the place of `place` (a flat area on the table), base frame,
+/// m: its centre (mask_top_centre_B), or, when points of `occupants` (the masks of other
+/// objects; null entries are skipped) stand on it or within 10 cm of it, the spot of a grid
+/// over its extent, `margin_m` inside its edge, farthest from every such point; of the spots
+/// within half a cell of the farthest, the one nearest the centre. A place that is not flat (a
+/// basket) is its top's centre. The policy's place token reads it: a second object goes beside
+/// the first, not onto it. None when no pixel of `place` has depth. Throws RoiError on a size
+/// mismatch or bad options.
+std::optional<Eigen::Vector3f> free_place_B(const Image<float>& depth, const CameraModel& camera, const Mask& place,
+                                            const std::vector<const Mask*>& occupants,
+                                            const FreePlaceOptions& options = {});
+
 /// Pixels set in `m`.
 std::size_t count(const Mask& m);
 
