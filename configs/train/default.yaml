@@ -22,6 +22,7 @@ model:
   use_depth: true
   use_roi: true
   roi_entities: 2            # the object's and the place's 3-D position as tokens (ARCHITECTURE.md)
+  entity_position: top_centre  # an object's top-face centre, a place's free spot (mean: older checkpoints)
 training:
   steps: 5000
   batch: 16

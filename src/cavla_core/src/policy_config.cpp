@@ -34,7 +34,8 @@ nlohmann::json ModelOptions::to_json() const {
           {"use_cot", use_cot},
           {"use_depth", use_depth},
           {"use_roi", use_roi},
-          {"roi_entities", roi_entities}};
+          {"roi_entities", roi_entities},
+          {"entity_position", entity_position}};
 }
 
 ModelOptions ModelOptions::from_json(const nlohmann::json& j) {
@@ -60,7 +61,8 @@ ModelOptions ModelOptions::from_json(const nlohmann::json& j) {
     o.use_cot = j.at("use_cot");
     o.use_depth = j.at("use_depth");
     o.use_roi = j.at("use_roi");
-    o.roi_entities = j.value("roi_entities", 0);  // absent before it existed: none
+    o.roi_entities = j.value("roi_entities", 0);                          // absent before it existed: none
+    o.entity_position = j.value("entity_position", std::string("mean"));  // absent before it existed
   } catch (const nlohmann::json::exception& e) {
     throw CoreError(std::string("model options: ") + e.what());
   }
@@ -83,6 +85,9 @@ void ModelOptions::validate() const {
   positive("depth_points", depth_points);
   if (roi_entities < 0 || roi_entities > 16) {
     throw CoreError("model option roi_entities must be in [0, 16], got " + std::to_string(roi_entities));
+  }
+  if (entity_position != "top_centre" && entity_position != "mean") {
+    throw CoreError("model option entity_position must be top_centre or mean, got '" + entity_position + "'");
   }
   if (text_layers < 0) throw CoreError("model option text_layers must be >= 0, got " + std::to_string(text_layers));
   if (width % heads != 0) {
@@ -138,6 +143,7 @@ PolicyConfig PolicyConfig::load(const std::string& path) {
     o.relative_actions = m.get<bool>("relative_actions", o.relative_actions);
     o.proprio_pose = m.get<bool>("proprio_pose", o.proprio_pose);
     o.roi_entities = m.get_in<int>("roi_entities", 0, 16, o.roi_entities);
+    o.entity_position = m.get_choice("entity_position", {"top_centre", "mean"}, o.entity_position);
     try {
       o.validate();
     } catch (const CoreError& e) {

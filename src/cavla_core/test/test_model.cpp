@@ -189,6 +189,18 @@ TEST(CavlaNet, ReadsEachRoiEntitysPositionUnlessRoiIsOffForTheSample) {
   EXPECT_EQ(cavla::ModelOptions::from_json(old).roi_entities, 2);
   old.erase("roi_entities");
   EXPECT_EQ(cavla::ModelOptions::from_json(old).roi_entities, 0);
+  // ... and their entities' positions as the mean of the mask's points.
+  EXPECT_EQ(cavla::ModelOptions::from_json(o.to_json()).entity_position, "top_centre");
+  old.erase("entity_position");
+  EXPECT_EQ(cavla::ModelOptions::from_json(old).entity_position, "mean");
+  old["entity_position"] = "median";
+  try {
+    cavla::ModelOptions::from_json(old);
+    FAIL();
+  } catch (const cavla::CoreError& e) {
+    EXPECT_NE(std::string(e.what()).find("entity_position must be top_centre or mean, got 'median'"), std::string::npos)
+        << e.what();
+  }
 }
 
 TEST(Lora, TrainsOnlyTheAdaptersKeepsTheBaseBitIdenticalAndMergesWithin1e5) {

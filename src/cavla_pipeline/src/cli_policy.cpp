@@ -82,7 +82,8 @@ class SegmentationRoi {
     }
     const RoiMask roi = make_roi_mask(camera.width, camera.height, parts, options_);
     if (roi.coverage != RoiCoverage::kPartial) return std::nullopt;
-    return RoiSample{roi.patch_weights, entity_positions_B(d, entities_, frame.depth, camera)};
+    return RoiSample{roi.patch_weights, entity_positions_B(d, entities_, frame.depth, camera,
+                                                           entity_position_from(model_.entity_position))};
   }
 
  private:

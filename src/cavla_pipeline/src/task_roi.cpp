@@ -1,5 +1,7 @@
 #include "task_roi.hpp"
 
+#include <cavla_common/errors.hpp>
+
 #include <algorithm>
 #include <chrono>
 
@@ -34,11 +36,15 @@ std::vector<std::string> entity_instances(const Entities& e, const TaskSpec& tas
   return out;
 }
 
-std::vector<std::optional<Eigen::Vector3f>> entity_positions_B(const Detections& d,
-                                                               const std::vector<std::string>& names,
-                                                               const Image<float>& depth, const CameraModel& camera,
-                                                               const std::vector<std::string>& places,
-                                                               const std::vector<std::string>& occupants) {
+EntityPosition entity_position_from(const std::string& name) {
+  if (name == "top_centre") return EntityPosition::kTopCentre;
+  if (name == "mean") return EntityPosition::kMean;
+  throw InvalidArgument("entity_position must be top_centre or mean, got '" + name + "'");
+}
+
+std::vector<std::optional<Eigen::Vector3f>> entity_positions_B(
+    const Detections& d, const std::vector<std::string>& names, const Image<float>& depth, const CameraModel& camera,
+    EntityPosition how, const std::vector<std::string>& places, const std::vector<std::string>& occupants) {
   std::vector<const Mask*> taken;
   for (const Detection& x : d.found) {
     if (contains(occupants, x.instance)) taken.push_back(&x.mask);
@@ -49,6 +55,8 @@ std::vector<std::optional<Eigen::Vector3f>> entity_positions_B(const Detections&
         std::find_if(d.found.begin(), d.found.end(), [&](const Detection& x) { return x.instance == name; });
     if (it == d.found.end()) {
       out.emplace_back();
+    } else if (how == EntityPosition::kMean) {
+      out.push_back(mask_centroid_B(depth, camera, it->mask));
     } else if (contains(places, name)) {
       out.push_back(free_place_B(depth, camera, it->mask, taken));
     } else {
@@ -103,7 +111,8 @@ TaskRoi::Step TaskRoi::step(const RgbdFrame& frame, const CameraModel& camera,
   for (const std::string& name : names_) {
     if (!focus_.empty() && !contains(focus_, name) && !contains(places_, name)) occupants.push_back(name);
   }
-  s.entity_positions_B = entity_positions_B(s.detections, names_, frame.depth, camera, places_, occupants);
+  s.entity_positions_B =
+      entity_positions_B(s.detections, names_, frame.depth, camera, entity_position_, places_, occupants);
   return s;
 }
 

@@ -23,14 +23,24 @@ std::vector<std::string> entity_instances(const Entities& e, const TaskSpec& tas
 /// The scene instance one entity names (entity_instances' element for it).
 std::string entity_instance(const Entity& x, const TaskSpec& task);
 
+/// How entity_positions_B reads a position from a mask (ModelOptions::entity_position).
+enum class EntityPosition {
+  kTopCentre,  ///< "top_centre": an object's top face's centre, a place's free spot
+  kMean,       ///< "mean": the mean of the mask's points, as older checkpoints were trained
+};
+/// ModelOptions::entity_position's string; throws InvalidArgument naming the choices.
+EntityPosition entity_position_from(const std::string& name);
+
 /// Each of `names`' position in the base frame, in that order; none for a name not detected
-/// or without depth: the policy's ROI entities (TaskContext::entity_positions_B). An object's
-/// is its top face's centre (mask_top_centre_B). One of `places` is where there is room on it
-/// (free_place_B), away from the detected ones of `occupants`; without occupants, that is its
-/// centre too.
+/// or without depth: the policy's ROI entities (TaskContext::entity_positions_B). With
+/// kTopCentre an object's is its top face's centre (mask_top_centre_B), and one of `places`
+/// is where there is room on it (free_place_B), away from the detected ones of `occupants`;
+/// without occupants, that is its centre too. With kMean every one is its mask's mean
+/// (mask_centroid_B).
 std::vector<std::optional<Eigen::Vector3f>> entity_positions_B(const Detections& d,
                                                                const std::vector<std::string>& names,
                                                                const Image<float>& depth, const CameraModel& camera,
+                                                               EntityPosition how = EntityPosition::kTopCentre,
                                                                const std::vector<std::string>& places = {},
                                                                const std::vector<std::string>& occupants = {});
 
@@ -57,6 +67,8 @@ class TaskRoi {
   void set_focus(std::vector<std::string> names) { focus_ = std::move(names); }
   /// Which of names() are places (the instruction's locations), not objects.
   void set_places(std::vector<std::string> names) { places_ = std::move(names); }
+  /// How positions are read (the checkpoint's ModelOptions::entity_position).
+  void set_entity_position(EntityPosition how) { entity_position_ = how; }
 
  private:
   const AppearanceCatalog& catalog_;
@@ -64,6 +76,7 @@ class TaskRoi {
   std::vector<std::string> names_;
   std::vector<std::string> focus_;
   std::vector<std::string> places_;
+  EntityPosition entity_position_ = EntityPosition::kTopCentre;
   std::map<std::string, std::string> types_;
   RoiOptions options_;
   EntityTracker tracker_;

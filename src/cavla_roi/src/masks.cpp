@@ -69,6 +69,12 @@ void extent_above(const PointCloud& cloud, float z_min, Eigen::Vector2f& lo, Eig
 
 }  // namespace
 
+std::optional<Eigen::Vector3f> mask_centroid_B(const Image<float>& depth, const CameraModel& camera, const Mask& mask) {
+  const PointCloud cloud = masked_cloud_B("mask_centroid_B", depth, camera, mask);
+  if (cloud.empty()) return std::nullopt;
+  return Eigen::Vector3f(cloud.xyz.rowwise().mean());
+}
+
 std::optional<Eigen::Vector3f> mask_top_centre_B(const Image<float>& depth, const CameraModel& camera, const Mask& mask,
                                                  float top_band_m) {
   if (!(top_band_m >= 0.0f))

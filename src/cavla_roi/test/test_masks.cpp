@@ -138,7 +138,28 @@ TEST(Detectors, SegmentationFindsTheTaskObjectsAndKinematicsFindsTheGripper) {
                cavla::RoiError);
 }
 
-TEST(MaskTopCentre, IsTheMeanOfAFlatMasksPointsWithDepthInTheBaseFrame) {
+TEST(MaskCentroid, IsTheMeanOfTheMasksPointsWithDepthInTheBaseFrame) {
+  cavla::CameraModel camera;
+  camera.name = "test";
+  camera.width = camera.height = 64;
+  camera.fx = camera.fy = 50.0;
+  camera.cx = camera.cy = 32.0;
+  camera.X_BC.translation() = Eigen::Vector3d(0.5, 0.0, 1.0);
+  cavla::Image<float> depth(64, 64, 1, 0.8f);
+  const cavla::Mask m = square(64, 64, 48, 8, 8);
+  // Half the mask 10 cm further along the camera's axis (up here): the mean sits between.
+  for (int v = 8; v < 16; ++v) {
+    for (int u = 52; u < 56; ++u) depth.at(v, u) = 0.9f;
+  }
+  const std::optional<Eigen::Vector3f> p = cavla::mask_centroid_B(depth, camera, m);
+  ASSERT_TRUE(p.has_value());
+  EXPECT_NEAR(p->z(), 1.85, 1e-5);
+  EXPECT_NEAR(p->x(), 0.5 + 0.5 * ((50.0 - 32.0) / 50.0 * 0.8 + (54.0 - 32.0) / 50.0 * 0.9), 0.01);
+  EXPECT_FALSE(cavla::mask_centroid_B(depth, camera, cavla::Mask(64, 64, 1, 0)).has_value());
+  EXPECT_THROW(cavla::mask_centroid_B(depth, camera, square(32, 32, 0, 0, 4)), cavla::RoiError);
+}
+
+TEST(MaskTopCentre, IsTheMiddleOfAFlatMasksExtentWithDepthInTheBaseFrame) {
   cavla::CameraModel camera;
   camera.name = "test";
   camera.width = camera.height = 64;

@@ -65,6 +65,12 @@ struct ModelOptions {
   /// centre in the base frame, and that relative to the TCP). 0 = none, as in
   /// checkpoints from before it existed (ARCHITECTURE.md, "3-D entity tokens").
   int roi_entities = 0;
+  /// How an entity's position is read from its mask: "top_centre", an object's top face's
+  /// centre and a place's free spot (cavla_roi's mask_top_centre_B and free_place_B), or
+  /// "mean", the mean of the mask's points (mask_centroid_B), which leans towards the camera.
+  /// Training and the loop both read it here; checkpoints from before it existed read "mean"
+  /// (ARCHITECTURE.md, "An entity is where its top face is").
+  std::string entity_position = "top_centre";
   /// Whether the network takes entity tokens: only with TA-ROI and roi_entities > 0.
   bool reads_entities() const { return use_roi && roi_entities > 0; }
 

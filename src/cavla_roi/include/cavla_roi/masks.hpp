@@ -52,6 +52,12 @@ Eigen::MatrixXf patch_weights(const Mask& mask, int rows, int cols);
 /// Intersection over union; 1 when both are empty. Throws RoiError on a size mismatch.
 double iou(const Mask& a, const Mask& b);
 
+/// Where `mask` is in 3-D: the mean of its pixels' points (those with valid depth in `depth`),
+/// in the base frame through the camera's X_BC, m. None when no pixel of the mask has depth.
+/// Throws RoiError when the mask, the depth image and the camera differ in size. What entity
+/// tokens read before mask_top_centre_B (ModelOptions::entity_position "mean").
+std::optional<Eigen::Vector3f> mask_centroid_B(const Image<float>& depth, const CameraModel& camera, const Mask& mask);
+
 /// Where the object of `mask` stands in 3-D, base frame (through the camera's X_BC), m: the
 /// centre of its top face. z is the top's height, the 90th percentile of the heights of the
 /// mask's points (those with valid depth); x and y are the mean of the points within
