@@ -104,13 +104,16 @@ std::optional<Eigen::Vector3f> free_place_B(const Image<float>& depth, const Cam
   if (height_quantile(cloud, 0.9) - height_quantile(cloud, 0.1) > o.flat_m) return centre;
   Eigen::Vector2f lo, hi;
   extent_above(cloud, -std::numeric_limits<float>::max(), lo, hi);
-  std::vector<Eigen::Vector2f> taken;  // where the occupants stand, near the place
+  // Where the occupants stand on the place: within a centimetre of its extent. One beside it
+  // (a compound's other object waiting at its start) leaves the empty place its centre.
+  constexpr float kOnItM = 0.01f;
+  std::vector<Eigen::Vector2f> taken;
   for (std::size_t k = 0; k < occupants.size(); ++k) {
     if (!occupants[k]) continue;
     const PointCloud c = masked_cloud_B("free_place_B (occupant)", depth, camera, *occupants[k]);
     for (Eigen::Index i = 0; i < c.size(); ++i) {
       const Eigen::Vector2f xy = c.xyz.col(i).head<2>();
-      if ((xy.array() >= lo.array() - 0.1f).all() && (xy.array() <= hi.array() + 0.1f).all()) taken.push_back(xy);
+      if ((xy.array() >= lo.array() - kOnItM).all() && (xy.array() <= hi.array() + kOnItM).all()) taken.push_back(xy);
     }
   }
   if (taken.empty()) return centre;  // the empty place: its centre, as in every single motion

@@ -236,13 +236,14 @@ TEST(MaskTopCentre, FindsTheAxisAndTopOfEachBenchObjectWhereTheMeanLeansTowardsT
 
 namespace {
 
-/// A sugar box standing on the green area (its start region is the area's), and a soda can.
+/// A sugar box standing on the green area (its start region is the area's; BOX_REGION), and a
+/// soda can.
 constexpr const char* kBoxOnTheArea = R"((define (problem box_on_the_area)
   (:domain robosuite)
   (:language Place the soda can in the green area)
   (:regions
     (can_region (:target main_table) (:ranges ((0.130 -0.020 0.170 0.020))))
-    (box_region (:target main_table) (:ranges ((-0.140 -0.210 -0.120 -0.190))))
+    (box_region (:target main_table) (:ranges (BOX_REGION)))
     (green_area_region (:target main_table) (:ranges ((-0.140 -0.210 -0.120 -0.190)))))
   (:fixtures main_table - table)
   (:objects sugar_box_1 - sugar_box soda_can_1 - soda_can green_area_1 - green_area)
@@ -262,7 +263,12 @@ double distance_to_footprint(const Eigen::Vector2d& p_B, const cavla::PlacedObje
 TEST(FreePlace, PutsTheNextObjectBesideOneOnTheAreaAndOnAnEmptyAreaAtItsCentre) {
   const auto suite = cavla::Suite::load(CAVLA_CONFIG_DIR "/suites/tabletop10.yaml");
   const cavla::BenchSetup setup = cavla::BenchSetup::load(suite);
-  const cavla::TaskSpec task = cavla::parse_bddl(kBoxOnTheArea, "box_on_the_area.bddl");
+  const auto with_box_at = [](const std::string& region) {
+    std::string text = kBoxOnTheArea;
+    text.replace(text.find("BOX_REGION"), 10, region);
+    return cavla::parse_bddl(text, "box_on_the_area.bddl");
+  };
+  const cavla::TaskSpec task = with_box_at("(-0.140 -0.210 -0.120 -0.190)");
   for (const std::uint64_t seed : {1u, 2u, 3u}) {
     SCOPED_TRACE("seed " + std::to_string(seed));
     cavla::Simulation sim(cavla::build_scene(task, setup.catalog, setup.cameras, seed, &setup.robot), setup.robot,
@@ -301,6 +307,17 @@ TEST(FreePlace, PutsTheNextObjectBesideOneOnTheAreaAndOnAnEmptyAreaAtItsCentre) 
     EXPECT_EQ(*cavla::free_place_B(frame.depth, camera, box, {&area}),
               *cavla::mask_top_centre_B(frame.depth, camera, box));
   }
+  // The box beside the area, 3 cm or more off its edge: not on it, so the empty area's centre.
+  const cavla::TaskSpec beside = with_box_at("(-0.140 -0.060 -0.120 -0.050)");
+  cavla::Simulation sim(cavla::build_scene(beside, setup.catalog, setup.cameras, 1, &setup.robot), setup.robot,
+                        setup.robot.rest_posture());
+  const cavla::RgbdFrame frame = sim.render("agentview", 128, 128);
+  const cavla::CameraModel camera = sim.camera_model("agentview", 128, 128);
+  const cavla::Detections d =
+      cavla::SegmentationDetector(sim.segment_names()).detect(frame, camera, {"green_area_1", "sugar_box_1"});
+  ASSERT_EQ(d.found.size(), 2u);
+  EXPECT_EQ(*cavla::free_place_B(frame.depth, camera, d.found[0].mask, {&d.found[1].mask}),
+            *cavla::mask_top_centre_B(frame.depth, camera, d.found[0].mask));
   const cavla::Mask none(128, 128, 1, 0);
   cavla::FreePlaceOptions bad;
   bad.cell_m = 0.0;

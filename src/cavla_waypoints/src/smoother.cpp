@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <mutex>
 #include <optional>
 #include <sstream>
 
@@ -16,6 +17,12 @@
 
 namespace cavla {
 namespace {
+
+/// Every Ipopt solve of the process takes it (see the call).
+std::mutex& mumps_mutex() {
+  static std::mutex m;
+  return m;
+}
 
 using Matrix6X = Eigen::Matrix<double, 6, Eigen::Dynamic>;
 
@@ -818,7 +825,12 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
       }
       nlp->set_deadline(deadline);
       const Ipopt::SmartPtr<Ipopt::TNLP> tnlp(GetRawPtr(nlp));
-      status = reuse ? app->ReOptimizeTNLP(tnlp) : app->OptimizeTNLP(tnlp);
+      {
+        // Debian's sequential MUMPS keeps global state: one solve at a time in the process
+        // (the loop's reach plans on a worker thread; SolvesInTwoThreadsAtOnce crashed without).
+        const std::lock_guard<std::mutex> one_at_a_time(mumps_mutex());
+        status = reuse ? app->ReOptimizeTNLP(tnlp) : app->OptimizeTNLP(tnlp);
+      }
       if (IsValid(app->Statistics())) result.iterations += app->Statistics()->IterationCount();
       if (status != Ipopt::Solve_Succeeded && status != Ipopt::Solved_To_Acceptable_Level) break;
       solution = nlp->solution();

@@ -6,6 +6,8 @@
 #include <cavla_waypoints/validator.hpp>
 #include <limits>
 #include <random>
+#include <thread>
+#include <vector>
 
 #include "common.hpp"
 
@@ -436,4 +438,32 @@ TEST(WaypointSmoother, FollowsTargetsSlowerWhenTheChunksTimingIsTooFastAndRefuse
   EXPECT_TRUE(refused.trajectory.samples.empty());
   req.joint_targets.clear();
   EXPECT_THROW(smoother().follow_targets(req), WaypointsError);
+}
+
+TEST(WaypointSmoother, SolvesInTwoThreadsAtOnce) {
+  // MUMPS, Ipopt's linear solver here, keeps global state: two smoothers solving at once (the
+  // loop's OMPL reach on its worker thread, the expert taking over on the main one) crashed in
+  // it. Each thread has its own smoother; every solve must succeed.
+  const auto solve_many = [](int thread, std::vector<SmoothingStatus>& out) {
+    const cavla::WaypointSmoother own(panda());
+    std::mt19937 rng(static_cast<unsigned>(17 + thread));
+    std::uniform_real_distribution<double> d(-0.04, 0.04);
+    for (int i = 0; i < 40; ++i) {
+      SmoothingRequest req;
+      req.current = at_rest(panda().rest_posture());
+      req.chunk = min_jerk_chunk(panda().forward_kinematics(panda().rest_posture()), {d(rng), d(rng), d(rng)}, 8, 0.2);
+      req.options.final_chunk = true;
+      out.push_back(own.smooth(req).status);
+    }
+  };
+  std::vector<SmoothingStatus> a, b;
+  std::thread first(solve_many, 0, std::ref(a));
+  solve_many(1, b);
+  first.join();
+  ASSERT_EQ(a.size(), 40u);
+  ASSERT_EQ(b.size(), 40u);
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(a[i], SmoothingStatus::kSolved) << "thread 0, solve " << i;
+    EXPECT_EQ(b[i], SmoothingStatus::kSolved) << "thread 1, solve " << i;
+  }
 }

@@ -79,7 +79,7 @@ struct FreePlaceOptions {
 
 /// Where to set an object down on the place of `place` (a flat area on the table), base frame,
 /// m: its centre (mask_top_centre_B), or, when points of `occupants` (the masks of other
-/// objects; null entries are skipped) stand on it or within 10 cm of it, the spot of a grid
+/// objects; null entries are skipped) stand on it (within 1 cm of its extent), the spot of a grid
 /// over its extent, `margin_m` inside its edge, farthest from every such point; of the spots
 /// within half a cell of the farthest, the one nearest the centre. A place that is not flat (a
 /// basket) is its top's centre. The policy's place token reads it: a second object goes beside
