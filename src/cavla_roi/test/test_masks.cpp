@@ -21,6 +21,17 @@ cavla::Mask square(int w, int h, int u0, int v0, int size) {
   return m;
 }
 
+/// A 64 x 64 camera 1 m above the base's origin plus 0.5 m in x, looking up (its axes the base's).
+cavla::CameraModel looking_up() {
+  cavla::CameraModel camera;
+  camera.name = "test";
+  camera.width = camera.height = 64;
+  camera.fx = camera.fy = 50.0;
+  camera.cx = camera.cy = 32.0;
+  camera.X_BC.translation() = Eigen::Vector3d(0.5, 0.0, 1.0);
+  return camera;
+}
+
 }  // namespace
 
 TEST(RoiMask, IsTheDilatedUnionWithTheCoveredShareOfEachPatch) {
@@ -139,12 +150,7 @@ TEST(Detectors, SegmentationFindsTheTaskObjectsAndKinematicsFindsTheGripper) {
 }
 
 TEST(MaskCentroid, IsTheMeanOfTheMasksPointsWithDepthInTheBaseFrame) {
-  cavla::CameraModel camera;
-  camera.name = "test";
-  camera.width = camera.height = 64;
-  camera.fx = camera.fy = 50.0;
-  camera.cx = camera.cy = 32.0;
-  camera.X_BC.translation() = Eigen::Vector3d(0.5, 0.0, 1.0);
+  const cavla::CameraModel camera = looking_up();
   cavla::Image<float> depth(64, 64, 1, 0.8f);
   const cavla::Mask m = square(64, 64, 48, 8, 8);
   // Half the mask 10 cm further along the camera's axis (up here): the mean sits between.
@@ -160,12 +166,7 @@ TEST(MaskCentroid, IsTheMeanOfTheMasksPointsWithDepthInTheBaseFrame) {
 }
 
 TEST(MaskTopCentre, IsTheMiddleOfAFlatMasksExtentWithDepthInTheBaseFrame) {
-  cavla::CameraModel camera;
-  camera.name = "test";
-  camera.width = camera.height = 64;
-  camera.fx = camera.fy = 50.0;
-  camera.cx = camera.cy = 32.0;
-  camera.X_BC.translation() = Eigen::Vector3d(0.5, 0.0, 1.0);
+  const cavla::CameraModel camera = looking_up();
   cavla::Image<float> depth(64, 64, 1, 0.8f);
   const cavla::Mask m = square(64, 64, 48, 8, 8);  // pixels 48..55 across, 8..15 down
   const std::optional<Eigen::Vector3f> p = cavla::mask_top_centre_B(depth, camera, m);
