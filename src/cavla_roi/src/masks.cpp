@@ -75,12 +75,10 @@ std::optional<Eigen::Vector3f> mask_centroid_B(const Image<float>& depth, const 
   return Eigen::Vector3f(cloud.xyz.rowwise().mean());
 }
 
-std::optional<Eigen::Vector3f> mask_top_centre_B(const Image<float>& depth, const CameraModel& camera, const Mask& mask,
-                                                 float top_band_m) {
-  if (!(top_band_m >= 0.0f))
-    throw RoiError("mask_top_centre_B: top_band_m must be >= 0, got " + std::to_string(top_band_m));
-  const PointCloud cloud = masked_cloud_B("mask_top_centre_B", depth, camera, mask);
-  if (cloud.empty()) return std::nullopt;
+namespace {
+
+/// mask_top_centre_B of the mask's cloud, non-empty.
+Eigen::Vector3f top_centre(const PointCloud& cloud, float top_band_m) {
   // The 90th percentile, not the highest point: a mask's edge may catch a pixel of something taller.
   const float top = height_quantile(cloud, 0.9);
   // The middle of the top band's extent, not its mean: the band also takes in the side's upper
@@ -91,15 +89,26 @@ std::optional<Eigen::Vector3f> mask_top_centre_B(const Image<float>& depth, cons
   return Eigen::Vector3f(xy.x(), xy.y(), top);
 }
 
+}  // namespace
+
+std::optional<Eigen::Vector3f> mask_top_centre_B(const Image<float>& depth, const CameraModel& camera, const Mask& mask,
+                                                 float top_band_m) {
+  if (!(top_band_m >= 0.0f))
+    throw RoiError("mask_top_centre_B: top_band_m must be >= 0, got " + std::to_string(top_band_m));
+  const PointCloud cloud = masked_cloud_B("mask_top_centre_B", depth, camera, mask);
+  if (cloud.empty()) return std::nullopt;
+  return top_centre(cloud, top_band_m);
+}
+
 std::optional<Eigen::Vector3f> free_place_B(const Image<float>& depth, const CameraModel& camera, const Mask& place,
                                             const std::vector<const Mask*>& occupants, const FreePlaceOptions& o) {
   if (!(o.cell_m > 0.0) || !(o.margin_m >= 0.0) || !(o.flat_m >= 0.0)) {
     throw RoiError("free_place_B: cell_m must be > 0, margin_m and flat_m >= 0; got " + std::to_string(o.cell_m) +
                    ", " + std::to_string(o.margin_m) + ", " + std::to_string(o.flat_m));
   }
-  const std::optional<Eigen::Vector3f> centre = mask_top_centre_B(depth, camera, place);
-  if (!centre) return centre;
   const PointCloud cloud = masked_cloud_B("free_place_B", depth, camera, place);
+  if (cloud.empty()) return std::nullopt;
+  const std::optional<Eigen::Vector3f> centre = top_centre(cloud, kTopBandM);
   // Only a flat place (an area on the table) has room to measure; a basket is its top's centre.
   if (height_quantile(cloud, 0.9) - height_quantile(cloud, 0.1) > o.flat_m) return centre;
   Eigen::Vector2f lo, hi;

@@ -58,6 +58,9 @@ double iou(const Mask& a, const Mask& b);
 /// tokens read before mask_top_centre_B (ModelOptions::entity_position "mean").
 std::optional<Eigen::Vector3f> mask_centroid_B(const Image<float>& depth, const CameraModel& camera, const Mask& mask);
 
+/// mask_top_centre_B's band below the top, m.
+inline constexpr float kTopBandM = 0.005f;
+
 /// Where the object of `mask` stands in 3-D, base frame (through the camera's X_BC), m: the
 /// centre of its top face. z is the top's height, the 90th percentile of the heights of the
 /// mask's points (those with valid depth); x and y are the mean of the points within
@@ -68,7 +71,7 @@ std::optional<Eigen::Vector3f> mask_centroid_B(const Image<float>& depth, const 
 /// no pixel of the mask has depth. Throws RoiError when the mask, the depth image and the
 /// camera differ in size, or on a negative band.
 std::optional<Eigen::Vector3f> mask_top_centre_B(const Image<float>& depth, const CameraModel& camera, const Mask& mask,
-                                                 float top_band_m = 0.005f);
+                                                 float top_band_m = kTopBandM);
 
 /// How free_place_B looks for room.
 struct FreePlaceOptions {
