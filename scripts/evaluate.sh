@@ -32,7 +32,9 @@
 # runs/evaluate/... to redo a training). Each evaluation records the
 # commit it ran on (eval/code.txt), and results.md lists it beside the figures, and a hash of the
 # checkpoint it evaluated (eval/checkpoint.sha1): one whose checkpoint has since been replaced at
-# the same path (a new bundled default) is run again. Split 0's full
+# the same path (a new bundled default) is run again when its model is among --models, and
+# otherwise reported marked [an earlier checkpoint], as are the bundled default's rows carried
+# over from a results.json written with another bundled checkpoint. Split 0's full
 # model is the bundled default (test_data/models/default, from train_default.sh) unless --steps
 # is given; tabletop10's demos are made only when a training is left to do, so evaluating the
 # bundled default alone (--models full --splits 1) starts with its episodes. The runs are not
@@ -335,11 +337,19 @@ if [ ! -f "$out/pipeline.json" ] || [ "$(cat "$out/pipeline.code.txt" 2>/dev/nul
   echo "$code" > "$out/pipeline.code.txt"
 fi
 
+# What each reported row's checkpoint path holds now (DIR FINGERPRINT per line), so that a row
+# evaluated on a checkpoint since replaced there (a new bundled default) says so.
+checkpoints_now=$out/checkpoints_now.txt
+: >"$checkpoints_now"
+for f in "$out"/split*/*/checkpoint.txt; do
+  if [ -f "$f" ] && [ -e "$(cat "$f")" ]; then echo "${f%/checkpoint.txt} $(fingerprint "$(cat "$f")")" >>"$checkpoints_now"; fi
+done
+
 log "writing $results/results.md and $results/results.json"
 /usr/bin/python3 - "$results" "$out" "$splits" "$trials" "$models" "${steps:-config}" "$demos" "$libero_trials" "$threshold" "$pos_threshold" \
-  "$(( $(date +%s) - start ))" <<'PY'
+  "$(( $(date +%s) - start ))" "$(fingerprint test_data/models/default)" <<'PY'
 import csv, json, math, os, re, sys
-results, out, splits, trials, _models, steps, demos, libero_trials, threshold, pos_threshold, wall = sys.argv[1:]
+results, out, splits, trials, _models, steps, demos, libero_trials, threshold, pos_threshold, wall, bundled_fp = sys.argv[1:]
 pos_threshold = float(pos_threshold)
 splits, trials, demos, libero_trials, threshold = int(splits), int(trials), int(demos), int(libero_trials), float(threshold)
 # Every model is reported, not only --models: what is in $out, else carried over, so that
@@ -416,6 +426,7 @@ if pipe:
             "rate_hz_p50": 1000.0 / step["p50"], "rate_hz_p99": 1000.0 / step["p99"], "steps": step.get("n"),
             "code": open(code_file).read().strip() if os.path.exists(code_file) else "not recorded"}
 
+now = dict(line.split() for line in open(f"{out}/checkpoints_now.txt") if line.strip())
 # What the reported runs cost, as each recorded it: a resumed invocation's own time leaves out
 # the trainings and evaluations it reused.
 cost = {}
@@ -430,6 +441,16 @@ for m in all_models:
         if os.path.exists(f"{out}/split{s}/{m}/eval/results.json"):
             codes.add(open(f).read().strip() if os.path.exists(f) else "not recorded")
     c["code"] = sorted(codes)
+    # The checkpoint each evaluation ran (its fingerprint), and whether its path holds another now.
+    ckpts, c["checkpoint_replaced"] = set(), False
+    for s in range(splits):
+        d = f"{out}/split{s}/{m}"
+        if os.path.exists(f"{d}/eval/results.json"):
+            fp = open(f"{d}/eval/checkpoint.sha1").read().strip() if os.path.exists(f"{d}/eval/checkpoint.sha1") \
+                else "not recorded"
+            ckpts.add(fp)
+            c["checkpoint_replaced"] |= now.get(d, fp) != fp
+    c["checkpoint"] = sorted(ckpts)
     cost[m] = c
 
 # Runs are not committed: on a new machine $out starts empty. What this invocation did not find in
@@ -442,7 +463,11 @@ if all(pp.get(k) == v for k, v in (("splits", splits), ("trials_per_task", trial
                                     ("training_steps", steps), ("evaluation_seed", 3000))):
     for m in all_models:
         if not table[m]["seen"]["trials"] and prev.get("tabletop10", {}).get(m, {}).get("seen", {}).get("trials"):
-            table[m], cost[m] = prev["tabletop10"][m], prev["wall_s_by_model"][m]
+            table[m], cost[m] = prev["tabletop10"][m], dict(prev["wall_s_by_model"][m])
+            # The bundled default's rows (and its round 0's) belong to the bundled checkpoint then.
+            if m in ("full", "full_ensembled", "full_open_loop", "full_no_dagger") and pp.get("split0_full_bundled", True):
+                cost[m]["checkpoint_replaced"] = cost[m].get("checkpoint_replaced") or \
+                    pp.get("bundled_checkpoint") != bundled_fp
             if m in prev.get("failures", {}):
                 prev_failures[m] = prev["failures"][m]
             carried.append(f"tabletop10 {m}")
@@ -467,7 +492,7 @@ paper = {"diffusion_policy": [84.2, 46.0, 21.8], "openvla_oft": [88.6, 54.4, 30.
 protocol = {"suite": "tabletop10", "splits": splits, "trials_per_task": trials, "demos_per_task": demos,
             "training_steps": steps, "evaluation_seed": 3000, "demo_seed": 1001, "libero_trials_per_task": libero_trials,
             "l1_threshold": threshold, "position_threshold_cm": pos_threshold, "wall_s": int(wall),
-            "split0_full_bundled": bundled_full}
+            "split0_full_bundled": bundled_full, "bundled_checkpoint": bundled_fp}
 result = {"protocol": protocol, "tabletop10": table, "paper": paper, "libero_object": libero,
           "convergence_step": conv, "policy_rate": rate, "wall_s_by_model": cost, "carried_over": carried}
 
@@ -476,6 +501,9 @@ names = {"full": "3D-CAVLA (ours, full)",
          "full_open_loop": "3D-CAVLA, each chunk run to its end (open loop, the paper's execution)", "full_no_dagger": "3D-CAVLA without DAgger (trained like the rows below)",
          "baseline": "baseline (OFT-like: RGB + instruction + proprio)",
          "no_cot": "without CoT", "no_depth": "without depth", "no_roi": "without TA-ROI"}
+replaced = [m for m in all_models if table[m]["seen"]["trials"] and cost[m].get("checkpoint_replaced")]
+for m in replaced:
+    names[m] += " [an earlier checkpoint]"
 def cell(v):
     if not v or not v["trials"]:
         return "not run"
@@ -495,7 +523,9 @@ md = ["# Results on the bench", "",
             if table["full_no_dagger"]["seen"]["trials"] else ".")
          if bundled_full else "")
       + (f" Carried over from the previous results.json, made under this protocol by runs that are not in {out} "
-         f"(another machine): {', '.join(carried)}." if carried else ""), "",
+         f"(another machine): {', '.join(carried)}." if carried else "")
+      + (" Rows marked [an earlier checkpoint] were evaluated on a checkpoint that has since been replaced at its "
+         f"path (the bundled default is now {bundled_fp}); they are not this checkpoint's figures." if replaced else ""), "",
       "| model | seen | similar | unseen |", "|---|---|---|---|"]
 for m in all_models:
     md.append(f"| {names[m]} | " + " | ".join(cell(table.get(m, {}).get(c)) for c in ("seen", "similar", "unseen")) + " |")
@@ -504,13 +534,15 @@ for k, label in (("diffusion_policy", "Diffusion Policy (paper)"), ("openvla_oft
     md.append(f"| {label} | " + " | ".join(f"{x:.1f}" for x in paper[k]) + " |")
 md += ["", "Compute of the runs in this table, as each recorded it (min; a resumed invocation reuses them, "
        "and the trainings may have shared the cores with other work), and the commit each evaluation ran on "
-       "(\"+changes-H\": with uncommitted changes whose diff hashes to H; \"not recorded\": run before evaluate.sh kept it):", "",
-       "| model | training | evaluation | evaluated on |", "|---|---|---|---|"]
+       "(\"+changes-H\": with uncommitted changes whose diff hashes to H; \"not recorded\": run before evaluate.sh kept it), "
+       "and the fingerprint of the checkpoint it evaluated (a hash of its model files):", "",
+       "| model | training | evaluation | evaluated on | checkpoint |", "|---|---|---|---|---|"]
 for m in (m for m in all_models if table.get(m, {}).get("seen", {}).get("trials")):
     own = cost[m]["train_s"] > 0
     train = f'{cost[m]["train_s"] / 60:.0f}' if own else ("bundled (train_default.sh)" if m == "full" else
                                                          "full's" if m in ("full_ensembled", "full_open_loop") else "-")
-    md.append(f"| {names[m]} | {train} | {cost[m]['eval_s'] / 60:.0f} | {', '.join(cost[m]['code']) or '-'} |")
+    md.append(f"| {names[m]} | {train} | {cost[m]['eval_s'] / 60:.0f} | {', '.join(cost[m]['code']) or '-'} | "
+              f"{', '.join(cost[m].get('checkpoint', [])) or 'not recorded'} |")
 # How the failed trials of each model fail, from the failure messages (GoalProgress): the fate of
 # the first goal object whose atom does not hold. Messages from before they said whether an object
 # stands read "lifted 3 cm" for one knocked over, so those are not classified.

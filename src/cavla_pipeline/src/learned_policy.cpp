@@ -514,6 +514,8 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth,
       request.joint_targets.push_back(seed);
     }
   }
+  // Smoothing's time is the joint targets' and the solve's, not the blocked check's between.
+  const double targets_ms = ms_since(t0);
   // Blocked: the straight way through the joint targets passes an obstacle the task does not
   // name. OMPL then plans around it to the chunk's last target.
   // Without the task's entities (nothing detected: the ROI is the whole image) every point
@@ -547,13 +549,14 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth,
   // asks the same again.
   request.options.max_waypoint_error_m = kLoopWaypointErrorM;
   request.options.max_waypoint_error_rad = kLoopWaypointErrorRad;
+  t0 = std::chrono::steady_clock::now();
   SmoothingResult r = m.smoother.smooth(request);
   out.solver_iterations = r.iterations;
   if (r.status == SmoothingStatus::kTimedOut) {
     // Late is not wrong: the running trajectory was validated when it was sent.
     const double into_s = in.robot.stamp_s - m.last_stamp_s;
     if (m.last && into_s + out.chunk.period_s < m.last->trajectory.duration_s()) {
-      out.times.smooth_ms = ms_since(t0);
+      out.times.smooth_ms = targets_ms + ms_since(t0);
       out.refusal = "smoothing: " + r.message;
       out.keep_running = true;
       return out;
@@ -567,7 +570,7 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth,
     out.followed_targets = r.ok();
     if (!r.ok()) r.message = timed_out + "; following the targets instead: " + r.message;
   }
-  out.times.smooth_ms = ms_since(t0);
+  out.times.smooth_ms = targets_ms + ms_since(t0);
   out.time_scale = r.time_scale;
   if (!r.ok()) {
     out.refusal = "smoothing: " + r.message;
