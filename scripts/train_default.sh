@@ -16,9 +16,10 @@
 #      checkpoint it replaced (scripts/compare_metrics.py), and its README says whether they agree.
 # The evaluation seeds (scripts/evaluate.sh: 3000, and 2000 for development) are apart from
 # these and from the config's seed.
-# Expected time on this 2-core machine when nothing else runs: demos 10-13 min, training 46-59
-# min (0.42 s a step), then per DAgger round 25-32 min of demos and 23-32 min of fine-tuning
-# (reading the demos included): about 3 h in all. Anything beside it on the two cores, even a
+# Expected time on this 2-core machine when nothing else runs: demos 10-17 min, training 46-59
+# min (0.42-0.59 s a step), then per DAgger round 25-33 min of demos and 23-35 min of
+# fine-tuning (reading the demos included): 3 to 3.4 h in all (the last run: 17.2 + 58.0, then
+# 33.0 + 33.3 and 26.4 + 34.3, with a build at idle priority beside its DAgger rounds). Anything beside it on the two cores, even a
 # niced build or test, slows the training's torch threads several-fold. A run cut off goes on
 # with --keep-demos --keep-model (below).
 #
