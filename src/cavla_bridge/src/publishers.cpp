@@ -1,6 +1,14 @@
+#include <algorithm>
+#include <atomic>
+#include <cavla_common/logging.hpp>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
+#include <deque>
+#include <functional>
+#include <mutex>
 #include <thread>
+#include <utility>
 
 #include <control_msgs/msg/GripperCommandPubSubTypes.h>
 #include <sensor_msgs/msg/CameraInfoPubSubTypes.h>
@@ -17,14 +25,24 @@ namespace cavla {
 
 namespace {
 
-/// A writer that the owning class deletes with itself.
-struct Writer {
+/// A writer that the owning class deletes with itself. It counts its matches from the listener:
+/// get_publication_matched_status() takes the writer's mutex, which a heartbeat to a dead
+/// reader's shared-memory port can hold for seconds.
+struct Writer : dds::DataWriterListener {
   Participant::Impl* p = nullptr;
+  std::atomic<int> matched{0};
   dds::DataWriter* w = nullptr;
-  Writer(Participant::Impl& impl, dds::Topic* topic, const char* profile) : p(&impl), w(impl.writer(topic, profile)) {}
-  ~Writer() { p->remove(w); }
+  Writer(Participant::Impl& impl, dds::Topic* topic, const char* profile)
+      : p(&impl), w(impl.writer(topic, profile, this)) {}
+  ~Writer() override {
+    w->set_listener(nullptr);
+    p->remove(w);
+  }
   Writer(const Writer&) = delete;
   Writer& operator=(const Writer&) = delete;
+  void on_publication_matched(dds::DataWriter*, const dds::PublicationMatchedStatus& s) override {
+    matched = s.current_count;
+  }
   template <class Msg>
   void write(Msg& msg, const char* what) {
     if (!w->write(&msg)) {
@@ -33,39 +51,123 @@ struct Writer {
   }
 };
 
+/// WriteMode::kBackground: one thread writes the queued messages, in order, at most one per
+/// writer (a newer one replaces it). Write failures are logged: the caller has moved on.
+class Sender {
+ public:
+  Sender() : thread_([this] { run(); }) {}
+  ~Sender() {
+    {
+      const std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;  // run() empties the queue first
+    }
+    changed_.notify_all();
+    thread_.join();
+  }
+  Sender(const Sender&) = delete;
+  Sender& operator=(const Sender&) = delete;
+
+  /// Queues `write` (which writes one message with `writer`) in place of a queued one of `writer`.
+  void post(const Writer* writer, std::function<void()> write) {
+    {
+      const std::lock_guard<std::mutex> lock(mutex_);
+      const auto same = std::find_if(queue_.begin(), queue_.end(), [&](const auto& q) { return q.first == writer; });
+      if (same != queue_.end()) {
+        queue_.erase(same);
+        ++superseded_;
+        if (!warned_) logger()->warn("bridge: a command was replaced before it was written (a write is blocked)");
+        warned_ = true;
+      }
+      queue_.emplace_back(writer, std::move(write));
+    }
+    changed_.notify_all();
+  }
+  std::size_t superseded() const {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    return superseded_;
+  }
+
+ private:
+  void run() {
+    std::unique_lock<std::mutex> lock(mutex_);
+    for (;;) {
+      changed_.wait(lock, [&] { return stop_ || !queue_.empty(); });
+      if (queue_.empty()) return;  // stopped, all written
+      std::function<void()> write = std::move(queue_.front().second);
+      queue_.pop_front();
+      lock.unlock();
+      try {
+        write();
+        lock.lock();
+        warned_ = false;  // warn again at the next stall
+      } catch (const BridgeError& e) {
+        logger()->warn("bridge: {}", e.what());
+        lock.lock();
+      }
+    }
+  }
+
+  mutable std::mutex mutex_;
+  std::condition_variable changed_;
+  std::deque<std::pair<const Writer*, std::function<void()>>> queue_;
+  std::size_t superseded_ = 0;
+  bool warned_ = false;
+  bool stop_ = false;
+  std::thread thread_;  // last: it starts once the rest is constructed
+};
+
+/// Writes `msg` with `w` now (no sender) or queues it on `sender`.
+template <class Msg>
+void write_or_post(Writer& w, Sender* sender, Msg&& msg, const char* what) {
+  if (!sender) {
+    w.write(msg, what);
+    return;
+  }
+  sender->post(&w, [&w, what, m = std::forward<Msg>(msg)]() mutable { w.write(m, what); });
+}
+
 }  // namespace
 
 struct TrajectoryPublisher::Impl {
   Writer joint, cartesian;
-  trajectory_msgs::msg::JointTrajectory message;  // reused: no allocation once warm
-  Impl(Participant::Impl& p, const Topics& t)
+  trajectory_msgs::msg::JointTrajectory message;  // reused inline: no allocation once warm
+  std::unique_ptr<Sender> sender;                 // last: it stops (and writes its queue) first
+  Impl(Participant::Impl& p, const Topics& t, WriteMode mode)
       : joint(p, p.topic<trajectory_msgs::msg::JointTrajectoryPubSubType>(t.joint_trajectory), kCommandWriter),
         cartesian(p, p.topic<trajectory_msgs::msg::MultiDOFJointTrajectoryPubSubType>(t.cartesian_trajectory),
-                  kCommandWriter) {}
+                  kCommandWriter),
+        sender(mode == WriteMode::kBackground ? std::make_unique<Sender>() : nullptr) {}
 };
 
-TrajectoryPublisher::TrajectoryPublisher(Participant& participant, const Topics& topics)
-    : impl_(std::make_unique<Impl>(participant.impl(), topics)) {}
+TrajectoryPublisher::TrajectoryPublisher(Participant& participant, const Topics& topics, WriteMode mode)
+    : impl_(std::make_unique<Impl>(participant.impl(), topics, mode)) {}
 TrajectoryPublisher::~TrajectoryPublisher() = default;
 
 void TrajectoryPublisher::publish(const Trajectory& trajectory, int stride, double stamp_s) {
   if (trajectory.joint_names.empty()) throw BridgeError("cannot publish a joint trajectory without joint names");
-  convert::fill_msg(trajectory, stride, stamp_s, impl_->message);
-  impl_->joint.write(impl_->message, "a joint trajectory");
+  if (!impl_->sender) {
+    convert::fill_msg(trajectory, stride, stamp_s, impl_->message);
+    impl_->joint.write(impl_->message, "a joint trajectory");
+    return;
+  }
+  trajectory_msgs::msg::JointTrajectory msg;  // the queue owns it
+  convert::fill_msg(trajectory, stride, stamp_s, msg);
+  write_or_post(impl_->joint, impl_->sender.get(), std::move(msg), "a joint trajectory");
 }
 
 void TrajectoryPublisher::publish_cartesian(const Trajectory& trajectory, int stride, const std::string& frame) {
-  auto msg = convert::to_cartesian_msg(trajectory, stride, frame);
-  impl_->cartesian.write(msg, "a Cartesian trajectory");
+  write_or_post(impl_->cartesian, impl_->sender.get(), convert::to_cartesian_msg(trajectory, stride, frame),
+                "a Cartesian trajectory");
 }
 
 void TrajectoryPublisher::publish_hold(const std::vector<std::string>& joint_names) {
   trajectory_msgs::msg::JointTrajectory msg;
   msg.joint_names(joint_names);
-  impl_->joint.write(msg, "a hold");
+  write_or_post(impl_->joint, impl_->sender.get(), std::move(msg), "a hold");
 }
 
-int TrajectoryPublisher::matched() const { return matched_subscriptions(impl_->joint.w); }
+int TrajectoryPublisher::matched() const { return impl_->joint.matched; }
+std::size_t TrajectoryPublisher::superseded() const { return impl_->sender ? impl_->sender->superseded() : 0; }
 
 bool TrajectoryPublisher::wait_for_subscribers(int n, double timeout_s) const {
   const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
@@ -78,12 +180,14 @@ bool TrajectoryPublisher::wait_for_subscribers(int n, double timeout_s) const {
 
 struct GripperPublisher::Impl {
   Writer w;
-  Impl(Participant::Impl& p, const Topics& t)
-      : w(p, p.topic<control_msgs::msg::GripperCommandPubSubType>(t.gripper_command), kCommandWriter) {}
+  std::unique_ptr<Sender> sender;  // last: it stops (and writes its queue) first
+  Impl(Participant::Impl& p, const Topics& t, WriteMode mode)
+      : w(p, p.topic<control_msgs::msg::GripperCommandPubSubType>(t.gripper_command), kCommandWriter),
+        sender(mode == WriteMode::kBackground ? std::make_unique<Sender>() : nullptr) {}
 };
 
-GripperPublisher::GripperPublisher(Participant& participant, const Topics& topics)
-    : impl_(std::make_unique<Impl>(participant.impl(), topics)) {}
+GripperPublisher::GripperPublisher(Participant& participant, const Topics& topics, WriteMode mode)
+    : impl_(std::make_unique<Impl>(participant.impl(), topics, mode)) {}
 GripperPublisher::~GripperPublisher() = default;
 
 void GripperPublisher::publish(double width_m, double max_effort_n) {
@@ -94,10 +198,11 @@ void GripperPublisher::publish(double width_m, double max_effort_n) {
   control_msgs::msg::GripperCommand msg;
   msg.position(width_m);
   msg.max_effort(max_effort_n);
-  impl_->w.write(msg, "a gripper command");
+  write_or_post(impl_->w, impl_->sender.get(), std::move(msg), "a gripper command");
 }
 
-int GripperPublisher::matched() const { return matched_subscriptions(impl_->w.w); }
+int GripperPublisher::matched() const { return impl_->w.matched; }
+std::size_t GripperPublisher::superseded() const { return impl_->sender ? impl_->sender->superseded() : 0; }
 
 struct StatePublisher::Impl {
   Writer w;
@@ -115,7 +220,7 @@ void StatePublisher::publish(const RobotState& state) {
   impl_->w.write(msg, "a joint state");
 }
 
-int StatePublisher::matched() const { return matched_subscriptions(impl_->w.w); }
+int StatePublisher::matched() const { return impl_->w.matched; }
 
 struct CameraPublisher::Impl {
   Writer color, depth, info;

@@ -238,7 +238,10 @@ struct PolicyLink::Impl {
   std::string reason;
   SendStatus last = SendStatus::kSent;
   Impl(Participant& p, double deadline, const Topics& t)
-      : deadline_s(deadline), state(p, t), trajectories(p, t), gripper(p, t) {}
+      : deadline_s(deadline),
+        state(p, t),
+        trajectories(p, t, WriteMode::kBackground),
+        gripper(p, t, WriteMode::kBackground) {}
 
   /// The watchdog: kSent when commands may go out, else publishes a hold and says why.
   SendStatus gate() {

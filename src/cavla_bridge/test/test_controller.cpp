@@ -142,6 +142,25 @@ TEST(ControllerEndpoint, FollowsATrajectoryThenStopsWithinLimitsWhenUpdatesGoSta
   EXPECT_TRUE(stale) << "the stale input was not logged";
 }
 
+TEST(TrajectoryPublisher, InTheBackgroundChecksOnTheCallersThreadAndWritesWhatIsQueuedBeforeItGoes) {
+  cavla::Participant policy_side(cavla::test::bridge_options("policy"));
+  cavla::Participant robot_side(cavla::test::bridge_options("robot"));
+  cavla::ControllerEndpoint controller(robot_side, cavla::test::panda_options(), cavla::test::home());
+  {
+    cavla::TrajectoryPublisher publisher(policy_side, {}, cavla::WriteMode::kBackground);
+    ASSERT_TRUE(publisher.wait_for_subscribers(1, 10.0));
+    EXPECT_THROW(publisher.publish(ramp_then_cruise(0.0, 1.0), 0), cavla::BridgeError);  // stride 0
+    cavla::Trajectory unnamed = ramp_then_cruise(0.0, 1.0);
+    unnamed.joint_names.clear();
+    EXPECT_THROW(publisher.publish(unnamed, 10), cavla::BridgeError);
+    publisher.publish(ramp_then_cruise(0.0, 1.0), 10);
+  }  // gone at once: the queued trajectory still goes out
+  double now = 0.0;
+  const cavla::Setpoint s = update_until(
+      controller, now, [](const cavla::Setpoint& x) { return x.mode == cavla::ControllerMode::kTracking; });
+  EXPECT_EQ(s.mode, cavla::ControllerMode::kTracking);
+}
+
 TEST(ControllerEndpoint, RunsAStampedTrajectoryFromItsStampSoThatALateArrivalJoinsWithoutReplayingIt) {
   // The closed loop's case: the next trajectory is planned from the running one's state at the
   // stamp of the joint state it read, and arrives a step later. It must continue the motion

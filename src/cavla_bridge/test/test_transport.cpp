@@ -2,6 +2,7 @@
 // watchdogs when a peer dies. Every peer stops by itself; the tests bound every wait.
 #include <gtest/gtest.h>
 #include <unistd.h>
+#include <algorithm>
 
 #include <cavla_bridge/controller.hpp>
 #include <cavla_bridge/endpoints.hpp>
@@ -222,10 +223,24 @@ TEST(TwoProcesses, KillingTheControllerMakesThePolicySideHoldAndSayWhy) {
   ASSERT_TRUE(eventually([&] { return link.send(t, 1) == cavla::SendStatus::kSent; }, 10)) << link.last_reason();
   controller.kill();
   const auto killed = clock_type::now();
-  ASSERT_TRUE(eventually([&] { return link.send(t, 1) != cavla::SendStatus::kSent; }, 5));
+  double longest_send_s = 0.0;  // a write to the dead process's shared-memory port can block ~1 s
+  auto timed_send = [&] {
+    const auto start = clock_type::now();
+    const cavla::SendStatus s = link.send(t, 1);
+    longest_send_s = std::max(longest_send_s, std::chrono::duration<double>(clock_type::now() - start).count());
+    return s;
+  };
+  ASSERT_TRUE(eventually([&] { return timed_send() != cavla::SendStatus::kSent; }, 5));
   const double detected = std::chrono::duration<double>(clock_type::now() - killed).count();
   EXPECT_LE(detected, 2 * link.deadline_s()) << "detected after " << detected << " s";
+  EXPECT_LE(longest_send_s, link.deadline_s()) << "a send() waited on the network";
   EXPECT_NE(link.last_reason().find("robot state is"), std::string::npos) << link.last_reason();
+  // The holds keep going out without waiting either, until discovery drops the controller.
+  for (int i = 0; i < 100; ++i) {
+    EXPECT_NE(timed_send(), cavla::SendStatus::kSent);
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  EXPECT_LE(longest_send_s, link.deadline_s()) << "a held send() waited on the network";
 }
 
 TEST(TwoProcesses, LargeImagesStreamAt30HzOverSharedMemoryAndUdp) {

@@ -12,6 +12,7 @@
 
 #include <Eigen/Core>
 #include <cavla_common/types.hpp>
+#include <cstddef>
 #include <functional>
 #include <memory>
 #include <optional>
@@ -25,10 +26,23 @@ namespace cavla {
 /// How depth images travel: 32FC1 in metres or 16UC1 in millimetres (both are read).
 enum class DepthEncoding { k32FC1, k16UC1 };
 
+/// Where a command publisher's DDS write runs.
+enum class WriteMode {
+  /// On the caller's thread: publish() returns once DDS has the sample. A write to a reader
+  /// whose process died can block for seconds, until discovery drops the reader.
+  kInline,
+  /// On the publisher's sender thread: publish() converts and checks the message, queues it and
+  /// returns. While a write is blocked, a newer command replaces the queued one of the same
+  /// topic (a trajectory or hold supersedes the previous one). The destructor sends what is
+  /// queued. What PolicyLink uses, so that a dead controller cannot stall the loop.
+  kBackground,
+};
+
 /// Publishes trajectory_msgs/JointTrajectory (and MultiDOFJointTrajectory for Cartesian mode).
 class TrajectoryPublisher {
  public:
-  explicit TrajectoryPublisher(Participant& participant, const Topics& topics = {});
+  explicit TrajectoryPublisher(Participant& participant, const Topics& topics = {},
+                               WriteMode mode = WriteMode::kInline);
   ~TrajectoryPublisher();
   /// Every `stride`-th sample (and the last) with positions, velocities and accelerations, so that
   /// ros2_control's joint_trajectory_controller interpolates quintically. The header stamp is
@@ -38,7 +52,9 @@ class TrajectoryPublisher {
   void publish_cartesian(const Trajectory& trajectory, int stride = 10, const std::string& frame = "tcp");
   /// A trajectory with no points: joint_trajectory_controller and ControllerEndpoint stop and hold.
   void publish_hold(const std::vector<std::string>& joint_names);
-  int matched() const;  ///< matched joint-trajectory subscribers
+  int matched() const;  ///< matched joint-trajectory subscribers (never waits on the writer)
+  /// Commands replaced in the queue before they were written (kBackground; 0 for kInline).
+  std::size_t superseded() const;
   /// Waits until at least `n` subscribers matched; false on timeout.
   bool wait_for_subscribers(int n, double timeout_s) const;
 
@@ -50,11 +66,12 @@ class TrajectoryPublisher {
 /// Publishes control_msgs/GripperCommand.
 class GripperPublisher {
  public:
-  explicit GripperPublisher(Participant& participant, const Topics& topics = {});
+  explicit GripperPublisher(Participant& participant, const Topics& topics = {}, WriteMode mode = WriteMode::kInline);
   ~GripperPublisher();
   /// Throws BridgeError on a negative or non-finite width or effort.
   void publish(double width_m, double max_effort_n = 40.0);
   int matched() const;
+  std::size_t superseded() const;  ///< as TrajectoryPublisher::superseded
 
  private:
   struct Impl;
@@ -146,6 +163,8 @@ const char* to_string(SendStatus s);
 
 /// The policy side of the link with its watchdog: a trajectory goes out only while the robot
 /// state is fresher than the deadline; otherwise a hold is published and the cause logged.
+/// Commands are written in the background (WriteMode::kBackground): no call waits on the
+/// network, so the watchdog keeps its deadline when the controller's process dies.
 class PolicyLink {
  public:
   PolicyLink(Participant& participant, double deadline_s = 0.1, const Topics& topics = {});
