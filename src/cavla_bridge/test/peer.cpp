@@ -118,8 +118,9 @@ int main(int argc, char** argv) {
     impl.remove(reader);
     return 0;
   }
-  if (mode == "stream") {
+  if (mode == "stream") {  // a policy side: it reads the joint states too
     cavla::TrajectoryPublisher publisher(participant);
+    cavla::StateSubscriber state(participant);
     std::cout << "ready" << std::endl;
     const cavla::ControllerOptions o = cavla::test::panda_options();
     while (elapsed() < seconds) {

@@ -199,18 +199,38 @@ TEST(TwoProcesses, KillingThePublisherMidStreamMakesTheControllerStopAndHold) {
   ASSERT_EQ(policy.line(), "ready");
   const auto t0 = clock_type::now();
   auto now = [&] { return std::chrono::duration<double>(clock_type::now() - t0).count(); };
-  ASSERT_TRUE(eventually([&] { return controller.update(now()).mode == cavla::ControllerMode::kTracking; }, 20));
-  // Track for half a second, then kill the policy.
+  // A controller's cycle: publish the measured state, then update the setpoint.
+  cavla::RobotState measured;
+  measured.q = cavla::test::home();
+  measured.dq = Eigen::VectorXd::Zero(7);
+  double longest_cycle_s = 0.0;
+  auto cycle = [&] {
+    const double start = now();
+    measured.stamp_s = start;
+    controller.publish_state(measured);
+    const cavla::ControllerMode mode = controller.update(now()).mode;
+    longest_cycle_s = std::max(longest_cycle_s, now() - start);
+    return mode;
+  };
+  ASSERT_TRUE(eventually([&] { return cycle() == cavla::ControllerMode::kTracking; }, 20));
+  // Track for half a second, then kill the policy, which reads the joint states.
   while (now() < 1.0) {
-    EXPECT_EQ(controller.update(now()).mode, cavla::ControllerMode::kTracking);
+    EXPECT_EQ(cycle(), cavla::ControllerMode::kTracking);
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
   }
   policy.kill();
   const double killed = now();
-  ASSERT_TRUE(eventually([&] { return controller.update(now()).mode != cavla::ControllerMode::kTracking; }, 5));
+  longest_cycle_s = 0.0;
+  ASSERT_TRUE(eventually([&] { return cycle() != cavla::ControllerMode::kTracking; }, 5));
   const double detected = now() - killed;
   EXPECT_LE(detected, 2 * o.deadline_s) << "detected after " << detected << " s";
-  EXPECT_TRUE(eventually([&] { return controller.update(now()).mode == cavla::ControllerMode::kHolding; }, 5));
+  EXPECT_TRUE(eventually([&] { return cycle() == cavla::ControllerMode::kHolding; }, 5));
+  // Publishing to the dead reader must not stall the controller's cycle, until discovery drops it.
+  while (now() - killed < 1.5) {
+    cycle();
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  EXPECT_LE(longest_cycle_s, o.deadline_s) << "a controller cycle waited on the network";
 }
 
 TEST(TwoProcesses, KillingTheControllerMakesThePolicySideHoldAndSayWhy) {
