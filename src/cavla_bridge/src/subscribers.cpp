@@ -308,5 +308,6 @@ SendStatus PolicyLink::hold(const std::vector<std::string>& joint_names, const s
 const StateSubscriber& PolicyLink::state() const { return impl_->state; }
 const std::string& PolicyLink::last_reason() const { return impl_->reason; }
 double PolicyLink::deadline_s() const { return impl_->deadline_s; }
+std::size_t PolicyLink::superseded() const { return impl_->trajectories.superseded() + impl_->gripper.superseded(); }
 
 }  // namespace cavla

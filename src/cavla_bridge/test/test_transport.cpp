@@ -261,6 +261,7 @@ TEST(TwoProcesses, KillingTheControllerMakesThePolicySideHoldAndSayWhy) {
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
   EXPECT_LE(longest_send_s, link.deadline_s()) << "a held send() waited on the network";
+  std::printf("commands replaced before a blocked write sent them: %zu\n", link.superseded());
 }
 
 TEST(TwoProcesses, LargeImagesStreamAt30HzOverSharedMemoryAndUdp) {

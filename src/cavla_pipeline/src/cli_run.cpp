@@ -295,6 +295,7 @@ void add_run_verb(CLI::App& app) {
                                 {"kept_running", kept},
                                 {"followed_targets", followed},
                                 {"holds_by_reason", held_for},
+                                {"superseded_commands", link.superseded()},
                                 {"final", to_string(final_hold)},
                                 {"log", c.log},
                                 {"latency", latency}}

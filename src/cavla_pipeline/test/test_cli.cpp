@@ -643,6 +643,7 @@ TEST(CavlaCli, RunClosesTheLoopWithSimServeOverDdsAndHoldsWhenTheControllerIsKil
   EXPECT_GE(summary["sent"].get<int>(), 5) << summary.dump(2);
   EXPECT_GT(summary["holds"].get<int>(), 0) << summary.dump(2);
   EXPECT_TRUE(summary["holds_by_reason"].contains("stale state")) << summary.dump(2);
+  EXPECT_TRUE(summary["superseded_commands"].is_number_unsigned()) << summary.dump(2);  // writes to the dead controller
   EXPECT_GT(summary["latency"]["loop_step_ms"]["n"].get<int>(), 0);
   // The log ends in holds that name the silent topic.
   const auto lines = json_lines(dir / "log.jsonl");

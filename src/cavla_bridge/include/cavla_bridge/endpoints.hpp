@@ -179,6 +179,9 @@ class PolicyLink {
   SendStatus hold(const std::vector<std::string>& joint_names, const std::string& reason);
   const StateSubscriber& state() const;
   const std::string& last_reason() const;  ///< why the last command was held, or empty
+  /// Commands replaced before they were written, because a write was blocked (trajectories,
+  /// holds and gripper commands together).
+  std::size_t superseded() const;
   double deadline_s() const;
 
  private:
