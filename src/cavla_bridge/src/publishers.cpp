@@ -26,8 +26,8 @@ namespace cavla {
 namespace {
 
 /// A writer that the owning class deletes with itself. It counts its matches from the listener:
-/// get_publication_matched_status() takes the writer's mutex, which a heartbeat to a dead
-/// reader's shared-memory port can hold for seconds.
+/// get_publication_matched_status() takes the writer's mutex, which sends to a reader whose
+/// process died can hold for seconds (docs/ARCHITECTURE.md).
 struct Writer : dds::DataWriterListener {
   Participant::Impl* p = nullptr;
   std::atomic<int> matched{0};
