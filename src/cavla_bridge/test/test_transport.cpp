@@ -243,7 +243,7 @@ TEST(TwoProcesses, KillingTheControllerMakesThePolicySideHoldAndSayWhy) {
   ASSERT_TRUE(eventually([&] { return link.send(t, 1) == cavla::SendStatus::kSent; }, 10)) << link.last_reason();
   controller.kill();
   const auto killed = clock_type::now();
-  double longest_send_s = 0.0;  // a write to the dead process's shared-memory port can block ~1 s
+  double longest_send_s = 0.0;  // an inline write to the dead process blocked for 1 s (ARCHITECTURE.md)
   auto timed_send = [&] {
     const auto start = clock_type::now();
     const cavla::SendStatus s = link.send(t, 1);
