@@ -72,7 +72,8 @@ def main(out):
     lines += ["", f"Steps whose smoothing ran out of time with nothing left running, which followed the chunk's "
               f"joint targets without the solver instead of holding: {followed}."]
     lines += ["", "Blocked ways (a joint-space straight line to the chunk within 1 cm of an obstacle in the "
-              "static camera's cloud) and OMPL's answers: "
+              "static camera's cloud, or within the clearance the chunk's end keeps when that is less) and "
+              "OMPL's answers: "
               + (", ".join(f"{k} {v}" for k, v in sorted(reaches.items())) if reaches else "none") + "."]
 
     rp = json.load(open(os.path.join(out, "policy_replay", "metrics.json")))

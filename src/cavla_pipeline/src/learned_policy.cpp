@@ -59,11 +59,15 @@ constexpr double kEnsembleDecayPerS = 0.0;
 /// table top the arm is mounted on (m). The table itself is the workspace floor's business.
 constexpr double kSupportSurfaceM = 0.015;
 /// Voxel edge of the obstacle map and the clearance the arm keeps from it (m; the refusal's
-/// message says 1 cm). 1 cm voxels as the expert's (cavla_sim's expert.cpp): a voxel counts as
+/// message gives the clearance). 1 cm voxels as the expert's (cavla_sim's expert.cpp): a voxel counts as
 /// its circumscribed sphere, so 2 cm voxels asked for up to 1.7 cm more clearance than the
 /// demos keep, and refused the goals the policy learnt from them ("goal_in_collision").
 constexpr double kObstacleVoxelM = 0.01;
 constexpr double kObstaclePaddingM = 0.01;
+/// Where the chunk's end comes closer than kObstaclePaddingM (padding_to_goal), the way to it
+/// keeps that end's clearance less the margin, and no less than the least (m).
+constexpr double kMinObstaclePaddingM = 0.004;
+constexpr double kGoalClearanceMarginM = 0.002;
 /// The straight way to the chunk is checked every this much joint motion (rad).
 constexpr double kBlockedCheckStepRad = 0.02;
 /// Below this joint speed (rad/s, every joint) the arm counts as at rest: a reach starts at rest.
@@ -202,9 +206,10 @@ struct PolicyStep::Impl {
   /// planned. Moving, it holds without planning (OMPL's trajectory starts at rest). `why`'s
   /// reach_text begins the log lines and the other refusals.
   /// `X_BE_goal`, when given, is q_goal's pose: a q_goal in collision is then replaced by
-  /// another IK solution of it that is free, if the reacher finds one.
+  /// another IK solution of it that is free, if the reacher finds one. The arm's links keep
+  /// `padding_m` from the map's voxels.
   StepCommand reach_around(StepCommand out, const PolicyInput& in, const Eigen::VectorXd& q_goal,
-                           const OccupancyMap& map, ReachWhy why, const std::string& holding,
+                           const OccupancyMap& map, double padding_m, ReachWhy why, const std::string& holding,
                            const std::optional<Eigen::Isometry3d>& X_BE_goal = std::nullopt);
   /// The reacher's answer, on the worker thread.
   ReachResult plan_reach(ReachRequest request, const OccupancyMap& map,
@@ -248,7 +253,8 @@ bool PolicyStep::Impl::motion_done(const RobotState& state) {
 }
 
 StepCommand PolicyStep::Impl::reach_around(StepCommand out, const PolicyInput& in, const Eigen::VectorXd& q_goal,
-                                           const OccupancyMap& map, ReachWhy why_code, const std::string& holding,
+                                           const OccupancyMap& map, double padding_m, ReachWhy why_code,
+                                           const std::string& holding,
                                            const std::optional<Eigen::Isometry3d>& X_BE_goal) {
   restart();
   const std::string why = reach_text(why_code);
@@ -263,7 +269,7 @@ StepCommand PolicyStep::Impl::reach_around(StepCommand out, const PolicyInput& i
   request.q_start = in.robot.q;
   request.q_goal = q_goal;
   request.planning_budget_s = kReachBudgetS;
-  request.padding_m = kObstaclePaddingM;
+  request.padding_m = padding_m;
   request.check_end_effector = false;
   logger()->debug("{} at t = {:.2f} s: planning a reach on the worker thread, holding", why, in.robot.stamp_s);
   pending_reach = PendingReach{
@@ -464,8 +470,8 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth,
     const OccupancyMap map =
         sees_roi ? obstacle_map(m.projector, frame->second, camera->second, roi->mask, m.robot, in.robot.q)
                  : OccupancyMap::from_points({}, kObstacleVoxelM);
-    StepCommand r = m.reach_around(std::move(out), in, m.robot.rest_posture(), map, ReachWhy::kBetweenMotions,
-                                   "holding to plan the way back to the rest posture");
+    StepCommand r = m.reach_around(std::move(out), in, m.robot.rest_posture(), map, kObstaclePaddingM,
+                                   ReachWhy::kBetweenMotions, "holding to plan the way back to the rest posture");
     r.times.reach_ms = ms_since(t0);
     return r;
   }
@@ -523,13 +529,26 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth,
   if (sees_roi) {
     t0 = std::chrono::steady_clock::now();
     const OccupancyMap map = obstacle_map(m.projector, frame->second, camera->second, roi->mask, m.robot, in.robot.q);
-    const CollisionChecker checker(m.robot, map, kObstaclePaddingM, /*check_end_effector=*/false);
+    // A chunk that ends beside an obstacle (grasping next to a taller box) is gone to with the
+    // clearance its end keeps: with the full padding its goal would be refused at every step,
+    // and the arm would hold for the rest of the episode. Closer than the least, it is refused.
+    const CollisionChecker arm(m.robot, map, kObstaclePaddingM, /*check_end_effector=*/false);
+    const double padding_m = padding_to_goal(arm, request.joint_targets.back(), kObstaclePaddingM, kMinObstaclePaddingM,
+                                             kGoalClearanceMarginM)
+                                 .value_or(kObstaclePaddingM);
+    if (padding_m < kObstaclePaddingM) {
+      logger()->debug("chunk at t = {:.2f} s ends {:.1f} cm from an obstacle: {:.1f} cm of padding on the way",
+                      in.robot.stamp_s, 100.0 * (padding_m + kGoalClearanceMarginM), 100.0 * padding_m);
+    }
+    const CollisionChecker checker(m.robot, map, padding_m, /*check_end_effector=*/false);
     if (checker.path_collides(request.current.position, request.joint_targets, kBlockedCheckStepRad)) {
       const Eigen::Isometry3d X_BE_last = out.chunk.waypoints.back().X_BE;  // before out is moved
-      StepCommand r = m.reach_around(std::move(out), in, request.joint_targets.back(), map, ReachWhy::kBlocked,
-                                     "the arm's way to the chunk passes within 1 cm of an obstacle in the point "
-                                     "cloud; holding to plan around it",
-                                     X_BE_last);
+      StepCommand r =
+          m.reach_around(std::move(out), in, request.joint_targets.back(), map, padding_m, ReachWhy::kBlocked,
+                         fmt::format("the arm's way to the chunk passes within {:.1f} cm of an obstacle "
+                                     "in the point cloud; holding to plan around it",
+                                     100.0 * padding_m),
+                         X_BE_last);
       r.times.reach_ms = ms_since(t0);
       return r;
     }

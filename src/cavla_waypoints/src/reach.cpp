@@ -141,6 +141,39 @@ std::optional<Contact> CollisionChecker::first_contact(const Eigen::VectorXd& q)
   return std::nullopt;
 }
 
+std::optional<double> CollisionChecker::clearance(const Eigen::VectorXd& q, double up_to_m) const {
+  ++checks_;
+  const double voxel_radius = 0.5 * std::sqrt(3.0) * map_.voxel_m();
+  const std::vector<PlacedCapsule> placed = robot_.placed_capsules(q);
+  std::optional<double> nearest;
+  for (std::size_t i = 0; i < placed.size(); ++i) {
+    if (!check_end_effector_ && robot_.capsules()[i].end_effector) continue;
+    const PlacedCapsule& c = placed[i];
+    const double reach = c.radius_m + up_to_m + voxel_radius;
+    const Eigen::Vector3d lo = c.a_B.cwiseMin(c.b_B).array() - reach, hi = c.a_B.cwiseMax(c.b_B).array() + reach;
+    map_.any_near(lo, hi, [&](const Eigen::Vector3d& v) {
+      const double d = distance_to_segment(v, c.a_B, c.b_B);
+      if (d <= reach)
+        nearest = std::min(nearest.value_or(d - c.radius_m - voxel_radius), d - c.radius_m - voxel_radius);
+      return false;  // every voxel near this capsule: the nearest, not the first
+    });
+  }
+  return nearest;
+}
+
+std::optional<double> padding_to_goal(const CollisionChecker& checker, const Eigen::VectorXd& q_goal, double padding_m,
+                                      double min_padding_m, double margin_m) {
+  if (!(min_padding_m >= 0.0 && min_padding_m <= padding_m && margin_m >= 0.0)) {
+    throw WaypointsError("padding_to_goal: expected 0 <= min_padding_m (" + std::to_string(min_padding_m) +
+                         ") <= padding_m (" + std::to_string(padding_m) + ") and margin_m (" +
+                         std::to_string(margin_m) + ") >= 0");
+  }
+  const std::optional<double> c = checker.clearance(q_goal, padding_m);
+  if (!c) return padding_m;
+  if (*c - margin_m < min_padding_m) return std::nullopt;
+  return *c - margin_m;
+}
+
 std::string Contact::to_string() const {
   char s[160];
   std::snprintf(s, sizeof s, " %.1f cm from the voxel at (%.3f, %.3f, %.3f) m", 100.0 * clearance_m, p_B.x(), p_B.y(),

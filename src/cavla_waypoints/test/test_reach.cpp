@@ -2,7 +2,12 @@
 
 #include <ompl/util/Console.h>
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
+#include <optional>
+#include <random>
+#include <stdexcept>
 #include <string>
 
 #include <cavla_common/logging.hpp>
@@ -20,6 +25,15 @@ namespace {
 const cavla::Reacher& reacher() {
   static const cavla::Reacher r(panda(), 42);
   return r;
+}
+
+/// The index of the forearm's capsule (panda_link4) among the Panda's capsules.
+std::size_t forearm() {
+  const auto& capsules = panda().capsules();
+  std::size_t i = 0;
+  while (i < capsules.size() && capsules[i].link != "panda_link4") ++i;
+  if (i == capsules.size()) throw std::runtime_error("the Panda model has no capsule on panda_link4");
+  return i;
 }
 
 }  // namespace
@@ -93,9 +107,7 @@ TEST(CollisionChecker, SaysWhichLinkComesWithinPaddingOfWhichVoxelAndHowClose) {
   const auto& capsules = panda().capsules();
   // A point 3 cm off the surface of the forearm capsule, sideways from its axis (the forearm is
   // long: no other capsule is near its middle).
-  std::size_t i = 0;
-  while (i < capsules.size() && capsules[i].link != "panda_link4") ++i;
-  ASSERT_LT(i, capsules.size());
+  const std::size_t i = forearm();
   const Eigen::Vector3d mid = 0.5 * (placed[i].a_B + placed[i].b_B);
   const Eigen::Vector3d side = (placed[i].b_B - placed[i].a_B).cross(Eigen::Vector3d::UnitZ()).normalized();
   const auto map = cavla::OccupancyMap::from_points({mid + (placed[i].radius_m + 0.03) * side}, 0.01);
@@ -110,6 +122,104 @@ TEST(CollisionChecker, SaysWhichLinkComesWithinPaddingOfWhichVoxelAndHowClose) {
   EXPECT_NEAR(contact->clearance_m, 0.03, 0.5 * std::sqrt(3.0) * 0.01);
   EXPECT_NE(contact->to_string().find("link '" + capsules[i].link + "'"), std::string::npos) << contact->to_string();
   EXPECT_NE(contact->to_string().find(" cm from the voxel at ("), std::string::npos) << contact->to_string();
+}
+
+TEST(CollisionChecker, FindsAConfigurationCollidingAtAPaddingExactlyWhenItsClearanceIsWithinIt) {
+  // Seeded sweep: random configurations among the boxes of random tabletops, at several paddings.
+  std::mt19937_64 rng(7);
+  int near = 0, free = 0;
+  for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+    const auto scene = cavla::TabletopScene::random(panda(), seed);
+    const auto map = cavla::OccupancyMap::from_points(scene.cloud_B, 0.01);
+    for (int k = 0; k < 40; ++k) {
+      const auto& limits = panda().limits();
+      Eigen::VectorXd q(limits.position_min_rad.size());
+      for (Eigen::Index j = 0; j < q.size(); ++j) {
+        q[j] = std::uniform_real_distribution<double>(limits.position_min_rad[j], limits.position_max_rad[j])(rng);
+      }
+      for (const bool hand : {true, false}) {
+        const cavla::CollisionChecker unpadded(panda(), map, 0.0, hand);
+        for (const double padding_m : {0.0, 0.01, 0.03}) {
+          const cavla::CollisionChecker checker(panda(), map, padding_m, hand);
+          const auto c = unpadded.clearance(q, padding_m);
+          ASSERT_EQ(checker.collides(q), c.has_value()) << "seed " << seed << " k " << k << " padding " << padding_m;
+          if (c) {
+            EXPECT_LE(*c, padding_m + 1e-12);
+            // The nearest: no padding below it finds a contact.
+            EXPECT_FALSE(cavla::CollisionChecker(panda(), map, *c - 1e-6, hand).collides(q));
+            ++near;
+          } else {
+            ++free;
+          }
+        }
+      }
+    }
+  }
+  EXPECT_GT(near, 0);
+  EXPECT_GT(free, 0);
+}
+
+TEST(PaddingToGoal, KeepsThePaddingWhereTheGoalAllowsItAndOtherwiseTheGoalsOwnClearanceLessTheMargin) {
+  const Eigen::VectorXd q = panda().rest_posture();
+  const auto placed = panda().placed_capsules(q);
+  const std::size_t i = forearm();
+  const Eigen::Vector3d mid = 0.5 * (placed[i].a_B + placed[i].b_B);
+  const double voxel_radius = 0.5 * std::sqrt(3.0) * 0.01;
+  // One voxel near the forearm whose sphere's clearance from the arm (every capsule, as the
+  // checker below) is nearest `gap`; that clearance is returned exactly.
+  const auto clearance_of = [&](const Eigen::Vector3d& centre) {
+    double c = std::numeric_limits<double>::infinity();
+    for (const auto& p : placed) {
+      const Eigen::Vector3d ab = p.b_B - p.a_B;
+      const double t = std::clamp((centre - p.a_B).dot(ab) / ab.squaredNorm(), 0.0, 1.0);
+      c = std::min(c, (centre - (p.a_B + t * ab)).norm() - p.radius_m - voxel_radius);
+    }
+    return c;
+  };
+  const auto at_gap = [&](double gap) {
+    std::optional<std::pair<Eigen::Vector3d, double>> best;
+    for (int x = -12; x <= 12; ++x) {
+      for (int y = -12; y <= 12; ++y) {
+        for (int z = -12; z <= 12; ++z) {
+          const Eigen::Vector3d centre =
+              (((mid / 0.01).array().floor() + Eigen::Array3d(x, y, z) + 0.5)).matrix() * 0.01;
+          const double c = clearance_of(centre);
+          if (!best || std::abs(c - gap) < std::abs(best->second - gap)) best = std::make_pair(centre, c);
+        }
+      }
+    }
+    return std::make_pair(cavla::OccupancyMap::from_points({best->first}, 0.01), best->second);
+  };
+
+  {  // far: the padding is kept
+    const auto [map, gap] = at_gap(0.03);
+    ASSERT_GT(gap, 0.01);
+    const cavla::CollisionChecker checker(panda(), map, 0.01);
+    EXPECT_EQ(cavla::padding_to_goal(checker, q, 0.01, 0.004, 0.002), std::optional<double>(0.01));
+  }
+  {  // within the padding but clear of the voxel: its own clearance less the margin
+    const auto [map, gap] = at_gap(0.008);
+    ASSERT_GT(gap, 0.006);
+    ASSERT_LT(gap, 0.01);
+    const cavla::CollisionChecker checker(panda(), map, 0.01);
+    const auto padding = cavla::padding_to_goal(checker, q, 0.01, 0.004, 0.002);
+    ASSERT_TRUE(padding.has_value());
+    EXPECT_NEAR(*padding, gap - 0.002, 1e-9);
+    // The goal is free at that padding, and a way at it keeps the margin at the goal.
+    EXPECT_FALSE(cavla::CollisionChecker(panda(), map, *padding).collides(q));
+    EXPECT_TRUE(checker.collides(q));
+  }
+  {  // too close to go to: none
+    const auto [map, gap] = at_gap(0.003);
+    ASSERT_LT(gap, 0.006);
+    const cavla::CollisionChecker checker(panda(), map, 0.01);
+    EXPECT_FALSE(cavla::padding_to_goal(checker, q, 0.01, 0.004, 0.002).has_value());
+  }
+  const auto [map, gap] = at_gap(0.03);
+  const cavla::CollisionChecker checker(panda(), map, 0.01);
+  EXPECT_THROW(cavla::padding_to_goal(checker, q, 0.01, 0.02, 0.002), cavla::WaypointsError);
+  EXPECT_THROW(cavla::padding_to_goal(checker, q, 0.01, -0.001, 0.002), cavla::WaypointsError);
+  EXPECT_THROW(cavla::padding_to_goal(checker, q, 0.01, 0.004, -0.002), cavla::WaypointsError);
 }
 
 TEST(Reacher, PlansAroundAWallThatBlocksTheStraightWayAndStaysCollisionFree) {

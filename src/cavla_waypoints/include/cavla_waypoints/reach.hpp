@@ -105,6 +105,11 @@ class CollisionChecker {
   bool collides(const Eigen::VectorXd& q) const { return first_contact(q).has_value(); }
   /// What makes `collides(q)` true, to say what is in the way; none when q is free.
   std::optional<Contact> first_contact(const Eigen::VectorXd& q) const;
+  /// The smallest clearance at q of the checked capsules from the occupied voxels (capsule
+  /// surface to a voxel's circumscribed sphere, m; negative where they overlap), or none when no
+  /// voxel is within `up_to_m` of them: a checker with padding p finds q colliding exactly when
+  /// clearance(q, p) has a value. The checker's own padding plays no part.
+  std::optional<double> clearance(const Eigen::VectorXd& q, double up_to_m) const;
   /// Whether the straight joint-space segment q0-q1 collides, checked every `step_rad`.
   bool segment_collides(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1, double step_rad = 0.01) const;
   /// The first segment of the chain q_start -> path[0] -> path[1] ... that collides (its index
@@ -120,6 +125,15 @@ class CollisionChecker {
   bool check_end_effector_;
   mutable std::size_t checks_ = 0;
 };
+
+/// The padding a way to `q_goal` can keep. `padding_m` when the goal keeps it; else the goal's
+/// own clearance less `margin_m`, when that is at least `min_padding_m`: the goal a task puts
+/// beside an obstacle (a grasp next to a taller box) is then gone to with less clearance on the
+/// way, instead of refused as in collision at every step. None when the goal comes closer than
+/// min_padding_m + margin_m. Throws WaypointsError unless 0 <= min_padding_m <= padding_m and
+/// margin_m >= 0.
+std::optional<double> padding_to_goal(const CollisionChecker& checker, const Eigen::VectorXd& q_goal, double padding_m,
+                                      double min_padding_m, double margin_m);
 
 enum class ReachStatus {
   kDirect,   ///< the straight joint-space way was free; no planning needed
