@@ -119,45 +119,51 @@ CollisionChecker::CollisionChecker(const RobotModel& robot, const OccupancyMap& 
                                    bool check_end_effector)
     : robot_(robot), map_(map), padding_m_(padding_m), check_end_effector_(check_end_effector) {}
 
+namespace {
+/// Calls `f(capsule index, capsule, voxel centre, clearance)` for every voxel whose circumscribed
+/// sphere comes within `up_to_m` of a checked capsule at q (clearance: capsule surface to the
+/// voxel's centre, m), capsule by capsule; stops as soon as `f` returns true.
+template <typename F>
+void for_each_voxel_near(const RobotModel& robot, const OccupancyMap& map, bool check_end_effector,
+                         const Eigen::VectorXd& q, double up_to_m, F&& f) {
+  // A voxel is occupied somewhere inside: its circumscribed sphere covers it.
+  const double voxel_radius = 0.5 * std::sqrt(3.0) * map.voxel_m();
+  const std::vector<PlacedCapsule> placed = robot.placed_capsules(q);
+  for (std::size_t i = 0; i < placed.size(); ++i) {
+    if (!check_end_effector && robot.capsules()[i].end_effector) continue;
+    const PlacedCapsule& c = placed[i];
+    const double reach = c.radius_m + up_to_m + voxel_radius;
+    const Eigen::Vector3d lo = c.a_B.cwiseMin(c.b_B).array() - reach, hi = c.a_B.cwiseMax(c.b_B).array() + reach;
+    const bool stop = map.any_near(lo, hi, [&](const Eigen::Vector3d& v) {
+      const double d = distance_to_segment(v, c.a_B, c.b_B);
+      return d <= reach && f(i, c, v, d - c.radius_m);
+    });
+    if (stop) return;
+  }
+}
+}  // namespace
+
 std::optional<Contact> CollisionChecker::first_contact(const Eigen::VectorXd& q) const {
   ++checks_;
-  // A voxel is occupied somewhere inside: its circumscribed sphere covers it.
-  const double voxel_radius = 0.5 * std::sqrt(3.0) * map_.voxel_m();
-  const std::vector<PlacedCapsule> placed = robot_.placed_capsules(q);
-  for (std::size_t i = 0; i < placed.size(); ++i) {
-    if (!check_end_effector_ && robot_.capsules()[i].end_effector) continue;
-    const PlacedCapsule& c = placed[i];
-    const double reach = c.radius_m + padding_m_ + voxel_radius;
-    const Eigen::Vector3d lo = c.a_B.cwiseMin(c.b_B).array() - reach, hi = c.a_B.cwiseMax(c.b_B).array() + reach;
-    std::optional<Contact> hit;
-    map_.any_near(lo, hi, [&](const Eigen::Vector3d& v) {
-      const double d = distance_to_segment(v, c.a_B, c.b_B);
-      if (d > reach) return false;
-      hit = Contact{robot_.capsules()[i].link, v, d - c.radius_m};
-      return true;
-    });
-    if (hit) return hit;
-  }
-  return std::nullopt;
+  std::optional<Contact> hit;
+  for_each_voxel_near(robot_, map_, check_end_effector_, q, padding_m_,
+                      [&](std::size_t i, const PlacedCapsule&, const Eigen::Vector3d& v, double clearance_m) {
+                        hit = Contact{robot_.capsules()[i].link, v, clearance_m};
+                        return true;
+                      });
+  return hit;
 }
 
 std::optional<double> CollisionChecker::clearance(const Eigen::VectorXd& q, double up_to_m) const {
   ++checks_;
   const double voxel_radius = 0.5 * std::sqrt(3.0) * map_.voxel_m();
-  const std::vector<PlacedCapsule> placed = robot_.placed_capsules(q);
   std::optional<double> nearest;
-  for (std::size_t i = 0; i < placed.size(); ++i) {
-    if (!check_end_effector_ && robot_.capsules()[i].end_effector) continue;
-    const PlacedCapsule& c = placed[i];
-    const double reach = c.radius_m + up_to_m + voxel_radius;
-    const Eigen::Vector3d lo = c.a_B.cwiseMin(c.b_B).array() - reach, hi = c.a_B.cwiseMax(c.b_B).array() + reach;
-    map_.any_near(lo, hi, [&](const Eigen::Vector3d& v) {
-      const double d = distance_to_segment(v, c.a_B, c.b_B);
-      if (d <= reach)
-        nearest = std::min(nearest.value_or(d - c.radius_m - voxel_radius), d - c.radius_m - voxel_radius);
-      return false;  // every voxel near this capsule: the nearest, not the first
-    });
-  }
+  for_each_voxel_near(robot_, map_, check_end_effector_, q, up_to_m,
+                      [&](std::size_t, const PlacedCapsule&, const Eigen::Vector3d&, double to_centre_m) {
+                        const double c = to_centre_m - voxel_radius;
+                        nearest = std::min(nearest.value_or(c), c);
+                        return false;  // every voxel near: the nearest, not the first
+                      });
   return nearest;
 }
 
