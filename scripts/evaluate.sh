@@ -16,6 +16,9 @@
 #             bundled default's round 0 (reused from runs/train_default when it is that run's);
 #             on the other splits full has no DAgger, and the two are one run
 #   baseline  OpenVLA-OFT-like: the same backbone on RGB + instruction + proprio (--ablate cot,depth,roi)
+#   baseline_ensembled  baseline's checkpoint executed as full_ensembled is (the deployed
+#             execution): the row to set beside full_ensembled, where the closed-loop rows are all
+#             near zero
 #   no_cot    --ablate cot      no_depth  --ablate depth      no_roi  --ablate roi
 # Also: libero_object success of full and baseline (trained on the bench's libero_object
 # demos), convergence (the first validation step at which val L1 <= --l1-threshold, and at
@@ -70,7 +73,7 @@
 #     --splits N          how many of the 5 splits, from split0 (default 5)
 #     --trials N          closed-loop trials per task (default 10)
 #     --models LIST       comma-separated among full,full_ensembled,full_open_loop,full_no_dagger,
-#                         baseline,no_cot,no_depth,no_roi
+#                         baseline,baseline_ensembled,no_cot,no_depth,no_roi
 #                         (default all)
 #     --steps N           optimizer steps per training (default: the config's)
 #     --demos N           demos per seen task (default 50)
@@ -90,7 +93,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 source scripts/demo_settings.sh
-splits=5 trials=10 models=full,full_ensembled,full_open_loop,full_no_dagger,baseline,no_cot,no_depth,no_roi steps="" demos=$demo_episodes libero_trials=10 libero_models=full,baseline
+splits=5 trials=10 models=full,full_ensembled,full_open_loop,full_no_dagger,baseline,baseline_ensembled,no_cot,no_depth,no_roi steps="" demos=$demo_episodes libero_trials=10 libero_models=full,baseline
 threshold=0.1 pos_threshold=2.0 max_steps="" out=runs/evaluate results=docs reevaluate="" tabletop=1
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -114,7 +117,7 @@ while [ $# -gt 0 ]; do
   shift
 done
 for m in ${models//,/ } ${reevaluate//,/ }; do
-  case "$m" in full|full_ensembled|full_open_loop|full_no_dagger|baseline|no_cot|no_depth|no_roi) ;; *) echo "evaluate.sh: unknown model '$m'" >&2; exit 2 ;; esac
+  case "$m" in full|full_ensembled|full_open_loop|full_no_dagger|baseline|baseline_ensembled|no_cot|no_depth|no_roi) ;; *) echo "evaluate.sh: unknown model '$m'" >&2; exit 2 ;; esac
 done
 for m in ${libero_models//,/ }; do
   case "$m" in full|baseline) ;; *) echo "evaluate.sh: --libero-models takes full and baseline, not '$m'" >&2; exit 2 ;; esac
@@ -187,7 +190,7 @@ train_model() {
 
 ablation() {
   case "$1" in
-    full|full_ensembled|full_open_loop|full_no_dagger) echo "" ;; baseline) echo "--ablate cot,depth,roi" ;; no_cot) echo "--ablate cot" ;;
+    full|full_ensembled|full_open_loop|full_no_dagger) echo "" ;; baseline|baseline_ensembled) echo "--ablate cot,depth,roi" ;; no_cot) echo "--ablate cot" ;;
     no_depth) echo "--ablate depth" ;; no_roi) echo "--ablate roi" ;;
   esac
 }
@@ -239,11 +242,11 @@ generate_demos() {
   done
 }
 # trained MODEL: the model whose training MODEL evaluates (full_ensembled and full_open_loop run
-# full's checkpoint).
-trained() { case "$1" in full_ensembled|full_open_loop) echo full ;; *) echo "$1" ;; esac; }
+# full's checkpoint, baseline_ensembled baseline's).
+trained() { case "$1" in full_ensembled|full_open_loop) echo full ;; baseline_ensembled) echo baseline ;; *) echo "$1" ;; esac; }
 # execution_args MODEL: how sim eval executes the model's chunks, given whatever its default is.
 execution_args() {
-  case "$1" in full_ensembled) echo "--execution ensembled" ;; full_open_loop) echo "--execution open_loop" ;;
+  case "$1" in full_ensembled|baseline_ensembled) echo "--execution ensembled" ;; full_open_loop) echo "--execution open_loop" ;;
     *) echo "--execution closed_loop" ;; esac
 }
 # Split 0's full model is the bundled default (train_default.sh made it from the same demos,
@@ -354,7 +357,8 @@ pos_threshold = float(pos_threshold)
 splits, trials, demos, libero_trials, threshold = int(splits), int(trials), int(demos), int(libero_trials), float(threshold)
 # Every model is reported, not only --models: what is in $out, else carried over, so that
 # evaluating one again keeps the others' rows.
-all_models = ("full", "full_ensembled", "full_open_loop", "full_no_dagger", "baseline", "no_cot", "no_depth", "no_roi")
+all_models = ("full", "full_ensembled", "full_open_loop", "full_no_dagger", "baseline", "baseline_ensembled", "no_cot",
+              "no_depth", "no_roi")
 
 def wilson(k, n, z=1.959964):
     if n == 0:
@@ -500,6 +504,7 @@ names = {"full": "3D-CAVLA (ours, full)",
          "full_ensembled": "3D-CAVLA, chunks ensembled (replanning every step, each chunk blended with the earlier ones)",
          "full_open_loop": "3D-CAVLA, each chunk run to its end (open loop, the paper's execution)", "full_no_dagger": "3D-CAVLA without DAgger (trained like the rows below)",
          "baseline": "baseline (OFT-like: RGB + instruction + proprio)",
+         "baseline_ensembled": "baseline, chunks ensembled (as the ensembled 3D-CAVLA row)",
          "no_cot": "without CoT", "no_depth": "without depth", "no_roi": "without TA-ROI"}
 replaced = [m for m in all_models if table[m]["seen"]["trials"] and cost[m].get("checkpoint_replaced")]
 for m in replaced:
@@ -521,6 +526,9 @@ md = ["# Results on the bench", "",
          "the other models have no DAgger, so the comparison with them is not like for like"
          + ("; the row without DAgger is its round 0, trained like them: compare that one."
             if table["full_no_dagger"]["seen"]["trials"] else ".")
+         + (" The ensembled baseline row runs the baseline's checkpoint in the ensembled 3D-CAVLA row's "
+            "execution: against that row the two differ in the 3D-CAVLA additions and in DAgger."
+            if table["baseline_ensembled"]["seen"]["trials"] else "")
          if bundled_full else "")
       + (f" Carried over from the previous results.json, made under this protocol by runs that are not in {out} "
          f"(another machine): {', '.join(carried)}." if carried else "")
@@ -540,7 +548,8 @@ md += ["", "Compute of the runs in this table, as each recorded it (min; a resum
 for m in (m for m in all_models if table.get(m, {}).get("seen", {}).get("trials")):
     own = cost[m]["train_s"] > 0
     train = f'{cost[m]["train_s"] / 60:.0f}' if own else ("bundled (train_default.sh)" if m == "full" else
-                                                         "full's" if m in ("full_ensembled", "full_open_loop") else "-")
+                                                         "full's" if m in ("full_ensembled", "full_open_loop") else
+                                                         "baseline's" if m == "baseline_ensembled" else "-")
     md.append(f"| {names[m]} | {train} | {cost[m]['eval_s'] / 60:.0f} | {', '.join(cost[m]['code']) or '-'} | "
               f"{', '.join(cost[m].get('checkpoint', [])) or 'not recorded'} |")
 # How the failed trials of each model fail, from the failure messages (GoalProgress): the fate of
