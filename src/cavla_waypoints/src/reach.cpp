@@ -300,6 +300,7 @@ ReachResult Reacher::reach(const ReachRequest& req, const OccupancyMap& map) con
     // a goal within its margin invalid.
     std::mt19937_64 rng(1);
     double nearest = std::numeric_limits<double>::infinity();
+    int near_limit = 0, blocked = 0;  // random-start solutions passed over, and why
     for (int s = 0; s < req.random_ik_starts && !found; ++s) {
       Eigen::VectorXd from(n);
       for (int j = 0; j < n; ++j) {
@@ -315,12 +316,31 @@ ReachResult Reacher::reach(const ReachRequest& req, const OccupancyMap& map) con
       const bool inside = (r.q - L.position_min_rad).minCoeff() >= kIkLimitMarginRad &&
                           (L.position_max_rad - r.q).minCoeff() >= kIkLimitMarginRad;
       const double d = (r.q - req.q_start).cwiseAbs().maxCoeff();
-      if (inside && d < nearest && !planning_checker.collides(r.q)) nearest = d, out.q_goal = r.q;
+      if (!inside) {
+        ++near_limit;
+      } else if (d < nearest) {  // (the counts matter only while none is found)
+        if (planning_checker.collides(r.q)) {
+          ++blocked;
+        } else {
+          nearest = d, out.q_goal = r.q;
+        }
+      }
     }
     found = found || std::isfinite(nearest);
     if (!reachable) {
       out.status = ReachStatus::kGoalUnreachable;
       out.message = "IK found no configuration for the goal pose";
+      return out;
+    }
+    if (out.q_goal.size() != n) {
+      // Only random starts solved the pose, and none of their solutions is usable: there is no
+      // goal configuration to check or plan to (an evaluation episode once threw here).
+      std::ostringstream m;
+      m << "IK solved the goal pose only from random starts, and of those solutions " << near_limit << " lie within "
+        << kIkLimitMarginRad << " rad of a joint limit and " << blocked
+        << " within padding plus the planner's margin of an obstacle";
+      out.status = blocked > 0 ? ReachStatus::kGoalInCollision : ReachStatus::kGoalUnreachable;
+      out.message = m.str();
       return out;
     }
   }
