@@ -51,13 +51,18 @@ TransformerBlockImpl::TransformerBlockImpl(std::int64_t width, std::int64_t head
   ff2_ = register_module("ff2", LoraLinear(ffn, width));
 }
 
-torch::Tensor TransformerBlockImpl::forward(const torch::Tensor& x, const torch::Tensor& pad) {
+torch::Tensor TransformerBlockImpl::forward(const torch::Tensor& x, const torch::Tensor& pad, std::int64_t query_rows) {
   const auto B = x.size(0), T = x.size(1), D = x.size(2), dh = D / heads_;
+  if (query_rows < 0 || query_rows > T) {
+    throw CoreError("query_rows must be in [0, " + std::to_string(T) + "], got " + std::to_string(query_rows));
+  }
+  const auto Q = query_rows > 0 ? query_rows : T;
   const torch::Tensor qkv = qkv_(ln1_(x)).view({B, T, 3, heads_, dh}).permute({2, 0, 3, 1, 4});
-  torch::Tensor scores = torch::matmul(qkv[0], qkv[1].transpose(-2, -1)) / std::sqrt(static_cast<double>(dh));
+  const torch::Tensor queries = Q == T ? qkv[0] : qkv[0].slice(2, T - Q, T);  // B x heads x Q x dh
+  torch::Tensor scores = torch::matmul(queries, qkv[1].transpose(-2, -1)) / std::sqrt(static_cast<double>(dh));
   if (pad.defined()) scores = scores.masked_fill(pad.view({B, 1, 1, T}), -std::numeric_limits<float>::infinity());
-  const torch::Tensor attended = torch::matmul(torch::softmax(scores, -1), qkv[2]).transpose(1, 2).reshape({B, T, D});
-  const torch::Tensor h = x + out_(attended);
+  const torch::Tensor attended = torch::matmul(torch::softmax(scores, -1), qkv[2]).transpose(1, 2).reshape({B, Q, D});
+  const torch::Tensor h = (Q == T ? x : x.slice(1, T - Q, T)) + out_(attended);
   return h + ff2_(torch::gelu(ff1_(ln2_(h))));
 }
 
@@ -198,11 +203,11 @@ torch::Tensor CavlaNetImpl::encode_text(const torch::Tensor& text) {
   return text_norm_(x);
 }
 
-torch::Tensor CavlaNetImpl::forward(const PolicyBatch& batch) {
-  return forward_encoded(batch, encode_text(batch.text));
+torch::Tensor CavlaNetImpl::forward(const PolicyBatch& batch, bool lean) {
+  return forward_encoded(batch, encode_text(batch.text), lean);
 }
 
-torch::Tensor CavlaNetImpl::forward_encoded(const PolicyBatch& batch, const torch::Tensor& text_tokens) {
+torch::Tensor CavlaNetImpl::forward_encoded(const PolicyBatch& batch, const torch::Tensor& text_tokens, bool lean) {
   const ModelOptions& o = options_;
   const auto B = batch.proprio.size(0);
   std::vector<torch::Tensor> tokens;
@@ -268,7 +273,10 @@ torch::Tensor CavlaNetImpl::forward_encoded(const PolicyBatch& batch, const torc
   // Only the text's padding is hidden from attention.
   torch::Tensor pad = torch::zeros({B, x.size(1)}, torch::TensorOptions().dtype(torch::kBool));
   pad.slice(1, text_begin, text_begin + batch.text.size(1)) = batch.text.eq(Tokenizer::kPad);
-  for (auto& b : fusion_blocks_) x = b->forward(x, pad);
+  for (std::size_t i = 0; i < fusion_blocks_.size(); ++i) {
+    const bool last = i + 1 == fusion_blocks_.size();
+    x = fusion_blocks_[i]->forward(x, pad, lean && last ? o.chunk : 0);
+  }
   return head_->forward(final_norm_(x.slice(1, x.size(1) - o.chunk, x.size(1))));
 }
 

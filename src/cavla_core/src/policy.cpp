@@ -229,7 +229,9 @@ torch::jit::Module trace_network(CavlaNet& net, const ModelOptions& o, std::int6
   torch::NoGradGuard no_grad;
   const auto traced = torch::jit::tracer::trace(
       traced_arguments(o, example),
-      [&](torch::jit::Stack in) -> torch::jit::Stack { return {net->forward(batch_of_arguments(o, in))}; },
+      [&](torch::jit::Stack in) -> torch::jit::Stack {
+        return {net->forward(batch_of_arguments(o, in), /*lean=*/true)};
+      },
       [](const torch::autograd::Variable&) { return std::string(); }, /*strict=*/true, /*force_outplace=*/false,
       &module, traced_argument_names(o));
   auto* function = module._ivalue()->compilation_unit()->create_function(
@@ -377,7 +379,13 @@ void CavlaPolicy::encode_task(const TaskContext& task) {
   if (text == m.text && m.text_encoded.defined()) return;
   c10::InferenceMode inference;  // no autograd bookkeeping at all (lighter than NoGradGuard)
   m.text = text;
-  m.text_tokens = ids_tensor(m.checkpoint.tokenizer.encode(text, m.checkpoint.model.max_text_tokens));
+  std::vector<std::int64_t> ids = m.checkpoint.tokenizer.encode(text, m.checkpoint.model.max_text_tokens);
+  // The padding is hidden from attention in every block: without it the actions are the same,
+  // for fewer tokens in every block. The export's graph is traced at the full length.
+  if (!m.scripted) {
+    while (ids.size() > 1 && ids.back() == Tokenizer::kPad) ids.pop_back();
+  }
+  m.text_tokens = ids_tensor(ids);
   // The TorchScript export encodes the text in its forward pass.
   m.text_encoded = m.scripted ? m.text_tokens : m.net->encode_text(m.text_tokens);
 }
@@ -431,7 +439,7 @@ ActionChunk CavlaPolicy::act(const PolicyInput& input, const TaskContext& task) 
   }
   const auto t_network = clock::now();
   const torch::Tensor out = (m.scripted ? m.scripted->forward(traced_arguments(o, batch)).toTensor()
-                                        : m.net->forward_encoded(batch, m.text_encoded))[0]
+                                        : m.net->forward_encoded(batch, m.text_encoded, /*lean=*/true))[0]
                                 .contiguous();  // K x 10
   ActionChunk chunk;
   chunk.period_s = m.checkpoint.period_s;

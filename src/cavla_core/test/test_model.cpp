@@ -102,6 +102,50 @@ TEST(CavlaNet, DecodesAChunkOfKActionsPerSampleInOnePass) {
   EXPECT_LT(baseline->parameter_count(), net->parameter_count());
 }
 
+TEST(TransformerBlock, ComputesItsLastQueryRowsAloneAsTheWholeBlockDoes) {
+  // A seeded sweep of sequence lengths, query counts, batches and padding.
+  torch::manual_seed(7);
+  cavla::TransformerBlock block(32, 2, 64);
+  block->eval();
+  torch::NoGradGuard no_grad;
+  for (int trial = 0; trial < 20; ++trial) {
+    const std::int64_t T = torch::randint(2, 40, {1}).item<std::int64_t>();
+    const std::int64_t Q = torch::randint(1, T + 1, {1}).item<std::int64_t>();
+    const std::int64_t B = torch::randint(1, 4, {1}).item<std::int64_t>();
+    const torch::Tensor x = torch::randn({B, T, 32});
+    torch::Tensor pad = torch::rand({B, T}).lt(0.3);
+    pad.select(1, T - 1).fill_(false);  // every row attends to something
+    const torch::Tensor whole = block->forward(x, pad).slice(1, T - Q, T);
+    const torch::Tensor rows = block->forward(x, pad, Q);
+    ASSERT_EQ(rows.sizes(), whole.sizes()) << "T " << T << " Q " << Q;
+    EXPECT_TRUE(torch::allclose(rows, whole, 1e-5, 1e-5))
+        << "T " << T << " Q " << Q << " B " << B << ": max difference " << (rows - whole).abs().max().item<float>();
+  }
+  EXPECT_TRUE(
+      torch::allclose(block->forward(torch::ones({1, 3, 32}), {}, 3), block->forward(torch::ones({1, 3, 32}), {})));
+  EXPECT_THROW(block->forward(torch::ones({1, 3, 32}), {}, 4), cavla::CoreError);
+  EXPECT_THROW(block->forward(torch::ones({1, 3, 32}), {}, -1), cavla::CoreError);
+}
+
+TEST(CavlaNet, ActsAlikeLeanAndWithoutTheTextsTrailingPadding) {
+  torch::manual_seed(3);
+  const cavla::ModelOptions o = tiny();
+  cavla::CavlaNet net(o, 20);
+  net->eval();
+  torch::NoGradGuard no_grad;
+  cavla::PolicyBatch b = random_batch(o, 2);  // its text is padded from token 9 of 12
+  b.roi_weights = torch::rand({2, o.static_grid, o.static_grid});
+  const torch::Tensor reference = net->forward(b);
+  EXPECT_TRUE(torch::allclose(net->forward(b, /*lean=*/true), reference, 1e-5, 1e-5));
+  cavla::PolicyBatch trimmed = b;
+  trimmed.text = b.text.slice(1, 0, 9);
+  const torch::Tensor lean = net->forward(trimmed, /*lean=*/true);
+  EXPECT_TRUE(torch::allclose(lean, reference, 1e-5, 1e-5)) << (lean - reference).abs().max().item<float>();
+  // Dropping a token that is not padding changes the actions: the comparison can fail.
+  trimmed.text = b.text.slice(1, 0, 8);
+  EXPECT_FALSE(torch::allclose(net->forward(trimmed, true), reference, 1e-5, 1e-5));
+}
+
 TEST(CavlaNet, AFullMaskEqualsNoRoiAndAnEmptyMaskIsNoRoi) {
   torch::manual_seed(1);
   const cavla::ModelOptions o = tiny();

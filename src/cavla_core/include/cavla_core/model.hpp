@@ -53,7 +53,10 @@ class TransformerBlockImpl : public torch::nn::Module {
  public:
   TransformerBlockImpl(std::int64_t width, std::int64_t heads, std::int64_t ffn);
   /// x: B x T x D; pad: B x T bool, true where a token must not be attended to (or undefined).
-  torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& pad);
+  /// Returns B x T x D, or with `query_rows` > 0 only the last `query_rows` tokens' outputs,
+  /// B x query_rows x D: they attend to every token as before, and the other rows' attention
+  /// and MLP are not computed.
+  torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& pad, std::int64_t query_rows = 0);
   std::vector<LoraLinear> linears() const { return {qkv_, out_, ff1_, ff2_}; }
 
  private:
@@ -100,12 +103,15 @@ struct PolicyBatch {
 class CavlaNetImpl : public torch::nn::Module {
  public:
   CavlaNetImpl(const ModelOptions& options, std::int64_t vocabulary);
-  /// B x K x 10, normalized actions.
-  torch::Tensor forward(const PolicyBatch& batch);
+  /// B x K x 10, normalized actions (`lean`: as forward_encoded's).
+  torch::Tensor forward(const PolicyBatch& batch, bool lean = false);
   /// The text encoder alone (B x L x D): a task's narrative is encoded once, not per step.
   torch::Tensor encode_text(const torch::Tensor& text);
-  /// forward() with the text already encoded.
-  torch::Tensor forward_encoded(const PolicyBatch& batch, const torch::Tensor& text_tokens);
+  /// forward() with the text already encoded. With `lean`, the same actions for less work:
+  /// the last fusion block computes only the chunk's query rows, the only ones the head reads.
+  /// Inference (CavlaPolicy::act, the export) is lean; training keeps every row, so that a
+  /// training run's arithmetic, and the checkpoint train_default.sh reproduces, do not change.
+  torch::Tensor forward_encoded(const PolicyBatch& batch, const torch::Tensor& text_tokens, bool lean = false);
 
   /// Adds rank-r adapters to every transformer linear layer (text and fusion).
   void enable_lora(std::int64_t rank, double alpha);
