@@ -15,6 +15,8 @@
 #   full_no_dagger  the same without DAgger, trained like the rows below: split 0's is the
 #             bundled default's round 0 (reused from runs/train_default when it is that run's);
 #             on the other splits full has no DAgger, and the two are one run
+#   full_no_dagger_ensembled  full_no_dagger's checkpoint executed as full_ensembled is: with
+#             baseline_ensembled, the like-for-like pair in the deployed execution
 #   baseline  OpenVLA-OFT-like: the same backbone on RGB + instruction + proprio (--ablate cot,depth,roi)
 #   baseline_ensembled  baseline's checkpoint executed as full_ensembled is (the deployed
 #             execution): the row to set beside full_ensembled, where the closed-loop rows are all
@@ -73,7 +75,7 @@
 #     --splits N          how many of the 5 splits, from split0 (default 5)
 #     --trials N          closed-loop trials per task (default 10)
 #     --models LIST       comma-separated among full,full_ensembled,full_open_loop,full_no_dagger,
-#                         baseline,baseline_ensembled,no_cot,no_depth,no_roi
+#                         full_no_dagger_ensembled,baseline,baseline_ensembled,no_cot,no_depth,no_roi
 #                         (default all)
 #     --steps N           optimizer steps per training (default: the config's)
 #     --demos N           demos per seen task (default 50)
@@ -93,7 +95,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 source scripts/demo_settings.sh
-splits=5 trials=10 models=full,full_ensembled,full_open_loop,full_no_dagger,baseline,baseline_ensembled,no_cot,no_depth,no_roi steps="" demos=$demo_episodes libero_trials=10 libero_models=full,baseline
+splits=5 trials=10 models=full,full_ensembled,full_open_loop,full_no_dagger,full_no_dagger_ensembled,baseline,baseline_ensembled,no_cot,no_depth,no_roi steps="" demos=$demo_episodes libero_trials=10 libero_models=full,baseline
 threshold=0.1 pos_threshold=2.0 max_steps="" out=runs/evaluate results=docs reevaluate="" tabletop=1
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -117,7 +119,7 @@ while [ $# -gt 0 ]; do
   shift
 done
 for m in ${models//,/ } ${reevaluate//,/ }; do
-  case "$m" in full|full_ensembled|full_open_loop|full_no_dagger|baseline|baseline_ensembled|no_cot|no_depth|no_roi) ;; *) echo "evaluate.sh: unknown model '$m'" >&2; exit 2 ;; esac
+  case "$m" in full|full_ensembled|full_open_loop|full_no_dagger|full_no_dagger_ensembled|baseline|baseline_ensembled|no_cot|no_depth|no_roi) ;; *) echo "evaluate.sh: unknown model '$m'" >&2; exit 2 ;; esac
 done
 for m in ${libero_models//,/ }; do
   case "$m" in full|baseline) ;; *) echo "evaluate.sh: --libero-models takes full and baseline, not '$m'" >&2; exit 2 ;; esac
@@ -190,7 +192,7 @@ train_model() {
 
 ablation() {
   case "$1" in
-    full|full_ensembled|full_open_loop|full_no_dagger) echo "" ;; baseline|baseline_ensembled) echo "--ablate cot,depth,roi" ;; no_cot) echo "--ablate cot" ;;
+    full|full_ensembled|full_open_loop|full_no_dagger|full_no_dagger_ensembled) echo "" ;; baseline|baseline_ensembled) echo "--ablate cot,depth,roi" ;; no_cot) echo "--ablate cot" ;;
     no_depth) echo "--ablate depth" ;; no_roi) echo "--ablate roi" ;;
   esac
 }
@@ -242,11 +244,14 @@ generate_demos() {
   done
 }
 # trained MODEL: the model whose training MODEL evaluates (full_ensembled and full_open_loop run
-# full's checkpoint, baseline_ensembled baseline's).
-trained() { case "$1" in full_ensembled|full_open_loop) echo full ;; baseline_ensembled) echo baseline ;; *) echo "$1" ;; esac; }
+# full's checkpoint, full_no_dagger_ensembled full_no_dagger's, baseline_ensembled baseline's).
+trained() {
+  case "$1" in full_ensembled|full_open_loop) echo full ;; full_no_dagger_ensembled) echo full_no_dagger ;;
+    baseline_ensembled) echo baseline ;; *) echo "$1" ;; esac
+}
 # execution_args MODEL: how sim eval executes the model's chunks, given whatever its default is.
 execution_args() {
-  case "$1" in full_ensembled|baseline_ensembled) echo "--execution ensembled" ;; full_open_loop) echo "--execution open_loop" ;;
+  case "$1" in *_ensembled) echo "--execution ensembled" ;; full_open_loop) echo "--execution open_loop" ;;
     *) echo "--execution closed_loop" ;; esac
 }
 # Split 0's full model is the bundled default (train_default.sh made it from the same demos,
@@ -271,7 +276,7 @@ trainings_left=0
 for ((s = 0; s < splits * tabletop; s++)); do
   for m in ${models//,/ }; do
     t=$(trained "$m")
-    bundled_default "$t" "$s" || [ -f "$(model_dir "$t" "$s")/model/train.json" ] || reuses_round0 "$m" "$s" ||
+    bundled_default "$t" "$s" || [ -f "$(model_dir "$t" "$s")/model/train.json" ] || reuses_round0 "$t" "$s" ||
       trainings_left=1
   done
 done
@@ -297,7 +302,7 @@ for ((s = 0; s < splits * tabletop; s++)); do
     if bundled_default "$t" "$s"; then
       ckpt=test_data/models/default
     else
-      if [ ! -e "$tdir/model" ] && reuses_round0 "$m" "$s"; then
+      if [ ! -e "$tdir/model" ] && reuses_round0 "$t" "$s"; then
         mkdir -p "$tdir"
         ln -s "$(realpath runs/train_default/model)" "$tdir/model"
         log "split$s $m: the bundled default's round 0, runs/train_default/model"
@@ -357,8 +362,8 @@ pos_threshold = float(pos_threshold)
 splits, trials, demos, libero_trials, threshold = int(splits), int(trials), int(demos), int(libero_trials), float(threshold)
 # Every model is reported, not only --models: what is in $out, else carried over, so that
 # evaluating one again keeps the others' rows.
-all_models = ("full", "full_ensembled", "full_open_loop", "full_no_dagger", "baseline", "baseline_ensembled", "no_cot",
-              "no_depth", "no_roi")
+all_models = ("full", "full_ensembled", "full_open_loop", "full_no_dagger", "full_no_dagger_ensembled", "baseline",
+              "baseline_ensembled", "no_cot", "no_depth", "no_roi")
 
 def wilson(k, n, z=1.959964):
     if n == 0:
@@ -469,7 +474,7 @@ if all(pp.get(k) == v for k, v in (("splits", splits), ("trials_per_task", trial
         if not table[m]["seen"]["trials"] and prev.get("tabletop10", {}).get(m, {}).get("seen", {}).get("trials"):
             table[m], cost[m] = prev["tabletop10"][m], dict(prev["wall_s_by_model"][m])
             # The bundled default's rows (and its round 0's) belong to the bundled checkpoint then.
-            if m in ("full", "full_ensembled", "full_open_loop", "full_no_dagger") and pp.get("split0_full_bundled", True):
+            if m in ("full", "full_ensembled", "full_open_loop", "full_no_dagger", "full_no_dagger_ensembled") and pp.get("split0_full_bundled", True):
                 cost[m]["checkpoint_replaced"] = cost[m].get("checkpoint_replaced") or \
                     pp.get("bundled_checkpoint") != bundled_fp
             if m in prev.get("failures", {}):
@@ -503,6 +508,7 @@ result = {"protocol": protocol, "tabletop10": table, "paper": paper, "libero_obj
 names = {"full": "3D-CAVLA (ours, full)",
          "full_ensembled": "3D-CAVLA, chunks ensembled (replanning every step, each chunk blended with the earlier ones)",
          "full_open_loop": "3D-CAVLA, each chunk run to its end (open loop, the paper's execution)", "full_no_dagger": "3D-CAVLA without DAgger (trained like the rows below)",
+         "full_no_dagger_ensembled": "3D-CAVLA without DAgger, chunks ensembled (as the ensembled 3D-CAVLA row)",
          "baseline": "baseline (OFT-like: RGB + instruction + proprio)",
          "baseline_ensembled": "baseline, chunks ensembled (as the ensembled 3D-CAVLA row)",
          "no_cot": "without CoT", "no_depth": "without depth", "no_roi": "without TA-ROI"}
@@ -527,7 +533,9 @@ md = ["# Results on the bench", "",
          + ("; the row without DAgger is its round 0, trained like them: compare that one."
             if table["full_no_dagger"]["seen"]["trials"] else ".")
          + (" The ensembled baseline row runs the baseline's checkpoint in the ensembled 3D-CAVLA row's "
-            "execution: against that row the two differ in the 3D-CAVLA additions and in DAgger."
+            "execution: against that row the two differ in the 3D-CAVLA additions and in DAgger"
+            + (", against the ensembled row without DAgger in the 3D-CAVLA additions alone."
+               if table["full_no_dagger_ensembled"]["seen"]["trials"] else ".")
             if table["baseline_ensembled"]["seen"]["trials"] else "")
          if bundled_full else "")
       + (f" Carried over from the previous results.json, made under this protocol by runs that are not in {out} "
@@ -549,6 +557,7 @@ for m in (m for m in all_models if table.get(m, {}).get("seen", {}).get("trials"
     own = cost[m]["train_s"] > 0
     train = f'{cost[m]["train_s"] / 60:.0f}' if own else ("bundled (train_default.sh)" if m == "full" else
                                                          "full's" if m in ("full_ensembled", "full_open_loop") else
+                                                         "full_no_dagger's" if m == "full_no_dagger_ensembled" else
                                                          "baseline's" if m == "baseline_ensembled" else "-")
     md.append(f"| {names[m]} | {train} | {cost[m]['eval_s'] / 60:.0f} | {', '.join(cost[m]['code']) or '-'} | "
               f"{', '.join(cost[m].get('checkpoint', [])) or 'not recorded'} |")
