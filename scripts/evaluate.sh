@@ -363,8 +363,9 @@ pos_threshold = float(pos_threshold)
 splits, trials, demos, libero_trials, threshold = int(splits), int(trials), int(demos), int(libero_trials), float(threshold)
 # Every model is reported, not only --models: what is in $out, else carried over, so that
 # evaluating one again keeps the others' rows.
-all_models = ("full", "full_ensembled", "full_open_loop", "full_no_dagger", "full_no_dagger_ensembled", "baseline",
-              "baseline_ensembled", "no_cot", "no_depth", "no_roi")
+# In the tables' order: the deployed execution (ensembled) first, each model's closed-loop row after it.
+all_models = ("full_ensembled", "full", "full_open_loop", "full_no_dagger_ensembled", "full_no_dagger",
+              "baseline_ensembled", "baseline", "no_cot", "no_depth", "no_roi")
 
 def wilson(k, n, z=1.959964):
     if n == 0:
@@ -506,12 +507,17 @@ protocol = {"suite": "tabletop10", "splits": splits, "trials_per_task": trials, 
 result = {"protocol": protocol, "tabletop10": table, "paper": paper, "libero_object": libero,
           "convergence_step": conv, "policy_rate": rate, "wall_s_by_model": cost, "carried_over": carried}
 
-names = {"full": "3D-CAVLA (ours, full)",
-         "full_ensembled": "3D-CAVLA, chunks ensembled (replanning every step, each chunk blended with the earlier ones)",
-         "full_open_loop": "3D-CAVLA, each chunk run to its end (open loop, the paper's execution)", "full_no_dagger": "3D-CAVLA without DAgger (trained like the rows below)",
-         "full_no_dagger_ensembled": "3D-CAVLA without DAgger, chunks ensembled (as the ensembled 3D-CAVLA row)",
-         "baseline": "baseline (OFT-like: RGB + instruction + proprio)",
-         "baseline_ensembled": "baseline, chunks ensembled (as the ensembled 3D-CAVLA row)",
+# The libero_object and convergence tables name a model, not an execution.
+model_names = {"full": "3D-CAVLA (ours, full)", "baseline": "baseline (OFT-like: RGB + instruction + proprio)",
+               "no_roi": "without TA-ROI"}
+names = {"full_ensembled": "3D-CAVLA (ours, full), as deployed: chunks ensembled (replanning every step, each chunk "
+                           "blended with the earlier ones)",
+         "full": "3D-CAVLA, each chunk replacing the last",
+         "full_open_loop": "3D-CAVLA, each chunk run to its end (open loop, the paper's execution)",
+         "full_no_dagger_ensembled": "3D-CAVLA without DAgger (trained like the rows below), chunks ensembled",
+         "full_no_dagger": "3D-CAVLA without DAgger, each chunk replacing the last",
+         "baseline_ensembled": "baseline (OFT-like: RGB + instruction + proprio), chunks ensembled",
+         "baseline": "baseline, each chunk replacing the last",
          "no_cot": "without CoT", "no_depth": "without depth", "no_roi": "without TA-ROI"}
 replaced = [m for m in all_models if table[m]["seen"]["trials"] and cost[m].get("checkpoint_replaced")]
 for m in replaced:
@@ -531,9 +537,9 @@ md = ["# Results on the bench", "",
       + (" Split 0's full model is the bundled default: trained like the others, then fine-tuned after DAgger "
          "rounds (expert demos from its own states, `scripts/train_default.sh`, test_data/models/default/README.md); "
          "the other models have no DAgger, so the comparison with them is not like for like"
-         + ("; the row without DAgger is its round 0, trained like them: compare that one."
+         + ("; the rows without DAgger are its round 0, trained like them: compare those."
             if table["full_no_dagger"]["seen"]["trials"] else ".")
-         + (" The ensembled baseline row runs the baseline's checkpoint in the ensembled 3D-CAVLA row's "
+         + (" The ensembled baseline row runs the baseline's checkpoint in the deployed 3D-CAVLA row's "
             "execution: against that row the two differ in the 3D-CAVLA additions and in DAgger"
             + (", against the ensembled row without DAgger in the 3D-CAVLA additions alone."
                if table["full_no_dagger_ensembled"]["seen"]["trials"] else ".")
@@ -556,10 +562,10 @@ md += ["", "Compute of the runs in this table, as each recorded it (min; a resum
        "| model | training | evaluation | evaluated on | checkpoint |", "|---|---|---|---|---|"]
 for m in (m for m in all_models if table.get(m, {}).get("seen", {}).get("trials")):
     own = cost[m]["train_s"] > 0
-    train = f'{cost[m]["train_s"] / 60:.0f}' if own else ("bundled (train_default.sh)" if m == "full" else
-                                                         "full's" if m in ("full_ensembled", "full_open_loop") else
-                                                         "full_no_dagger's" if m == "full_no_dagger_ensembled" else
-                                                         "baseline's" if m == "baseline_ensembled" else "-")
+    shared = m in ("full_ensembled", "full_open_loop", "full_no_dagger_ensembled", "baseline_ensembled")
+    train = (f'{cost[m]["train_s"] / 60:.0f}' if own else
+             "bundled (train_default.sh)" if m == "full" or (bundled_full and m in ("full_ensembled", "full_open_loop")) else
+             "the closed-loop row's" if shared else "-")
     md.append(f"| {names[m]} | {train} | {cost[m]['eval_s'] / 60:.0f} | {', '.join(cost[m]['code']) or '-'} | "
               f"{', '.join(cost[m].get('checkpoint', [])) or 'not recorded'} |")
 # How the failed trials of each model fail, from the failure messages (GoalProgress): the fate of
@@ -649,8 +655,8 @@ if libero:
            "| model | success | training (min) | evaluation (min) | evaluated on |", "|---|---|---|---|---|"]
     for m in ("full", "baseline"):
         v = libero.get(m)
-        md.append(f"| {names[m]} | not run yet | | | |" if v is None else
-                  f"| {names[m]} | {cell(v)} | {minutes(v['train_s'])} | {minutes(v['eval_s'])} | {v['code']} |")
+        md.append(f"| {model_names[m]} | not run yet | | | |" if v is None else
+                  f"| {model_names[m]} | {cell(v)} | {minutes(v['train_s'])} | {minutes(v['eval_s'])} | {v['code']} |")
 else:
     md.append("Not run (--libero-trials 0 or no model).")
 md += ["", "## Convergence", "",
@@ -661,7 +667,7 @@ def reached(v):
     return "not run" if v == "not run" else ("not reached" if v is None else str(v))
 for m in ("full", "no_roi"):
     c = conv.get(m, {"val_l1": "not run", "val_position_cm": "not run"})
-    md.append(f"| {names[m]} | {reached(c['val_l1'])} | {reached(c['val_position_cm'])} |")
+    md.append(f"| {model_names[m]} | {reached(c['val_l1'])} | {reached(c['val_position_cm'])} |")
 for key in ("val_l1", "val_position_cm"):
     a, b = conv.get("full", {}).get(key), conv.get("no_roi", {}).get(key)
     if a and b:
