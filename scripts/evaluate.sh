@@ -60,8 +60,9 @@
 # half of it; about 35 alone) and 22 to evaluate; no_depth 26 to train on an idle machine and
 # 23 to evaluate; `--models full,full_no_dagger` with train_default.sh's round 0 in runs/ 63 min
 # (evaluations 30 and 33); `--models full_no_dagger_ensembled,full_no_dagger` without it 105 min
-# (round 0's training 46 with reading the demos, evaluations 28 and 30). libero_object, per model: its demos (10 tasks x 50, once) took 25 min
-# with two generators, reading them into a training 3.5 to 9 min; the config's 5000 steps took 71
+# (round 0's training 46 with reading the demos, evaluations 28 and 30). libero_object, per
+# model: its demos (10 tasks x 50, once) took 25 min with two generators, reading them into a
+# training 3.5 to 9 min; the config's 5000 steps took 71
 # min for the full model (nice-19 builds sharing the cores) and 39 min for the baseline (idle), and 3
 # trials x 10 tasks 9 to 11 min. The two models do not fit in a 3-hour session on a new machine,
 # so run one per invocation (--no-tabletop --libero-models full, then baseline): the second
