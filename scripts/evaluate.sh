@@ -97,7 +97,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 source scripts/demo_settings.sh
-splits=5 trials=10 models=full,full_ensembled,full_open_loop,full_no_dagger,full_no_dagger_ensembled,baseline,baseline_ensembled,no_cot,no_depth,no_roi steps="" demos=$demo_episodes libero_trials=10 libero_models=full,baseline
+all_models="full full_ensembled full_open_loop full_no_dagger full_no_dagger_ensembled baseline baseline_ensembled no_cot no_depth no_roi"
+splits=5 trials=10 models=${all_models// /,} steps="" demos=$demo_episodes libero_trials=10 libero_models=full,baseline
 threshold=0.1 pos_threshold=2.0 max_steps="" out=runs/evaluate results=docs reevaluate="" tabletop=1
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -121,7 +122,7 @@ while [ $# -gt 0 ]; do
   shift
 done
 for m in ${models//,/ } ${reevaluate//,/ }; do
-  case "$m" in full|full_ensembled|full_open_loop|full_no_dagger|full_no_dagger_ensembled|baseline|baseline_ensembled|no_cot|no_depth|no_roi) ;; *) echo "evaluate.sh: unknown model '$m'" >&2; exit 2 ;; esac
+  case " $all_models " in *" $m "*) ;; *) echo "evaluate.sh: unknown model '$m'" >&2; exit 2 ;; esac
 done
 for m in ${libero_models//,/ }; do
   case "$m" in full|baseline) ;; *) echo "evaluate.sh: --libero-models takes full and baseline, not '$m'" >&2; exit 2 ;; esac
@@ -356,10 +357,14 @@ for f in "$out"/split*/*/checkpoint.txt; do
 done
 
 log "writing $results/results.md and $results/results.json"
+# trained()'s mapping for every model, so that the report shares it rather than listing it again.
+trained_map=$(for m in $all_models; do printf '%s=%s ' "$m" "$(trained "$m")"; done)
 /usr/bin/python3 - "$results" "$out" "$splits" "$trials" "$models" "${steps:-config}" "$demos" "$libero_trials" "$threshold" "$pos_threshold" \
-  "$(( $(date +%s) - start ))" "$(fingerprint test_data/models/default)" <<'PY'
+  "$(( $(date +%s) - start ))" "$(fingerprint test_data/models/default)" "$trained_map" <<'PY'
 import csv, json, math, os, re, sys
-results, out, splits, trials, _models, steps, demos, libero_trials, threshold, pos_threshold, wall, bundled_fp = sys.argv[1:]
+results, out, splits, trials, _models, steps, demos, libero_trials, threshold, pos_threshold, wall, bundled_fp, \
+    trained_map = sys.argv[1:]
+trained_of = dict(pair.split("=") for pair in trained_map.split())  # the script's trained()
 pos_threshold = float(pos_threshold)
 splits, trials, demos, libero_trials, threshold = int(splits), int(trials), int(demos), int(libero_trials), float(threshold)
 # Every model is reported, not only --models: what is in $out, else carried over, so that
@@ -477,7 +482,7 @@ if all(pp.get(k) == v for k, v in (("splits", splits), ("trials_per_task", trial
         if not table[m]["seen"]["trials"] and prev.get("tabletop10", {}).get(m, {}).get("seen", {}).get("trials"):
             table[m], cost[m] = prev["tabletop10"][m], dict(prev["wall_s_by_model"][m])
             # The bundled default's rows (and its round 0's) belong to the bundled checkpoint then.
-            if m in ("full", "full_ensembled", "full_open_loop", "full_no_dagger", "full_no_dagger_ensembled") and pp.get("split0_full_bundled", True):
+            if trained_of[m] in ("full", "full_no_dagger") and pp.get("split0_full_bundled", True):
                 cost[m]["checkpoint_replaced"] = cost[m].get("checkpoint_replaced") or \
                     pp.get("bundled_checkpoint") != bundled_fp
             if m in prev.get("failures", {}):
@@ -563,10 +568,9 @@ md += ["", "Compute of the runs in this table, as each recorded it (min; a resum
        "| model | training | evaluation | evaluated on | checkpoint |", "|---|---|---|---|---|"]
 for m in (m for m in all_models if table.get(m, {}).get("seen", {}).get("trials")):
     own = cost[m]["train_s"] > 0
-    shared = m in ("full_ensembled", "full_open_loop", "full_no_dagger_ensembled", "baseline_ensembled")
     train = (f'{cost[m]["train_s"] / 60:.0f}' if own else
-             "bundled (train_default.sh)" if m == "full" or (bundled_full and m in ("full_ensembled", "full_open_loop")) else
-             "the closed-loop row's" if shared else "-")
+             "bundled (train_default.sh)" if trained_of[m] == "full" and (m == "full" or bundled_full) else
+             "the closed-loop row's" if trained_of[m] != m else "-")
     md.append(f"| {names[m]} | {train} | {cost[m]['eval_s'] / 60:.0f} | {', '.join(cost[m]['code']) or '-'} | "
               f"{', '.join(cost[m].get('checkpoint', [])) or 'not recorded'} |")
 # How the failed trials of each model fail, from the failure messages (GoalProgress): the fate of
