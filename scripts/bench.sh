@@ -22,8 +22,12 @@ if "$cavla" bench policy --help > /dev/null 2>&1; then
     "$cavla" export --checkpoint "$model" --out "$out/policy.pt" > /dev/null
     echo "bench policy ($out/policy.pt, TorchScript) -> $out/policy_torchscript.json"
     "$cavla" bench policy --checkpoint "$out/policy.pt" --out "$out/policy_torchscript.json" > /dev/null
-    echo "bench pipeline ($model) -> $out/pipeline.json"
-    "$cavla" bench pipeline --checkpoint "$model" --out "$out/pipeline.json" > /dev/null
+    # The simulated arm following the trajectories (as deployed), then the recorded episode's
+    # states, which no plan matches: every step smooths cold, the worst case.
+    echo "bench pipeline ($model, --robot sim) -> $out/pipeline.json"
+    "$cavla" bench pipeline --checkpoint "$model" --robot sim --out "$out/pipeline.json" > /dev/null
+    echo "bench pipeline ($model, --robot recorded) -> $out/pipeline_recorded.json"
+    "$cavla" bench pipeline --checkpoint "$model" --robot recorded --out "$out/pipeline_recorded.json" > /dev/null
   else
     echo "bench policy (no $model: an untrained model of the default shape) -> $out/policy.json"
     "$cavla" bench policy --out "$out/policy.json" > /dev/null

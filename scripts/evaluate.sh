@@ -340,11 +340,17 @@ if [ "$libero_trials" -gt 0 ]; then
   done
 fi
 
-# The rate of the whole loop (frames in to trajectory published), with the full model.
-# Measured again when the code has changed since (the rate is a property of the code, not of a model).
-if [ ! -f "$out/pipeline.json" ] || [ "$(cat "$out/pipeline.code.txt" 2>/dev/null)" != "$code" ]; then
-  log "policy rate: cavla bench pipeline"
-  "$cavla" bench pipeline --checkpoint test_data/models/default --steps 150 --out "$out/pipeline.json" >/dev/null
+# The rate of the whole loop (frames in to trajectory published), with the full model: the
+# simulated arm following what it is sent (as deployed), and the recorded episode replayed (every
+# step cold). Measured again when the code has changed since (the rate is the code's, not a model's).
+if [ ! -f "$out/pipeline.json" ] || [ ! -f "$out/pipeline_recorded.json" ] ||
+   [ "$(cat "$out/pipeline.code.txt" 2>/dev/null)" != "$code" ]; then
+  log "policy rate: cavla bench pipeline (--robot sim, then --robot recorded)"
+  for robot in sim recorded; do
+    suffix=${robot/sim/}
+    "$cavla" bench pipeline --checkpoint test_data/models/default --robot "$robot" --steps 150 \
+      --out "$out/pipeline${suffix:+_$suffix}.json" >/dev/null
+  done
   echo "$code" > "$out/pipeline.code.txt"
 fi
 
@@ -434,14 +440,22 @@ for m in ("full", "no_roi"):
         conv[m] = {"val_l1": convergence(metrics_of(f), "val_l1", threshold),
                    "val_position_cm": convergence(metrics_of(f), "val_position_cm", pos_threshold)}
 
-pipe = load(f"{out}/pipeline.json")
-rate = None
-if pipe:
+def loop_rate(path):
+    pipe = load(path)
+    if not pipe:
+        return None
     step = pipe["metrics"]["loop_step_ms"]
-    code_file = f"{out}/pipeline.code.txt"
-    rate = {"loop_step_ms_p50": step["p50"], "loop_step_ms_p99": step["p99"],
+    return {"loop_step_ms_p50": step["p50"], "loop_step_ms_p99": step["p99"],
             "rate_hz_p50": 1000.0 / step["p50"], "rate_hz_p99": 1000.0 / step["p99"], "steps": step.get("n"),
-            "code": open(code_file).read().strip() if os.path.exists(code_file) else "not recorded"}
+            "robot": step.get("robot", "recorded"), "cold_starts": step.get("cold_starts"),
+            "stages_p99_ms": {k[len("stage_"):-len("_ms")]: v["p99"] for k, v in pipe["metrics"].items()
+                              if k.startswith("stage_")}}
+
+rate = loop_rate(f"{out}/pipeline.json")
+if rate:
+    code_file = f"{out}/pipeline.code.txt"
+    rate["code"] = open(code_file).read().strip() if os.path.exists(code_file) else "not recorded"
+    rate["recorded"] = loop_rate(f"{out}/pipeline_recorded.json")
 
 now = dict(line.split() for line in open(f"{out}/checkpoints_now.txt") if line.strip())
 # What the reported runs cost, as each recorded it: a resumed invocation's own time leaves out
@@ -678,12 +692,28 @@ for key in ("val_l1", "val_position_cm"):
     if a and b:
         md.append(f"\nSteps without / with TA-ROI ({key}): {b / a:.2f} (the paper reports about 3).")
 md += ["", "## Policy rate of the whole loop", ""]
+def rate_line(r):
+    cold = f", {r['cold_starts']} of them smoothed from a cold start" if r.get("cold_starts") is not None else ""
+    return (f"step p50 {r['loop_step_ms_p50']:.1f} ms ({r['rate_hz_p50']:.1f} Hz), p99 {r['loop_step_ms_p99']:.1f} ms "
+            f"({r['rate_hz_p99']:.1f} Hz)" + (f" over {r['steps']} steps" if r.get("steps") else "") + cold)
 if rate:
-    md.append(f"`cavla bench pipeline` (frames in over DDS to trajectory published), the full model: step p50 "
-              f"{rate['loop_step_ms_p50']:.1f} ms ({rate['rate_hz_p50']:.1f} Hz), p99 {rate['loop_step_ms_p99']:.1f} ms "
-              f"({rate['rate_hz_p99']:.1f} Hz)" + (f" over {rate['steps']} steps" if rate.get("steps") else "")
-              + (f", measured on {rate['code']}" if rate.get("code", "not recorded") != "not recorded" else "")
-              + ". The paper rolls out at 4.3 Hz on an A100.")
+    robots = {"sim": "the bench's simulated arm following what it is sent, stepped one period between the policy's "
+                     "steps (outside the timed step, as a robot's own computer would)",
+              "recorded": "a recorded episode's frames and joint states replayed, never where the plan says the arm "
+                          "is (every step smooths cold, as the first after a hold does: the worst case)"}
+    md.append(f"`cavla bench pipeline` (frames in over DDS to trajectory published, the target's p99 <= 50 ms), the "
+              f"full model" + (f", measured on {rate['code']}" if rate.get("code", "not recorded") != "not recorded"
+                               else "") + ":")
+    md.append("")
+    for r in (rate, rate.get("recorded")):
+        if r:
+            md.append(f"- {robots.get(r['robot'], r['robot'])}: {rate_line(r)}.")
+    if rate.get("stages_p99_ms"):
+        md.append("")
+        md.append("Stage p99 (ms) with " + rate["robot"] + ": " + ", ".join(
+            f"{k} {v:.1f}" for k, v in rate["stages_p99_ms"].items()) + ".")
+    md.append("")
+    md.append("The paper rolls out at 4.3 Hz on an A100.")
 open(f"{results}/results.md", "w").write("\n".join(md) + "\n")
 # The README's headline table: the same rows, between its markers.
 head = md[md.index("| model | seen | similar | unseen |"):]

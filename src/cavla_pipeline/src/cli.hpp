@@ -18,6 +18,10 @@
 
 namespace cavla::cli {
 
+/// Every 10th sample of a 1 kHz trajectory goes out (10 ms apart), as the bridge's default:
+/// what `cavla run` sends, and `bench pipeline` as it does.
+constexpr int kTrajectoryStride = 10;
+
 void add_task_verbs(CLI::App& app);        // cli_task.cpp
 void add_episode_verbs(CLI::App& app);     // cli_episode.cpp
 void add_waypoints_verbs(CLI::App& app);   // cli_waypoints.cpp
@@ -46,6 +50,11 @@ void add_depth_bench_verb(CLI::App& bench);
 BridgeOptions bridge_options(const ConfigNode& dds);
 /// A controller of `robot`'s joints and limits (no fingers, default timing).
 ControllerOptions controller_options(const RobotModel& robot);
+/// One physics step of the bench under an external controller: the controller's setpoint at the
+/// simulation's time, and its gripper command when that changed (`gripper_width_m`: the last one
+/// given to the simulation). `sim serve` runs it in real time, `bench pipeline` in lock step.
+void step_under_controller(Simulation& sim, ControllerEndpoint& controller, const RobotModel& robot,
+                           std::optional<double>& gripper_width_m);
 /// A camera model as the policy side has it: CameraInfo's intrinsics (`info`) with the mount
 /// from the calibration (ROS has it in tf): the static pose, or the wrist camera's X_EC composed
 /// with the arm's pose now (cli_run.cpp).

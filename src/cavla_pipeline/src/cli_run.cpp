@@ -26,9 +26,6 @@ namespace fs = std::filesystem;
 namespace cavla::cli {
 namespace {
 
-/// Every 10th sample of a 1 kHz trajectory goes out (10 ms apart), as the bridge's default.
-constexpr int kStride = 10;
-
 std::atomic<bool> stop_running{false};
 
 /// The deploy config's `policy:` block, with the suite, task and DDS keys `sim serve` reads too.
@@ -226,7 +223,7 @@ void add_run_verb(CLI::App& app) {
       auto resend = [&](const std::string& status) {
         const Trajectory* running = execution.running(in.robot.stamp_s);
         if (!running) return;  // it ended: the controller stops at its last sample
-        const SendStatus s = link.send(*running, kStride, execution.running_stamp_s());
+        const SendStatus s = link.send(*running, kTrajectoryStride, execution.running_stamp_s());
         line["status"] = s == SendStatus::kSent ? status : to_string(s);
         if (s != SendStatus::kSent) not_sent(s);
       };
@@ -240,7 +237,7 @@ void add_run_verb(CLI::App& app) {
       const auto t_publish = clock::now();
       if (cmd.trajectory) {
         // Stamped with the state it starts from: the controller skips the step's own latency.
-        const SendStatus s = link.send(*cmd.trajectory, kStride, in.robot.stamp_s);
+        const SendStatus s = link.send(*cmd.trajectory, kTrajectoryStride, in.robot.stamp_s);
         if (s == SendStatus::kSent) link.send_gripper(cmd.gripper_width_m);
         line["status"] = to_string(s);
         if (s == SendStatus::kSent) {

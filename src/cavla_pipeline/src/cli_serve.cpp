@@ -61,6 +61,23 @@ struct ServeConfig {
   }
 };
 
+}  // namespace
+
+void step_under_controller(Simulation& sim, ControllerEndpoint& controller, const RobotModel& robot,
+                           std::optional<double>& gripper_width_m) {
+  const Setpoint s = controller.update(sim.time_s());
+  sim.command_setpoint(s.q, s.dq, s.ddq);
+  const auto width = controller.gripper_width_m();
+  if (width && width != gripper_width_m) {
+    const CommandResult r = sim.command_gripper(std::min(*width, robot.gripper_max_width_m()));
+    if (!r.ok()) logger()->warn("sim: gripper command: {}", r.message);
+    gripper_width_m = width;
+  }
+  sim.step();
+}
+
+namespace {
+
 /// Why serve() returned, and its JSON summary.
 struct ServeOutcome {
   nlohmann::json summary;
@@ -101,15 +118,7 @@ ServeOutcome serve_bench(Simulation& sim, const BenchSetup& setup, const ServeCo
   ServeOutcome out;
   while (!stop_serving && (limits.seconds <= 0.0 || sim.time_s() - t0 < limits.seconds)) {
     const double t = sim.time_s();
-    const Setpoint s = controller.update(t);
-    sim.command_setpoint(s.q, s.dq, s.ddq);
-    const auto width = controller.gripper_width_m();
-    if (width && width != gripper) {
-      const CommandResult r = sim.command_gripper(std::min(*width, setup.robot.gripper_max_width_m()));
-      if (!r.ok()) logger()->warn("sim serve: {}", r.message);
-      gripper = width;
-    }
-    sim.step();
+    step_under_controller(sim, controller, setup.robot, gripper);
     ++steps;
     if (t >= next_state) {
       controller.publish_state(sim.robot_state());

@@ -492,6 +492,7 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth,
         request.current = planned;
         request.warm_start = m.last->spline;
         request.warm_start_offset_s = dt;
+        out.warm_start = true;
       }
     }
   }

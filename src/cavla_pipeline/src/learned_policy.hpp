@@ -49,6 +49,9 @@ struct StepCommand {
   /// targets without the solver (WaypointSmoother::follow_targets).
   bool followed_targets = false;
   int solver_iterations = 0;  ///< Ipopt's, over every attempt
+  /// Smoothing handed off from the running trajectory, warm-started from it; false: from the
+  /// measured state, cold (the first step, after a hold, or the arm not where the plan says).
+  bool warm_start = false;
   /// Waypoints whose TCP target lay outside the workspace box (less 5 mm) and was moved inside
   /// it before smoothing; `chunk` keeps the policy's own.
   int clamped_waypoints = 0;

@@ -700,6 +700,42 @@ TEST(CavlaCli, RunHoldsAndNamesTheTopicOfACameraThatNeverPublishes) {
       << lines.back().dump();
 }
 
+TEST(CavlaCli, BenchPipelineTimesEveryStageAndHandsOffWarmFromTheSimulatedArm) {
+  REQUIRE_CORE();
+  const std::string dir = (fs::path(::testing::TempDir()) / "bench_pipeline_cli").string();
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string cfg = CAVLA_CONFIG_DIR;
+  const std::string common = "bench pipeline --checkpoint " + kDefaultModel + " --suite " + cfg +
+                             "/suites/tabletop10.yaml --lexicon " + cfg + "/lexicon.yaml --profiles " + cfg +
+                             "/dds/profiles.xml --episode " + kData + "/episodes/bench/pick_soda_can_green.hdf5" +
+                             " --steps 20 --domain " + std::to_string(30 + static_cast<int>((::getpid() + 113) % 150));
+  const CliRun sim = cavla_cli(common + " --robot sim --out " + dir + "/sim.json");
+  ASSERT_EQ(sim.exit_code, 0) << sim.err;
+  const auto s = nlohmann::json::parse(std::ifstream(dir + "/sim.json"));
+  EXPECT_EQ(s["bench"], "pipeline");
+  const auto& loop = s["metrics"]["loop_step_ms"];
+  EXPECT_EQ(loop["n"], 20);
+  EXPECT_EQ(loop["robot"], "sim");
+  for (const char* stage : {"frames_in", "roi", "depth", "network", "reach", "smooth", "validate", "publish"}) {
+    const auto& m = s["metrics"]["stage_" + std::string(stage) + "_ms"];
+    ASSERT_TRUE(m.contains("p99")) << stage;
+    EXPECT_LE(m["p50"].get<double>(), m["p99"].get<double>()) << stage;
+  }
+  // The arm follows what it is sent, so the steps after the first hand off from the running
+  // trajectory; the recorded states never are where a plan says.
+  EXPECT_EQ(loop["holds"], 0);
+  EXPECT_EQ(loop["cold_starts"], 0);
+  EXPECT_GT(loop["tcp_travel_m"].get<double>(), 0.02);
+  const CliRun recorded = cavla_cli(common + " --robot recorded --out " + dir + "/recorded.json");
+  ASSERT_EQ(recorded.exit_code, 0) << recorded.err;
+  const auto r = nlohmann::json::parse(std::ifstream(dir + "/recorded.json"));
+  EXPECT_GT(r["metrics"]["loop_step_ms"]["cold_starts"].get<int>(), 0);
+  const CliRun bad = cavla_cli(common + " --robot mock --out " + dir + "/bad.json");
+  EXPECT_NE(bad.exit_code, 0);
+  EXPECT_NE(bad.err.find("--robot"), std::string::npos) << bad.err;
+}
+
 TEST(CavlaCli, RunRefusesAMissingCheckpointAndAnUnknownTask) {
   REQUIRE_CORE();
   const ScratchDir scratch("cavla_run_bad");
