@@ -695,15 +695,15 @@ for key in ("val_l1", "val_position_cm"):
 md += ["", "## Policy rate of the whole loop", ""]
 def rate_line(r):
     cold = (f"; {r['cold_starts']} trajectories smoothed from a cold start, {r['kept_running']} steps kept the running "
-            f"one (smoothing out of time)" if r.get("cold_starts") is not None else "")
+            f"one (smoothing out of time, or a reach under way)" if r.get("cold_starts") is not None else "")
     return (f"step p50 {r['loop_step_ms_p50']:.1f} ms ({r['rate_hz_p50']:.1f} Hz), p99 {r['loop_step_ms_p99']:.1f} ms "
             f"({r['rate_hz_p99']:.1f} Hz)" + (f" over {r['steps']} steps" if r.get("steps") else "") + cold)
 if rate:
     robots = {"sim": "the bench's simulated arm following what it is sent, stepped one period between the policy's "
                      "steps (outside the timed step, as a robot's own computer would)",
               "recorded": "a recorded episode's frames and joint states replayed, never where the plan says the arm "
-                          "is, so that no step hands off from the running trajectory (as the first after a hold "
-                          "does not: the worst case)"}
+                          "is, so that each trajectory is smoothed from the measured state, cold, as the first "
+                          "after a hold is: the worst case"}
     md.append(f"`cavla bench pipeline` (frames in over DDS to trajectory published, the target's p99 <= 50 ms), the "
               f"full model" + (f", measured on {rate['code']}" if rate.get("code", "not recorded") != "not recorded"
                                else "") + ":")
