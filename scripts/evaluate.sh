@@ -22,6 +22,8 @@
 #             execution): the row to set beside full_ensembled, where the closed-loop rows are all
 #             near zero
 #   no_cot    --ablate cot      no_depth  --ablate depth      no_roi  --ablate roi
+#   no_cot_ensembled, no_depth_ensembled, no_roi_ensembled  each ablation's checkpoint executed as
+#             full_ensembled is: against full_no_dagger_ensembled, the ablations as deployed
 # Also: libero_object success of full and baseline (trained on the bench's libero_object
 # demos), convergence (the first validation step at which val L1 <= --l1-threshold, and at
 # which the validation position error <= --position-threshold-cm, full against no_roi) and the
@@ -77,8 +79,8 @@
 #     --splits N          how many of the 5 splits, from split0 (default 5)
 #     --trials N          closed-loop trials per task (default 10)
 #     --models LIST       comma-separated among full,full_ensembled,full_open_loop,full_no_dagger,
-#                         full_no_dagger_ensembled,baseline,baseline_ensembled,no_cot,no_depth,no_roi
-#                         (default all)
+#                         full_no_dagger_ensembled,baseline,baseline_ensembled,no_cot,no_depth,no_roi,
+#                         no_cot_ensembled,no_depth_ensembled,no_roi_ensembled (default all)
 #     --steps N           optimizer steps per training (default: the config's)
 #     --demos N           demos per seen task (default 50)
 #     --max-steps N       step budget per episode (default: the suite's, 500 single / 900 compound)
@@ -97,7 +99,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 source scripts/demo_settings.sh
-all_models="full full_ensembled full_open_loop full_no_dagger full_no_dagger_ensembled baseline baseline_ensembled no_cot no_depth no_roi"
+all_models="full full_ensembled full_open_loop full_no_dagger full_no_dagger_ensembled baseline baseline_ensembled"
+all_models+=" no_cot no_depth no_roi no_cot_ensembled no_depth_ensembled no_roi_ensembled"
 splits=5 trials=10 models=${all_models// /,} steps="" demos=$demo_episodes libero_trials=10 libero_models=full,baseline
 threshold=0.1 pos_threshold=2.0 max_steps="" out=runs/evaluate results=docs reevaluate="" tabletop=1
 while [ $# -gt 0 ]; do
@@ -193,11 +196,10 @@ train_model() {
   "$cavla" train --config configs/train/default.yaml --out "$mdir" "${resume[@]}" "$@" >/dev/null
 }
 
+# ablation MODEL: what its training leaves out (of the model it evaluates, see trained()).
 ablation() {
-  case "$1" in
-    full|full_ensembled|full_open_loop|full_no_dagger|full_no_dagger_ensembled) echo "" ;; baseline|baseline_ensembled) echo "--ablate cot,depth,roi" ;; no_cot) echo "--ablate cot" ;;
-    no_depth) echo "--ablate depth" ;; no_roi) echo "--ablate roi" ;;
-  esac
+  case "$(trained "$1")" in baseline) echo "--ablate cot,depth,roi" ;; no_cot) echo "--ablate cot" ;;
+    no_depth) echo "--ablate depth" ;; no_roi) echo "--ablate roi" ;; *) echo "" ;; esac
 }
 step_args=(); [ -n "$steps" ] && step_args=(--steps "$steps")
 budget_args=(); [ -n "$max_steps" ] && budget_args=(--max-steps "$max_steps")
@@ -246,11 +248,10 @@ generate_demos() {
     [ -f "$dir/$task.hdf5" ] || { echo "evaluate.sh: no demos of $task in $dir" >&2; exit 1; }
   done
 }
-# trained MODEL: the model whose training MODEL evaluates (full_ensembled and full_open_loop run
-# full's checkpoint, full_no_dagger_ensembled full_no_dagger's, baseline_ensembled baseline's).
+# trained MODEL: the model whose training MODEL evaluates (full_open_loop runs full's checkpoint,
+# X_ensembled X's).
 trained() {
-  case "$1" in full_ensembled|full_open_loop) echo full ;; full_no_dagger_ensembled) echo full_no_dagger ;;
-    baseline_ensembled) echo baseline ;; *) echo "$1" ;; esac
+  case "$1" in full_open_loop) echo full ;; *_ensembled) echo "${1%_ensembled}" ;; *) echo "$1" ;; esac
 }
 # execution_args MODEL: how sim eval executes the model's chunks, given whatever its default is.
 execution_args() {
@@ -377,7 +378,8 @@ splits, trials, demos, libero_trials, threshold = int(splits), int(trials), int(
 # evaluating one again keeps the others' rows.
 # In the tables' order: the deployed execution (ensembled) first, each model's closed-loop row after it.
 all_models = ("full_ensembled", "full", "full_open_loop", "full_no_dagger_ensembled", "full_no_dagger",
-              "baseline_ensembled", "baseline", "no_cot", "no_depth", "no_roi")
+              "baseline_ensembled", "baseline", "no_cot_ensembled", "no_cot", "no_depth_ensembled", "no_depth",
+              "no_roi_ensembled", "no_roi")
 
 def wilson(k, n, z=1.959964):
     if n == 0:
@@ -435,8 +437,11 @@ for m in ("full", "baseline"):
 
 conv = {}
 for m in ("full", "no_roi"):
-    f = f"{out}/split0/{m}/checkpoint.txt"
-    if os.path.exists(f):
+    # The model's own row, else a row that runs its checkpoint (no_roi_ensembled no_roi's).
+    f = next((f for f in (f"{out}/split0/{x}/checkpoint.txt" for x in [m] + [x for x in all_models
+                                                                             if trained_of[x] == m])
+              if os.path.exists(f)), "")
+    if f:
         conv[m] = {"val_l1": convergence(metrics_of(f), "val_l1", threshold),
                    "val_position_cm": convergence(metrics_of(f), "val_position_cm", pos_threshold)}
 
@@ -540,6 +545,9 @@ names = {"full_ensembled": "3D-CAVLA (ours, full), as deployed: chunks ensembled
          "baseline_ensembled": "baseline (OFT-like: RGB + instruction + proprio), chunks ensembled",
          "baseline": "baseline, each chunk replacing the last",
          "no_cot": "without CoT", "no_depth": "without depth", "no_roi": "without TA-ROI"}
+for m in ("no_cot", "no_depth", "no_roi"):  # without DAgger, as the rows above them
+    names[m + "_ensembled"] = names[m] + ", chunks ensembled"
+    names[m] += ", each chunk replacing the last"
 replaced = [m for m in all_models if table[m]["seen"]["trials"] and cost[m].get("checkpoint_replaced")]
 for m in replaced:
     names[m] += " [an earlier checkpoint]"
@@ -583,9 +591,15 @@ md += ["", "Compute of the runs in this table, as each recorded it (min; a resum
        "| model | training | evaluation | evaluated on | checkpoint |", "|---|---|---|---|---|"]
 for m in (m for m in all_models if table.get(m, {}).get("seen", {}).get("trials")):
     own = cost[m]["train_s"] > 0
+    # A row that runs another's checkpoint: that row's training, unless that row is carried over
+    # (another machine's training): then this one's, from $out.
+    trained_here = sum((load(f"{out}/split{s}/{trained_of[m]}/model/train.json") or {}).get("wall_s", 0.0)
+                       for s in range(splits))
     train = (f'{cost[m]["train_s"] / 60:.0f}' if own else
              "bundled (train_default.sh)" if trained_of[m] == "full" and (m == "full" or bundled_full) else
-             "the closed-loop row's" if trained_of[m] != m else "-")
+             "the closed-loop row's" if trained_of[m] != m and f"tabletop10 {trained_of[m]}" not in carried else
+             f"{trained_here / 60:.0f} (its own; the closed-loop row was another machine's)" if trained_of[m] != m
+             else "-")
     md.append(f"| {names[m]} | {train} | {cost[m]['eval_s'] / 60:.0f} | {', '.join(cost[m]['code']) or '-'} | "
               f"{', '.join(cost[m].get('checkpoint', [])) or 'not recorded'} |")
 # How the failed trials of each model fail, from the failure messages (GoalProgress): the fate of
