@@ -93,7 +93,9 @@ void add_run_verb(CLI::App& app) {
   CLI::App* run = app.add_subcommand(
       "run",
       "The deployed policy-to-trajectory loop over DDS. Once per task: the narrative, the entities\n"
-      "and the ROI tracker. Every step (policy.rate_hz): the latest joint state (rt/joint_states) and\n"
+      "and the ROI tracker, then the entities' detection on the first frames (a period of its own,\n"
+      "status \"detected\" in the log, detect_ms in the summary). Every step (policy.rate_hz): the latest joint state "
+      "(rt/joint_states) and\n"
       "each camera's RGB-D frame (rt/<camera>/color/image_raw, depth/image_raw, camera_info), the\n"
       "tracked ROI, the policy's chunk, Ipopt smoothing from the measured state, validation, then\n"
       "rt/cavla/joint_trajectory and rt/cavla/gripper_command. A stale input or a refused trajectory\n"
@@ -155,6 +157,8 @@ void add_run_verb(CLI::App& app) {
     std::map<std::string, long> held_for;
     std::map<std::string, std::vector<double>> stage_ms;
     long steps = 0, sent = 0, holds = 0, kept = 0, followed = 0;
+    bool detected = false;            // the entities, once, on the first frames
+    std::optional<double> detect_ms;  // that detection's time
     ChunkExecution execution(c.execution, 1.0 / c.rate_hz);
     auto next = start;
     while (!stop_running && (a->seconds <= 0.0 || since(start) < a->seconds)) {
@@ -216,6 +220,18 @@ void add_run_verb(CLI::App& app) {
         hold(missing);
         log << line.dump() << std::endl;  // flushed: a crash loses no step
         continue;
+      }
+      if (!detected) {
+        // Once per task, as the narrative: the first frames' detection takes this period, so
+        // that no step's does (the next step is the first, and tracks).
+        detected = true;
+        detect_ms = step.detect(in);
+        if (*detect_ms > 0.0) {
+          line["status"] = "detected";
+          line["detect_ms"] = *detect_ms;
+          log << line.dump() << std::endl;
+          continue;
+        }
       }
       // A step that sends nothing new sends the running trajectory again with its stamp: the
       // controller skips what has run, so the motion is the same, and its watchdog
@@ -292,6 +308,7 @@ void add_run_verb(CLI::App& app) {
                                 {"kept_running", kept},
                                 {"followed_targets", followed},
                                 {"holds_by_reason", held_for},
+                                {"detect_ms", detect_ms ? nlohmann::json(*detect_ms) : nlohmann::json()},
                                 {"superseded_commands", link.superseded()},
                                 {"final", to_string(final_hold)},
                                 {"log", c.log},

@@ -353,6 +353,18 @@ const CavlaPolicy& PolicyStep::policy() const { return impl_->policy; }
 const TaskContext& PolicyStep::task() const { return impl_->task; }
 void PolicyStep::held() { impl_->restart(); }
 
+double PolicyStep::detect(const PolicyInput& in) {
+  Impl& m = *impl_;
+  if (!m.roi) throw InvalidArgument("PolicyStep::detect before reset(task)");
+  const ModelOptions& model = m.policy.info().model;
+  const auto frame = in.frames.find(model.static_camera);
+  const auto camera = in.cameras.find(model.static_camera);
+  if (m.roi->detected() || frame == in.frames.end() || camera == in.cameras.end()) return 0.0;
+  const auto t0 = std::chrono::steady_clock::now();
+  m.roi->step(frame->second, camera->second, in.robot.q);  // its ROI is the first step's to compute
+  return ms_since(t0);
+}
+
 void PolicyStep::reset(const TaskSpec& task) {
   Impl& m = *impl_;
   const Entities e = m.extractor.extract(task.language, Vocabulary::from_task(task));
@@ -628,6 +640,7 @@ class LearnedPolicy : public Policy {
   void reset(const TaskSpec& task, const Simulation&) override {
     step_.reset(task);
     execution_.held();
+    detected_ = false;
   }
 
   PolicyCommand act(const Observation& obs, const Simulation& sim) override {
@@ -639,6 +652,10 @@ class LearnedPolicy : public Policy {
       in.frames[name] = frame;
       // The bench's calibration: a real robot has its cameras' models too.
       in.cameras[name] = sim.camera_model(name, frame.rgb.width, frame.rgb.height);
+    }
+    if (!detected_) {  // once per task, as `cavla run` does before its first step
+      step_.detect(in);
+      detected_ = true;
     }
     StepCommand s = step_.step(in);
     PolicyCommand cmd;
@@ -659,6 +676,7 @@ class LearnedPolicy : public Policy {
   PolicyStep step_;
   ChunkExecution execution_;
   std::string name_;
+  bool detected_ = false;
 };
 
 }  // namespace

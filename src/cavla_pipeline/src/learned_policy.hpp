@@ -70,6 +70,11 @@ class PolicyStep {
   ~PolicyStep();
   /// Once per task: entities, the narrative, and a fresh ROI tracker.
   void reset(const TaskSpec& task);
+  /// Once per task too, on its first frames: the entities' detection in the static camera (the
+  /// initial ROI mask), which the steps after track. Call it before the first step, so that no
+  /// step's period pays for it (14 to 27 ms). Returns its time (ms); 0 when already detected or
+  /// without that camera's frame. Nothing detected: the first step tries again.
+  double detect(const PolicyInput& input);
   /// `smooth` = false stops after the policy (open-loop prediction needs no trajectory).
   /// Each trajectory starts from the previous one's state at the input's stamp (continuous
   /// velocity and acceleration, warm-started), or from the measured state after a hold, a

@@ -61,6 +61,8 @@ class TaskRoi {
   };
   Step step(const RgbdFrame& frame, const CameraModel& camera, const std::optional<Eigen::VectorXd>& q);
   const std::vector<std::string>& names() const { return names_; }
+  /// Whether a step found the entities: the steps from the next on track them.
+  bool detected() const { return started_; }
   /// Narrows Step::focus_roi to these of names() (a compound's current motion); empty: no focus.
   /// With a focus, the objects outside it occupy the places (entity_positions_B): the next
   /// object goes beside the one already placed.

@@ -648,6 +648,15 @@ TEST(CavlaCli, RunClosesTheLoopWithSimServeOverDdsAndHoldsWhenTheControllerIsKil
   // The log ends in holds that name the silent topic.
   const auto lines = json_lines(dir / "log.jsonl");
   ASSERT_FALSE(lines.empty());
+  // The entities are detected once, on the first frames, in a period of its own before any step.
+  const auto is = [](const char* status) {
+    return [status](const nlohmann::json& l) { return l.value("status", "") == status; };
+  };
+  EXPECT_EQ(std::count_if(lines.begin(), lines.end(), is("detected")), 1);
+  const auto detected = std::find_if(lines.begin(), lines.end(), is("detected"));
+  EXPECT_LT(detected - lines.begin(), std::find_if(lines.begin(), lines.end(), is("sent")) - lines.begin());
+  EXPECT_FALSE(detected->contains("ms")) << detected->dump();  // not a step: no stage times
+  EXPECT_GT(summary["detect_ms"].get<double>(), 0.0) << summary.dump(2);
   EXPECT_NE(lines.back()["status"], "sent");
   EXPECT_NE(lines.back().value("reason", "").find("rt/joint_states"), std::string::npos) << lines.back().dump();
 }
