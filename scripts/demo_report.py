@@ -36,7 +36,7 @@ def main(out):
         lines.append(f"| {t['task']} | {t['split']} | {t['successes']}/{t['trials']} | {t['mean_steps']:.0f} | {why} |")
 
     # Per-stage latency and holds, from every episode's log.
-    stages, holds, kept, statuses, reaches, steps, followed = {}, {}, {}, {}, {}, 0, 0
+    stages, holds, kept, statuses, reaches, steps, followed, detections = {}, {}, {}, {}, {}, 0, 0, []
     for log in sorted(glob.glob(os.path.join(out, "policy_eval", "dds", "*.jsonl"))):
         for raw in open(log):
             try:
@@ -50,6 +50,8 @@ def main(out):
                 into = kept if line.get("status") == "kept_running" else holds
                 into[key] = into.get(key, 0) + 1
             followed += bool(line.get("followed_targets"))
+            if "detect_ms" in line:  # once per episode, in a period of its own before the first step
+                detections.append(line["detect_ms"])
             if "reach" in line:
                 reaches[line["reach"]] = reaches.get(line["reach"], 0) + 1
             for name, ms in line.get("ms", {}).items():
@@ -64,6 +66,9 @@ def main(out):
         if name in stages:
             v = stages[name]
             lines.append(f"| {name} | {percentile(v, 50):.2f} | {percentile(v, 99):.2f} | {len(v)} |")
+    if detections:
+        lines += ["", f"The entities' detection on each episode's first frames, once per task before the first "
+                  f"step (not a step, so not in the table): {', '.join(f'{ms:.1f}' for ms in detections)} ms."]
     if holds:
         lines += ["", "Holds by reason: " + ", ".join(f"{k} {v}" for k, v in sorted(holds.items())) + "."]
     if kept:
