@@ -25,6 +25,9 @@ namespace cavla {
 
 namespace {
 
+/// How long a writer being deleted waits for its readers to acknowledge what it wrote (s).
+constexpr double kAckTimeoutS = 0.5;
+
 /// A writer that the owning class deletes with itself. It counts its matches from the listener:
 /// get_publication_matched_status() takes the writer's mutex, which sends to a reader whose
 /// process died can hold for seconds (docs/ARCHITECTURE.md).
@@ -36,6 +39,11 @@ struct Writer : dds::DataWriterListener {
       : p(&impl), w(impl.writer(topic, profile, this)) {}
   ~Writer() override {
     w->set_listener(nullptr);
+    // The last message written (a shutdown's hold) may still be on its way: a reader that hears
+    // of the writer's removal first (discovery has a channel of its own) drops it. With a
+    // training on the two cores, TrajectoryPublisher.InTheBackground... lost its queued
+    // trajectory in 5 of 20 runs so, and in 0 of 20 with this wait (bounded: a reader may die).
+    if (matched > 0) w->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(kAckTimeoutS));
     p->remove(w);
   }
   Writer(const Writer&) = delete;
