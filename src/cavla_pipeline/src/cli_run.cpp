@@ -90,17 +90,17 @@ void add_run_verb(CLI::App& app) {
     int domain = -1;
   };
   auto a = std::make_shared<Args>();
-  CLI::App* run = app.add_subcommand(
-      "run",
-      "The deployed policy-to-trajectory loop over DDS. Once per task: the narrative, the entities\n"
-      "and the ROI tracker, then the entities' detection on the first frames (a period of its own,\n"
-      "status \"detected\" in the log, detect_ms in the summary). Every step (policy.rate_hz): the latest joint state "
-      "(rt/joint_states) and\n"
-      "each camera's RGB-D frame (rt/<camera>/color/image_raw, depth/image_raw, camera_info), the\n"
-      "tracked ROI, the policy's chunk, Ipopt smoothing from the measured state, validation, then\n"
-      "rt/cavla/joint_trajectory and rt/cavla/gripper_command. A stale input or a refused trajectory\n"
-      "publishes a hold instead. Each step is a JSON line in policy.log; Ctrl-C ends with a hold and\n"
-      "prints a JSON summary.");
+  CLI::App* run =
+      app.add_subcommand("run",
+                         "The deployed policy-to-trajectory loop over DDS. Once per task: the narrative, the entities\n"
+                         "and the ROI tracker, then the entities' detection on the first frames (a period of its own,\n"
+                         "status \"detected\" in the log, detect_ms in the summary). Every step (policy.rate_hz): the\n"
+                         "latest joint state (rt/joint_states) and each camera's RGB-D frame\n"
+                         "(rt/<camera>/color/image_raw, depth/image_raw, camera_info), the tracked ROI, the policy's\n"
+                         "chunk, Ipopt smoothing from the measured state, validation, then rt/cavla/joint_trajectory\n"
+                         "and rt/cavla/gripper_command. A stale input or a refused trajectory publishes a hold\n"
+                         "instead. Each step is a JSON line in policy.log; Ctrl-C ends with a hold and prints a JSON\n"
+                         "summary.");
   run->add_option("--config", a->config, "Deploy config")->capture_default_str()->check(CLI::ExistingFile);
   run->add_option("--checkpoint", a->checkpoint, "Override policy.checkpoint")->check(CLI::ExistingPath);
   run->add_option("--log", a->log, "Override policy.log (JSON lines)");
