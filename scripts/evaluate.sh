@@ -28,7 +28,8 @@
 # demos), convergence (the first validation step at which val L1 <= --l1-threshold, and at
 # which the validation position error <= --position-threshold-cm, full against no_roi) and the
 # policy rate of the whole loop (cavla bench pipeline); and how each model's failed trials fail
-# (knocked over, never touched, not lifted, not placed), from the episodes' failure messages.
+# (knocked over, never touched, not lifted, not placed, set down on another area), from the
+# episodes' failure messages.
 #
 # Seeds: demos 1001 (as train_default.sh), training seed in the config, evaluation episodes 3000.
 # None of them is tuned on; demo.sh's episodes use 2000.
@@ -605,7 +606,8 @@ for m in (m for m in all_models if table.get(m, {}).get("seen", {}).get("trials"
 # How the failed trials of each model fail, from the failure messages (GoalProgress): the fate of
 # the first goal object whose atom does not hold. Messages from before they said whether an object
 # stands read "lifted 3 cm" for one knocked over, so those are not classified.
-fates = ["knocked over", "never touched", "touched, not lifted", "lifted, not placed", "placed, still moving"]
+fates = ["knocked over", "never touched", "touched, not lifted", "lifted, not placed", "placed on another area",
+         "placed, still moving"]
 def first_failing(failure, pattern):
     """The groups after the name of `pattern`'s match (its first group the object's name) for the
     first goal object whose atom does not hold, or None."""
@@ -620,15 +622,20 @@ def fate(failure):
     if not re.search(r"from its start, (standing|tilted|knocked over)", failure):
         return "not classified"
     m = first_failing(failure, r"(\S+) (touched|never touched) by the fingers, lifted ([0-9.]+) cm at most, ends "
-                               r"[0-9.]+ cm from its start, (standing|tilted [0-9]+ deg|knocked over)")
+                               r"[0-9.]+ cm from its start, (standing|tilted [0-9]+ deg|knocked over)"
+                               r"(?: \(tilted [0-9]+ deg\))?(?:, on (\w+))?")
     if m is None:
         return "other"
-    touched, lift, pose = m
+    touched, lift, pose, on = m
     if pose == "knocked over":
         return "knocked over"
     if touched == "never touched":
         return "never touched"
-    return "lifted, not placed" if float(lift) >= 2.0 else "touched, not lifted"
+    if float(lift) < 2.0:
+        return "touched, not lifted"
+    # Set down on an area that is not its goal's (the messages say where from 2026-12-21 on).
+    goal = re.search(r"\((?:On|In) \S+ (\S+)\) does not hold", failure)
+    return "placed on another area" if on and goal and on != goal.group(1) else "lifted, not placed"
 def first_touch(failure):
     """The first failing goal object's first touch: (TCP off its axis, cm; below its top, cm), or None
     (never touched, or a message from before it said)."""
@@ -665,7 +672,9 @@ md += ["", "## How the trials fail", "",
        "Each failed trial of tabletop10 by what became of the first goal object not in its place (from the "
        "failure messages in each evaluation's results.json): knocked over (tilted 45 degrees or more), never "
        "touched by the fingers, touched but its lowest point never 2 cm off the table, lifted but not placed, "
-       "or placed but still moving when the steps ran out. \"Not classified\": evaluated before the messages said "
+       "set down on another area than its goal's (which the failure messages say since 21 December 2026: "
+       "earlier evaluations count those among lifted but not placed), or placed but still moving when the steps "
+       "ran out. \"Not classified\": evaluated before the messages said "
        "whether an object stands. \"Held half\": trials whose arm was held at half of their steps or more. "
        "\"First touch\": of the failed trials that touched that object (where the messages say how), in how "
        "many the fingers first touched it within 1 cm of its top, landing on it rather than closing around it, "

@@ -32,6 +32,9 @@ double lowest_z_m(const PlacedObject& o, const Eigen::Isometry3d& X_BO) {
 constexpr double kKnockedOverRad = M_PI / 4.0;
 /// Under this (rad) it stands as it started: 10 degrees.
 constexpr double kStandingRad = M_PI / 18.0;
+/// An object rests on an area when its lowest point is at most this far (m) above where it
+/// started, on the table: higher, it stands on something else.
+constexpr double kOnTheTableM = 0.02;
 
 /// Per-step recording, turned into an Episode at the end.
 struct Recorder {
@@ -95,8 +98,13 @@ GoalProgress::GoalProgress(const Simulation& sim, const TaskSpec& task) {
     const auto it = std::find_if(placed.begin(), placed.end(), [&](const PlacedObject& o) { return o.name == name; });
     if (it == placed.end()) continue;
     const Eigen::Isometry3d X_BO = sim.object_pose(name);
-    objects_.push_back({name, *it, X_BO.translation(), X_BO.translation(), X_BO.linear(), lowest_z_m(*it, X_BO), 0.0,
-                        0.0, false, std::nullopt});
+    Object o;
+    o.name = name;
+    o.placed = *it;
+    o.p0_B = o.p_B = X_BO.translation();
+    o.R0_B = X_BO.linear();
+    o.lowest0_m = lowest_z_m(*it, X_BO);
+    objects_.push_back(std::move(o));
   }
 }
 
@@ -106,7 +114,16 @@ void GoalProgress::observe(const Simulation& sim) {
     o.p_B = X_BO.translation();
     const double c = o.R0_B.col(2).dot(X_BO.linear().col(2));
     o.tilt_rad = std::acos(std::clamp(c, -1.0, 1.0));
-    o.max_lift_m = std::max(o.max_lift_m, lowest_z_m(o.placed, X_BO) - o.lowest0_m);
+    const double lift_m = lowest_z_m(o.placed, X_BO) - o.lowest0_m;
+    o.max_lift_m = std::max(o.max_lift_m, lift_m);
+    // Which area it rests on: a policy that carries an object to the wrong place is told apart
+    // from one that drops it on the way.
+    o.on_area.clear();
+    for (const PlacedObject& a : sim.scene().objects) {
+      if (a.shape != "area" || lift_m > kOnTheTableM) continue;
+      const Eigen::Vector2d d = (o.p_B - a.X_BO.translation()).head<2>();
+      if ((d.cwiseAbs().array() <= 0.5 * a.size_m.head<2>().array()).all()) o.on_area = a.name;
+    }
     const bool touches = sim.gripper_touches(o.name);
     if (touches && !o.touched) {
       const Eigen::Isometry3d X_BE = sim.robot_state().X_BE;
@@ -146,9 +163,10 @@ std::string GoalProgress::describe(const GoalReport& goals) const {
                     100.0 * o.first_touch->along_m, 100.0 * o.first_touch->across_m,
                     100.0 * (o.placed.size_m.z() - o.first_touch->up_m), 100.0 * o.first_touch->opening_m);
     }
-    std::snprintf(line, sizeof line, "%s %s, lifted %.1f cm at most, ends %.1f cm from its start, %s%s", o.name.c_str(),
-                  o.touched ? "touched by the fingers" : "never touched by the fingers", 100.0 * o.max_lift_m,
-                  100.0 * (o.p_B - o.p0_B).norm(), pose, touch);
+    const std::string on = o.on_area.empty() ? "" : ", on " + o.on_area;
+    std::snprintf(line, sizeof line, "%s %s, lifted %.1f cm at most, ends %.1f cm from its start, %s%s%s",
+                  o.name.c_str(), o.touched ? "touched by the fingers" : "never touched by the fingers",
+                  100.0 * o.max_lift_m, 100.0 * (o.p_B - o.p0_B).norm(), pose, on.c_str(), touch);
     add(line);
   }
   return out;

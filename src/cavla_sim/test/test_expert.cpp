@@ -240,6 +240,44 @@ TEST(Rollout, AnObjectKnockedOverIsSaidSoAndNotCountedAsLifted) {
   EXPECT_LT(lifted_cm(r.failure), 1.0) << r.failure;
 }
 
+TEST(Rollout, AnObjectSetDownOnTheWrongAreaIsSaidToBeOnIt) {
+  // The expert runs the orange task in a scene whose goal is the green area: it carries the
+  // mustard bottle to the orange one, as a policy that learnt "mustard -> orange" does.
+  const std::string dir = kTestData + "/tasks/tabletop10/";
+  const cavla::TaskSpec green = cavla::load_bddl(dir + "pick_mustard_bottle_green.bddl");
+  const cavla::TaskSpec orange = cavla::load_bddl(dir + "pick_mustard_bottle_orange.bddl");
+  class ExpertOf : public cavla::Policy {
+   public:
+    ExpertOf(const cavla::TaskSpec& task) : task_(task), expert_(setup().robot) {}
+    std::string name() const override { return "expert of another task"; }
+    bool needs_images() const override { return false; }
+    void reset(const cavla::TaskSpec&, const cavla::Simulation& sim) override { expert_.reset(task_, sim); }
+    cavla::PolicyCommand act(const cavla::Observation& obs, const cavla::Simulation& sim) override {
+      return expert_.act(obs, sim);
+    }
+
+   private:
+    cavla::TaskSpec task_;
+    cavla::ScriptedExpert expert_;
+  };
+  auto sim = cavla::test::simulation(green, 3);
+  ExpertOf expert(orange);
+  cavla::RolloutOptions options;
+  options.max_steps = 500;
+  const cavla::RolloutResult r = cavla::run_rollout(*sim, green, expert, options);
+  ASSERT_FALSE(r.success);
+  EXPECT_NE(r.failure.find("(On mustard_bottle_1 green_area_1) does not hold"), std::string::npos) << r.failure;
+  EXPECT_NE(r.failure.find("from its start, standing, on orange_area_1, first touched"), std::string::npos)
+      << r.failure;
+  EXPECT_GT(lifted_cm(r.failure), 2.0) << r.failure;
+  // Still at its start, on no area: nothing said.
+  auto still = cavla::test::simulation(green, 3);
+  AlwaysHold hold;
+  options.max_steps = 5;
+  const cavla::RolloutResult held = cavla::run_rollout(*still, green, hold, options);
+  EXPECT_EQ(held.failure.find(", on "), std::string::npos) << held.failure;
+}
+
 TEST(Suite, Tabletop10HasFiveSplitsOfSevenSeenAndThreeUnseen) {
   const cavla::Suite& s = tabletop10();
   EXPECT_EQ(s.tasks.size(), 30u);

@@ -70,7 +70,10 @@ class GoalProgress {
   /// The goal atoms that do not hold in `goals` (or that the objects are not at rest), then
   /// each goal object's touched, highest lift (of its lowest point, cm), distance from its start
   /// and how it ends: "standing" (tilted under 10 degrees), "tilted N deg" or "knocked over
-  /// (tilted N deg)" from 45 degrees; for a touched one, where the TCP was at the first touch:
+  /// (tilted N deg)" from 45 degrees, then ", on AREA" when it rests on one of the scene's flat
+  /// areas (its base centre over the area, its lowest point within 2 cm of where it started:
+  /// set down there, not stacked), whether or not that is its goal's; for a touched one, where
+  /// the TCP was at the first touch:
   /// from the object's axis along the fingers' closing axis and across it, and below the
   /// object's top (cm), and the fingers' opening (cm). A grasp that pushed an object over shows
   /// there whether the fingers landed on its top, and how far off to the side the TCP was.
@@ -97,6 +100,7 @@ class GoalProgress {
       double along_m = 0.0, across_m = 0.0, up_m = 0.0, opening_m = 0.0;
     };
     std::optional<Touch> first_touch;
+    std::string on_area;  ///< the flat area it rests on at the last observe, if any
   };
   std::vector<Object> objects_;
 };
