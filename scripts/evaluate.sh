@@ -61,7 +61,9 @@
 # same run, with the demos and the baseline's training reused, 115 min (no_roi's training 53,
 # its evaluation 22); no_cot then took 73 min to train (sharing the cores with builds for about
 # half of it; about 35 alone) and 22 to evaluate; no_depth 26 to train on an idle machine and
-# 23 to evaluate; `--models full,full_no_dagger` with train_default.sh's round 0 in runs/ 63 min
+# 23 to evaluate (on another machine; here, 87 min wall, builds and a test run sharing the cores
+# for about 50 of them, 140 steps/min alone, so about 36; no_depth_ensembled 22 to evaluate);
+# `--models full,full_no_dagger` with train_default.sh's round 0 in runs/ 63 min
 # (evaluations 30 and 33); `--models full_no_dagger_ensembled,full_no_dagger` without it 105 min
 # (round 0's training 46 with reading the demos, evaluations 28 and 30). libero_object, per
 # model: its demos (10 tasks x 50, once) took 25 min with two generators, reading them into a
