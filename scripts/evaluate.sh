@@ -17,6 +17,9 @@
 #             on the other splits full has no DAgger, and the two are one run
 #   full_no_dagger_ensembled  full_no_dagger's checkpoint executed as full_ensembled is: with
 #             baseline_ensembled, the like-for-like pair in the deployed execution
+#   full_mirror_ensembled  full_no_dagger with half of its training samples mirrored left to right
+#             (cavla train --mirror-rate 0.5: the scene's y -> -y, each area then on either side),
+#             executed as full_ensembled is: against full_no_dagger_ensembled, what mirroring does
 #   baseline  OpenVLA-OFT-like: the same backbone on RGB + instruction + proprio (--ablate cot,depth,roi)
 #   baseline_ensembled  baseline's checkpoint executed as full_ensembled is (the deployed
 #             execution): the row to set beside full_ensembled, where the closed-loop rows are all
@@ -82,7 +85,8 @@
 #     --splits N          how many of the 5 splits, from split0 (default 5)
 #     --trials N          closed-loop trials per task (default 10)
 #     --models LIST       comma-separated among full,full_ensembled,full_open_loop,full_no_dagger,
-#                         full_no_dagger_ensembled,baseline,baseline_ensembled,no_cot,no_depth,no_roi,
+#                         full_no_dagger_ensembled,full_mirror_ensembled,baseline,baseline_ensembled,
+#                         no_cot,no_depth,no_roi,
 #                         no_cot_ensembled,no_depth_ensembled,no_roi_ensembled (default all)
 #     --steps N           optimizer steps per training (default: the config's)
 #     --demos N           demos per seen task (default 50)
@@ -102,7 +106,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 source scripts/demo_settings.sh
-all_models="full full_ensembled full_open_loop full_no_dagger full_no_dagger_ensembled baseline baseline_ensembled"
+all_models="full full_ensembled full_open_loop full_no_dagger full_no_dagger_ensembled full_mirror_ensembled"
+all_models+=" baseline baseline_ensembled"
 all_models+=" no_cot no_depth no_roi no_cot_ensembled no_depth_ensembled no_roi_ensembled"
 splits=5 trials=10 models=${all_models// /,} steps="" demos=$demo_episodes libero_trials=10 libero_models=full,baseline
 threshold=0.1 pos_threshold=2.0 max_steps="" out=runs/evaluate results=docs reevaluate="" tabletop=1
@@ -199,10 +204,11 @@ train_model() {
   "$cavla" train --config configs/train/default.yaml --out "$mdir" "${resume[@]}" "$@" >/dev/null
 }
 
-# ablation MODEL: what its training leaves out (of the model it evaluates, see trained()).
+# ablation MODEL: what its training leaves out or adds (of the model it evaluates, see trained()).
 ablation() {
   case "$(trained "$1")" in baseline) echo "--ablate cot,depth,roi" ;; no_cot) echo "--ablate cot" ;;
-    no_depth) echo "--ablate depth" ;; no_roi) echo "--ablate roi" ;; *) echo "" ;; esac
+    no_depth) echo "--ablate depth" ;; no_roi) echo "--ablate roi" ;; full_mirror) echo "--mirror-rate 0.5" ;;
+    *) echo "" ;; esac
 }
 step_args=(); [ -n "$steps" ] && step_args=(--steps "$steps")
 budget_args=(); [ -n "$max_steps" ] && budget_args=(--max-steps "$max_steps")
@@ -381,6 +387,7 @@ splits, trials, demos, libero_trials, threshold = int(splits), int(trials), int(
 # evaluating one again keeps the others' rows.
 # In the tables' order: the deployed execution (ensembled) first, each model's closed-loop row after it.
 all_models = ("full_ensembled", "full", "full_open_loop", "full_no_dagger_ensembled", "full_no_dagger",
+              "full_mirror_ensembled",
               "baseline_ensembled", "baseline", "no_cot_ensembled", "no_cot", "no_depth_ensembled", "no_depth",
               "no_roi_ensembled", "no_roi")
 
@@ -545,6 +552,8 @@ names = {"full_ensembled": "3D-CAVLA (ours, full), as deployed: chunks ensembled
          "full_open_loop": "3D-CAVLA, each chunk run to its end (open loop, the paper's execution)",
          "full_no_dagger_ensembled": "3D-CAVLA without DAgger (trained like the rows below), chunks ensembled",
          "full_no_dagger": "3D-CAVLA without DAgger, each chunk replacing the last",
+         "full_mirror_ensembled": "3D-CAVLA without DAgger, half its training samples mirrored left to right "
+                                  "(--mirror-rate 0.5), chunks ensembled",
          "baseline_ensembled": "baseline (OFT-like: RGB + instruction + proprio), chunks ensembled",
          "baseline": "baseline, each chunk replacing the last",
          "no_cot": "without CoT", "no_depth": "without depth", "no_roi": "without TA-ROI"}

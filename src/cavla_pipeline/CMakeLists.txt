@@ -62,6 +62,9 @@ if(BUILD_TESTING)
   target_include_directories(cavla_pipeline_unit_tests PRIVATE src)
   if(cavla_core_FOUND)
     target_compile_definitions(cavla_pipeline_cli_tests PRIVATE CAVLA_HAVE_CORE=1)
+    # cavla_core's mirrored samples against the robot model (no libtorch header: policy_config.hpp).
+    cavla_add_tests(cavla_pipeline_mirror_tests LINK cavla_core::cavla_core cavla_waypoints::cavla_waypoints
+                    SOURCES test/test_mirror.cpp)
   endif()
 endif()
 

@@ -172,6 +172,7 @@ PolicyConfig PolicyConfig::load(const std::string& path) {
     o.saturation = t.get_in<double>("saturation", 0.0, 1.0, o.saturation);
     o.proprio_noise = t.get_in<double>("proprio_noise", 0.0, 10.0, o.proprio_noise);
     o.entity_noise_m = t.get_in<double>("entity_noise_m", 0.0, 1.0, o.entity_noise_m);
+    o.mirror_rate = t.get_in<double>("mirror_rate", 0.0, 1.0, o.mirror_rate);
   }
   if (root.has("cot")) make_narrator(root.child("cot"));  // checks the block now, not mid-training
   root.finish();
@@ -316,6 +317,34 @@ Eigen::Matrix<float, kProprioDims, 1> encode_proprio(const Eigen::Isometry3d& X_
     }
   }
   return p;
+}
+
+namespace {
+// The 9 pose numbers (p, first two columns of R) of M X M, M = diag(1, -1, 1): p_y -> -p_y,
+// column 0 -> M c0, column 1 -> M R M e1 = -M c1.
+void mirror_pose9(float* v) {
+  v[1] = -v[1];
+  v[4] = -v[4];
+  v[6] = -v[6];
+  v[8] = -v[8];
+}
+}  // namespace
+
+Eigen::Matrix<float, kActionDims, 1> mirror_action(const Eigen::Matrix<float, kActionDims, 1>& a) {
+  Eigen::Matrix<float, kActionDims, 1> m = a;
+  mirror_pose9(m.data());
+  return m;
+}
+
+Eigen::Matrix<float, kProprioDims, 1> mirror_proprio(const Eigen::Matrix<float, kProprioDims, 1>& p) {
+  Eigen::Matrix<float, kProprioDims, 1> m = p;
+  mirror_pose9(m.data());
+  float* q = m.data() + kProprioGripperIndex + 1;
+  q[0] = -q[0];
+  q[2] = -q[2];
+  q[4] = -q[4];
+  q[6] = static_cast<float>(M_PI / 2.0) - q[6];
+  return m;
 }
 
 Eigen::Matrix<float, kEntityDims, 1> encode_entity(const std::optional<Eigen::Vector3f>& p_B,

@@ -114,10 +114,19 @@ struct Trainer::Impl {
     PolicyBatch b;
     std::uniform_real_distribution<double> u(-1.0, 1.0);
     std::bernoulli_distribution keep_roi(1.0 - t.roi_disable_rate);
+    // Drawn only when mirroring is on, so that configs without it draw the same numbers as before.
+    std::vector<bool> mirror(idx.size(), false);
+    if (augment && t.mirror_rate > 0.0) {
+      std::bernoulli_distribution draw(t.mirror_rate);
+      for (std::size_t j = 0; j < idx.size(); ++j) mirror[j] = draw(rng);
+    }
     for (std::size_t c = 0; c < o.cameras.size(); ++c) {
       std::vector<torch::Tensor> images, points;
-      for (const int i : idx) {
+      for (std::size_t j = 0; j < idx.size(); ++j) {
+        const int i = idx[j];
         torch::Tensor img = samples[static_cast<std::size_t>(i)].images[c].to(torch::kFloat32).div(255.0);
+        // Both cameras' image x runs along the base frame's y (see ARCHITECTURE.md for the wrist's).
+        if (mirror[j]) img = img.flip({2});
         if (augment) {
           if (t.shift_px > 0) {
             std::uniform_int_distribution<int> shift(0, 2 * t.shift_px);
@@ -137,7 +146,10 @@ struct Trainer::Impl {
           img = ((img - grey) * saturation + grey).clamp(0.0, 1.0);
         }
         images.push_back(img);
-        if (o.use_depth) points.push_back(samples[static_cast<std::size_t>(i)].points[c]);
+        if (o.use_depth) {
+          const torch::Tensor& p = samples[static_cast<std::size_t>(i)].points[c];  // N x 3, base frame
+          points.push_back(mirror[j] ? p * torch::tensor({1.0f, -1.0f, 1.0f}) : p);
+        }
       }
       b.images[o.cameras[c]] = torch::stack(images);
       if (o.use_depth) b.points[o.cameras[c]] = torch::stack(points);
@@ -148,9 +160,11 @@ struct Trainer::Impl {
     const int G = o.static_grid;
     const bool entities = o.reads_entities();
     std::normal_distribution<float> entity_noise(0.0f, static_cast<float>(t.entity_noise_m));
-    for (const int i : idx) {
-      const Sample& s = samples[static_cast<std::size_t>(i)];
-      Eigen::VectorXf p = proprio.normalize(s.proprio);
+    for (std::size_t j = 0; j < idx.size(); ++j) {
+      const Sample& s = samples[static_cast<std::size_t>(idx[j])];
+      const Eigen::Matrix<float, kProprioDims, 1> raw_proprio =
+          mirror[j] ? mirror_proprio(s.proprio) : Eigen::Matrix<float, kProprioDims, 1>(s.proprio);
+      Eigen::VectorXf p = proprio.normalize(raw_proprio);
       if (augment && t.proprio_noise > 0.0) {
         std::normal_distribution<float> noise(0.0f, static_cast<float>(t.proprio_noise));
         for (int d = 0; d < kProprioDims; ++d) {
@@ -159,7 +173,8 @@ struct Trainer::Impl {
       }
       proprio_v.insert(proprio_v.end(), p.data(), p.data() + p.size());
       for (int k = 0; k < o.chunk; ++k) {
-        const Eigen::VectorXf a = actions.normalize(s.target.row(k).transpose());
+        const Eigen::Matrix<float, kActionDims, 1> raw = s.target.row(k).transpose();
+        const Eigen::VectorXf a = actions.normalize(mirror[j] ? mirror_action(raw) : raw);
         target_v.insert(target_v.end(), a.data(), a.data() + a.size());
       }
       for (const bool h : s.has_depth) has_depth_v.push_back(h ? 1 : 0);
@@ -173,16 +188,21 @@ struct Trainer::Impl {
       }
       roi_on_v.push_back(on ? 1 : 0);
       for (int r = 0; r < G; ++r) {
-        for (int c = 0; c < G; ++c) roi_v.push_back(have ? (*s.roi)(r, c) : 0.0f);
+        for (int c = 0; c < G; ++c) roi_v.push_back(have ? (*s.roi)(r, mirror[j] ? G - 1 - c : c) : 0.0f);
       }
       if (entities) {
         std::vector<std::optional<Eigen::Vector3f>> p_B = s.entities_B;
+        if (mirror[j]) {
+          for (auto& e : p_B) {
+            if (e) e->y() = -e->y();
+          }
+        }
         if (augment && t.entity_noise_m > 0.0) {
           for (auto& p : p_B) {
             if (p) *p += Eigen::Vector3f(entity_noise(rng), entity_noise(rng), entity_noise(rng));
           }
         }
-        entities_v.push_back(entities_tensor(p_B, s.proprio.head<3>(), o.roi_entities));
+        entities_v.push_back(entities_tensor(p_B, raw_proprio.head<3>(), o.roi_entities));
       }
     }
     b.proprio = torch::tensor(proprio_v).view({B, kProprioDims});

@@ -9,6 +9,7 @@
 #include <cavla_core/training.hpp>
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <thread>
 
 #include "tiny_model.hpp"
@@ -85,6 +86,45 @@ TEST(ActionEncoding, RoundTripsWaypointsThroughTheNormalizer) {
   EXPECT_LE(n.normalize(x).cwiseAbs().maxCoeff(), 1.1f);
   const cavla::Normalizer back = cavla::Normalizer::from_json(n.to_json());
   EXPECT_TRUE(back.q01.isApprox(n.q01));
+}
+
+TEST(ActionEncoding, MirrorsPosesAndRelativeMotionsAcrossTheXzPlaneAndBack) {
+  const Eigen::Matrix3d M = Eigen::Vector3d(1, -1, 1).asDiagonal();
+  const auto mirrored = [&](const Eigen::Isometry3d& X) {
+    Eigen::Isometry3d Y = Eigen::Isometry3d::Identity();
+    Y.linear() = M * X.rotation() * M;
+    Y.translation() = M * X.translation();
+    return Y;
+  };
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int i = 0; i < 20; ++i) {  // a seeded sweep of pose pairs
+    Eigen::Isometry3d X_now = Eigen::Isometry3d::Identity(), X = Eigen::Isometry3d::Identity();
+    X_now.linear() =
+        Eigen::AngleAxisd(3.0 * u(rng), Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized()).toRotationMatrix();
+    X_now.translation() = Eigen::Vector3d(0.5 + 0.2 * u(rng), 0.3 * u(rng), 0.2 + 0.1 * u(rng));
+    X.linear() =
+        Eigen::AngleAxisd(3.0 * u(rng), Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized()).toRotationMatrix();
+    X.translation() = Eigen::Vector3d(0.5 + 0.2 * u(rng), 0.3 * u(rng), 0.2 + 0.1 * u(rng));
+    const auto a = cavla::encode_waypoint(X, 1.0);
+    EXPECT_TRUE(cavla::mirror_action(a).isApprox(cavla::encode_waypoint(mirrored(X), 1.0), 1e-6f)) << i;
+    EXPECT_TRUE(cavla::mirror_action(cavla::mirror_action(a)).isApprox(a)) << i;
+    // A relative action mirrored is the motion between the mirrored poses.
+    const auto r = cavla::encode_relative_waypoint(X_now, X, 0.0);
+    EXPECT_TRUE(
+        cavla::mirror_action(r).isApprox(cavla::encode_relative_waypoint(mirrored(X_now), mirrored(X), 0.0), 1e-5f))
+        << i;
+    // Proprioception: the pose as an action's, the width kept, the joints back after two mirrors.
+    Eigen::VectorXd q(7);
+    for (int j = 0; j < 7; ++j) q(j) = 2.0 * u(rng);
+    const auto p = cavla::encode_proprio(X_now, 0.05, q);
+    const auto m = cavla::mirror_proprio(p);
+    EXPECT_TRUE(m.head<9>().isApprox(cavla::encode_waypoint(mirrored(X_now), 0.0).head<9>(), 1e-6f)) << i;
+    EXPECT_EQ(m(cavla::kProprioGripperIndex), p(cavla::kProprioGripperIndex));
+    EXPECT_FLOAT_EQ(m(cavla::kProprioGripperIndex + 1), -p(cavla::kProprioGripperIndex + 1));
+    EXPECT_FLOAT_EQ(m(cavla::kProprioGripperIndex + 2), p(cavla::kProprioGripperIndex + 2));
+    EXPECT_TRUE(cavla::mirror_proprio(m).isApprox(p, 1e-6f)) << i;
+  }
 }
 
 TEST(CavlaNet, DecodesAChunkOfKActionsPerSampleInOnePass) {

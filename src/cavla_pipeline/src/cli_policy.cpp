@@ -119,6 +119,7 @@ void add_policy_verbs(CLI::App& app) {
                 suite = "configs/suites/tabletop10.yaml", lexicon = "configs/lexicon.yaml";
     std::vector<std::string> data;
     int lora_rank = 0, frame_stride = 1, steps = 0;
+    std::optional<double> mirror_rate;
     bool resume = false;
   };
   auto a = std::make_shared<Args>();
@@ -141,6 +142,11 @@ void add_policy_verbs(CLI::App& app) {
       ->capture_default_str()
       ->check(CLI::Range(1, 1000));
   train->add_option("--steps", a->steps, "Override the config's optimizer steps")->check(CLI::Range(1, 100000000));
+  train
+      ->add_option("--mirror-rate", a->mirror_rate,
+                   "Override the config's mirror_rate: the share of samples mirrored left to right "
+                   "(the scene's y -> -y)")
+      ->check(CLI::Range(0.0, 1.0));
   train->add_option("--depth-config", a->depth, "Depth branch config")->capture_default_str()->check(CLI::ExistingFile);
   train->add_option("--suite", a->suite, "Suite whose robot and catalog rebuild the scenes (ROI masks)")
       ->capture_default_str()
@@ -150,6 +156,7 @@ void add_policy_verbs(CLI::App& app) {
   train->callback([a] {
     PolicyConfig config = PolicyConfig::load(a->config);
     if (a->steps > 0) config.training.steps = a->steps;
+    if (a->mirror_rate) config.training.mirror_rate = *a->mirror_rate;
     std::set<std::string> ablate;
     for (std::size_t b = 0; b < a->ablate.size();) {
       const std::size_t e = std::min(a->ablate.find(',', b), a->ablate.size());
@@ -203,6 +210,7 @@ void add_policy_verbs(CLI::App& app) {
                         {"parameters", s.parameters},
                         {"wall_s", s.wall_s},
                         {"ablate", std::vector<std::string>(ablate.begin(), ablate.end())},
+                        {"mirror_rate", config.training.mirror_rate},
                         {"warnings", s.warnings}};
     if (!s.metrics.empty() && s.metrics.back().val_l1) {
       j["val_l1"] = *s.metrics.back().val_l1;

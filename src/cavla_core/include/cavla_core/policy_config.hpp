@@ -105,6 +105,13 @@ struct TrainingOptions {
   /// Gaussian noise on the ROI entities' positions (each axis, m): the deployed detector's
   /// masks are not the recorded segmentation's.
   double entity_noise_m = 0.0;
+  /// Share of training samples mirrored across the base frame's xz-plane (y -> -y): both images
+  /// flipped left to right, the clouds, poses, joints, ROI grid and entity positions mirrored
+  /// with them (mirror_action, mirror_proprio). The bench's scene is symmetric about that plane,
+  /// so a mirrored demo of "X to the orange area" shows the orange area on the other side: the
+  /// place then has to be found from the instruction, the image and the place token rather than
+  /// from the object (ARCHITECTURE.md, "Mirrored samples"). 0: off.
+  double mirror_rate = 0.0;
 };
 
 /// One training config file: the model, the training, and where narratives come from.
@@ -166,6 +173,16 @@ Waypoint decode_relative_waypoint(const Eigen::Isometry3d& X_BE, const Eigen::Ma
 /// infinite, and on a joint count other than 7.
 Eigen::Matrix<float, kProprioDims, 1> encode_proprio(const Eigen::Isometry3d& X_BE, double gripper_width_m,
                                                      const Eigen::VectorXd& q);
+
+/// An action (absolute or relative waypoint) mirrored across the base frame's xz-plane: p_y
+/// negated and the rotation R -> M R M with M = diag(1, -1, 1), which is again a rotation (the
+/// mirror image of the hand, whose fingers are symmetric about their own xz-plane). The gripper
+/// is unchanged. Mirroring twice gives the action back.
+Eigen::Matrix<float, kActionDims, 1> mirror_action(const Eigen::Matrix<float, kActionDims, 1>& a);
+/// Proprioception mirrored the same way: the TCP pose as mirror_action, the gripper width kept,
+/// and the Panda's joints mirrored so that they reach the mirrored TCP pose: q1, q3 and q5
+/// negated, q2, q4 and q6 kept, q7 -> pi/2 - q7 (the hand is mounted at -pi/4 on the flange).
+Eigen::Matrix<float, kProprioDims, 1> mirror_proprio(const Eigen::Matrix<float, kProprioDims, 1>& p);
 
 /// Per-dimension q01 / q99 bounds: x -> 2 (x - q01) / (q99 - q01) - 1, so the training data
 /// spans [-1, 1]. Dimensions whose range is degenerate keep a unit range.
