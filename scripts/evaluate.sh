@@ -4,7 +4,7 @@
 #
 # Protocol (the paper's real-robot one, on tabletop10): 5 objects x 2 areas, each split 7 seen /
 # 3 unseen single tasks plus the similar compounds of its seen motions; 50 expert demos per seen
-# task; N closed-loop trials per task. Per split, five models are trained on the same demos:
+# task; N closed-loop trials per task. Per split, these models are trained on the same demos:
 #   full      3D-CAVLA (configs/train/default.yaml: CoT, depth tokens, TA-ROI); split 0's is the
 #             bundled default, which is also fine-tuned after DAgger rounds (train_default.sh)
 #   full_ensembled  full's checkpoint replanning every step with each chunk blended with the
@@ -20,6 +20,11 @@
 #   full_mirror_ensembled  full_no_dagger with half of its training samples mirrored left to right
 #             (cavla train --mirror-rate 0.5: the scene's y -> -y, each area then on either side),
 #             executed as full_ensembled is: against full_no_dagger_ensembled, what mirroring does
+#   full_mirror_ft_ensembled  full (split 0: the bundled default, DAgger included) fine-tuned for
+#             2000 steps, as a DAgger round is, on the split's demos with half of its samples
+#             mirrored (--finetune-from, --mirror-rate 0.5), executed as full_ensembled is: whether
+#             mirroring mends the deployed model's unseen tasks without a training from scratch
+#             (the fine-tuning has no DAgger demos of its own; full_ensembled is its control)
 #   baseline  OpenVLA-OFT-like: the same backbone on RGB + instruction + proprio (--ablate cot,depth,roi)
 #   baseline_ensembled  baseline's checkpoint executed as full_ensembled is (the deployed
 #             execution): the row to set beside full_ensembled, where the closed-loop rows are all
@@ -55,8 +60,10 @@
 #
 # Expected time on this 2-core machine, per split at the full protocol: demos 10.5 to 17.4 min for
 # split0's 7 tasks (two generators at a time; all splits' 10 tasks about 10/7 of that),
-# 5 trainings x 32-36 min, and 5 models x 19 tasks x 10 trials of closed-loop episodes at 15 to
-# 45 s each: about 3 h of training and 8 h of evaluation (split 0 has a sixth model,
+# 6 trainings x 32-39 min (full, full_mirror, baseline and the three ablations) and full_mirror_ft's
+# fine-tuning, and 13 rows x 19 tasks x 10 trials of closed-loop episodes at 15 to 45 s each
+# (split 0's 3 trials per task took 19-22 min a row): about 4 h of training and 15 h of
+# evaluation (split 0 has one more training,
 # full_no_dagger: about 55 min more of training unless train_default.sh's round 0 is in runs/,
 # and 1.6 h of evaluation). Measured: `--splits 1 --trials 3 --models full,baseline
 # --libero-trials 0` took 83 min from nothing (demos 10.5, the full model's evaluation 22, the
@@ -85,7 +92,8 @@
 #     --splits N          how many of the 5 splits, from split0 (default 5)
 #     --trials N          closed-loop trials per task (default 10)
 #     --models LIST       comma-separated among full,full_ensembled,full_open_loop,full_no_dagger,
-#                         full_no_dagger_ensembled,full_mirror_ensembled,baseline,baseline_ensembled,
+#                         full_no_dagger_ensembled,full_mirror_ensembled,full_mirror_ft_ensembled,
+#                         baseline,baseline_ensembled,
 #                         no_cot,no_depth,no_roi,
 #                         no_cot_ensembled,no_depth_ensembled,no_roi_ensembled (default all)
 #     --steps N           optimizer steps per training (default: the config's)
@@ -107,6 +115,7 @@ cd "$(dirname "$0")/.."
 
 source scripts/demo_settings.sh
 all_models="full full_ensembled full_open_loop full_no_dagger full_no_dagger_ensembled full_mirror_ensembled"
+all_models+=" full_mirror_ft_ensembled"
 all_models+=" baseline baseline_ensembled"
 all_models+=" no_cot no_depth no_roi no_cot_ensembled no_depth_ensembled no_roi_ensembled"
 splits=5 trials=10 models=${all_models// /,} steps="" demos=$demo_episodes libero_trials=10 libero_models=full,baseline
@@ -204,13 +213,16 @@ train_model() {
   "$cavla" train --config configs/train/default.yaml --out "$mdir" "${resume[@]}" "$@" >/dev/null
 }
 
-# ablation MODEL: what its training leaves out or adds (of the model it evaluates, see trained()).
+step_args=(); [ -n "$steps" ] && step_args=(--steps "$steps")
+# ablation MODEL [SPLIT]: what its training leaves out or adds (of the model it evaluates, see
+# trained()), and its steps: the config's or --steps, a fine-tuning's own.
 ablation() {
   case "$(trained "$1")" in baseline) echo "--ablate cot,depth,roi" ;; no_cot) echo "--ablate cot" ;;
     no_depth) echo "--ablate depth" ;; no_roi) echo "--ablate roi" ;; full_mirror) echo "--mirror-rate 0.5" ;;
+    full_mirror_ft) echo "--mirror-rate 0.5 --steps 2000 --finetune-from $(full_checkpoint "$2")"; return ;;
     *) echo "" ;; esac
+  echo "${step_args[@]}"
 }
-step_args=(); [ -n "$steps" ] && step_args=(--steps "$steps")
 budget_args=(); [ -n "$max_steps" ] && budget_args=(--max-steps "$max_steps")
 
 # Demos per single task, shared by every split (a task's demo seeds do not depend on the split),
@@ -270,6 +282,11 @@ execution_args() {
 # Split 0's full model is the bundled default (train_default.sh made it from the same demos,
 # config and seed) unless the steps or the demo count differ.
 bundled_default() { [ "$1" = full ] && [ "$2" = 0 ] && [ -z "$steps" ] && [ "$demos" = "$demo_episodes" ]; }
+# full_checkpoint SPLIT: the checkpoint full evaluates (trained in the split's loop before the rows
+# after it).
+full_checkpoint() {
+  if bundled_default full "$1"; then echo test_data/models/default; else echo "$(model_dir full "$1")/model/checkpoint"; fi
+}
 # model_dir MODEL SPLIT: where the model's training and evaluation go. full_no_dagger is full
 # itself where full has no DAgger (it is not the bundled default): one run, reported in both rows.
 model_dir() {
@@ -321,7 +338,11 @@ for ((s = 0; s < splits * tabletop; s++)); do
         log "split$s $m: the bundled default's round 0, runs/train_default/model"
       fi
       # shellcheck disable=SC2046
-      train_model "split$s $t (${#files[@]} tasks)" "$tdir/model" --data "${files[@]}" $(ablation "$t") "${step_args[@]}"
+      if [ "$t" = full_mirror_ft ] && [ ! -e "$(full_checkpoint "$s")/model.json" ]; then
+        echo "evaluate.sh: split$s $m fine-tunes full's checkpoint, $(full_checkpoint "$s"), which is not there: add full to --models" >&2
+        exit 1
+      fi
+      train_model "split$s $t (${#files[@]} tasks)" "$tdir/model" --data "${files[@]}" $(ablation "$t" "$s")
     fi
     mkdir -p "$dir"
     echo "$ckpt" > "$dir/checkpoint.txt"
@@ -342,7 +363,7 @@ if [ "$libero_trials" -gt 0 ]; then
     case ",$models," in *",$m,"*) ;; *) continue ;; esac
     dir=$out/libero_object/$m
     # shellcheck disable=SC2046
-    train_model "libero_object $m" "$dir/model" --suite "$lsuite" --data "$ldemos" $(ablation "$m") "${step_args[@]}"
+    train_model "libero_object $m" "$dir/model" --suite "$lsuite" --data "$ldemos" $(ablation "$m")
     echo "$dir/model/checkpoint" > "$dir/checkpoint.txt"
     log "libero_object $m: evaluating (or reusing $dir/eval)"
     evaluate "$m" "$dir" "$dir/model/checkpoint" --suite "$lsuite" --split all --trials "$libero_trials" \
@@ -387,7 +408,7 @@ splits, trials, demos, libero_trials, threshold = int(splits), int(trials), int(
 # evaluating one again keeps the others' rows.
 # In the tables' order: the deployed execution (ensembled) first, each model's closed-loop row after it.
 all_models = ("full_ensembled", "full", "full_open_loop", "full_no_dagger_ensembled", "full_no_dagger",
-              "full_mirror_ensembled",
+              "full_mirror_ensembled", "full_mirror_ft_ensembled",
               "baseline_ensembled", "baseline", "no_cot_ensembled", "no_cot", "no_depth_ensembled", "no_depth",
               "no_roi_ensembled", "no_roi")
 
@@ -554,6 +575,8 @@ names = {"full_ensembled": "3D-CAVLA (ours, full), as deployed: chunks ensembled
          "full_no_dagger": "3D-CAVLA without DAgger, each chunk replacing the last",
          "full_mirror_ensembled": "3D-CAVLA without DAgger, half its training samples mirrored left to right "
                                   "(--mirror-rate 0.5), chunks ensembled",
+         "full_mirror_ft_ensembled": "3D-CAVLA (full, DAgger included) fine-tuned 2000 steps on the demos with half "
+                                     "its samples mirrored, chunks ensembled",
          "baseline_ensembled": "baseline (OFT-like: RGB + instruction + proprio), chunks ensembled",
          "baseline": "baseline, each chunk replacing the last",
          "no_cot": "without CoT", "no_depth": "without depth", "no_roi": "without TA-ROI"}

@@ -189,13 +189,19 @@ void add_pipeline_bench_verb(CLI::App& bench) {
           std::this_thread::yield();
         }
       }
-      for (;;) {
+      for (auto t_state = clock::now();;) {
         const std::optional<RobotState> s = state_in.latest();
         if (s && std::abs(s->stamp_s - stamp) < 1e-6) {
           in.robot = *s;
           break;
         }
         if (clock::now() > deadline) throw Error("bench pipeline: no joint state arrived");
+        // As for the frames: the first states may precede the reader's discovery, and a
+        // volatile writer does not send them again.
+        if (i < warmup && clock::now() - t_state > std::chrono::milliseconds(200)) {
+          controller.publish_state(robot.robot);
+          t_state = clock::now();
+        }
         std::this_thread::yield();
       }
       // The pose and gripper as the deployed loop has them: kinematics and the gripper's reading.
