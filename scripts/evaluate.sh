@@ -24,7 +24,8 @@
 #             2000 steps, as a DAgger round is, on the split's demos with half of its samples
 #             mirrored (--finetune-from, --mirror-rate 0.5), executed as full_ensembled is: whether
 #             mirroring mends the deployed model's unseen tasks without a training from scratch
-#             (the fine-tuning has no DAgger demos of its own; full_ensembled is its control)
+#             (the fine-tuning has no DAgger demos of its own)
+#   full_ft_ensembled  the same fine-tuning without mirroring: full_mirror_ft_ensembled's control
 #   baseline  OpenVLA-OFT-like: the same backbone on RGB + instruction + proprio (--ablate cot,depth,roi)
 #   baseline_ensembled  baseline's checkpoint executed as full_ensembled is (the deployed
 #             execution): the row to set beside full_ensembled, where the closed-loop rows are all
@@ -60,10 +61,10 @@
 #
 # Expected time on this 2-core machine, per split at the full protocol: demos 10.5 to 17.4 min for
 # split0's 7 tasks (two generators at a time; all splits' 10 tasks about 10/7 of that),
-# 6 trainings x 32-39 min (full, full_mirror, baseline and the three ablations) and full_mirror_ft's
-# fine-tuning, and 13 rows x 19 tasks x 10 trials of closed-loop episodes at 15 to 45 s each
-# (split 0's 3 trials per task took 19-22 min a row): about 4 h of training and 15 h of
-# evaluation (split 0 has one more training,
+# 6 trainings x 32-39 min (full, full_mirror, baseline and the three ablations), 2 fine-tunings
+# (full_ft, full_mirror_ft: 2000 steps, about 20 min each), and 14 rows x 19 tasks x 10 trials of
+# closed-loop episodes at 15 to 45 s each (split 0's 3 trials per task took 19-22 min a row):
+# about 4.5 h of training and 16 h of evaluation (split 0 has one more training,
 # full_no_dagger: about 55 min more of training unless train_default.sh's round 0 is in runs/,
 # and 1.6 h of evaluation). Measured: `--splits 1 --trials 3 --models full,baseline
 # --libero-trials 0` took 83 min from nothing (demos 10.5, the full model's evaluation 22, the
@@ -92,7 +93,8 @@
 #     --splits N          how many of the 5 splits, from split0 (default 5)
 #     --trials N          closed-loop trials per task (default 10)
 #     --models LIST       comma-separated among full,full_ensembled,full_open_loop,full_no_dagger,
-#                         full_no_dagger_ensembled,full_mirror_ensembled,full_mirror_ft_ensembled,
+#                         full_no_dagger_ensembled,full_mirror_ensembled,full_ft_ensembled,
+#                         full_mirror_ft_ensembled,
 #                         baseline,baseline_ensembled,
 #                         no_cot,no_depth,no_roi,
 #                         no_cot_ensembled,no_depth_ensembled,no_roi_ensembled (default all)
@@ -115,7 +117,7 @@ cd "$(dirname "$0")/.."
 
 source scripts/demo_settings.sh
 all_models="full full_ensembled full_open_loop full_no_dagger full_no_dagger_ensembled full_mirror_ensembled"
-all_models+=" full_mirror_ft_ensembled"
+all_models+=" full_ft_ensembled full_mirror_ft_ensembled"
 all_models+=" baseline baseline_ensembled"
 all_models+=" no_cot no_depth no_roi no_cot_ensembled no_depth_ensembled no_roi_ensembled"
 splits=5 trials=10 models=${all_models// /,} steps="" demos=$demo_episodes libero_trials=10 libero_models=full,baseline
@@ -219,7 +221,8 @@ step_args=(); [ -n "$steps" ] && step_args=(--steps "$steps")
 ablation() {
   case "$(trained "$1")" in baseline) echo "--ablate cot,depth,roi" ;; no_cot) echo "--ablate cot" ;;
     no_depth) echo "--ablate depth" ;; no_roi) echo "--ablate roi" ;; full_mirror) echo "--mirror-rate 0.5" ;;
-    full_mirror_ft) echo "--mirror-rate 0.5 --steps 2000 --finetune-from $(full_checkpoint "$2")"; return ;;
+    full_ft) echo "--steps 2000 --finetune-from $(full_checkpoint "$2")"; return ;;
+    full_mirror_ft) echo "--mirror-rate 0.5 $(ablation full_ft "$2")"; return ;;
     *) echo "" ;; esac
   echo "${step_args[@]}"
 }
@@ -337,11 +340,11 @@ for ((s = 0; s < splits * tabletop; s++)); do
         ln -s "$(realpath runs/train_default/model)" "$tdir/model"
         log "split$s $m: the bundled default's round 0, runs/train_default/model"
       fi
-      # shellcheck disable=SC2046
-      if [ "$t" = full_mirror_ft ] && [ ! -e "$(full_checkpoint "$s")/model.json" ]; then
+      if [[ "$t" = full*_ft ]] && [ ! -e "$(full_checkpoint "$s")/model.json" ]; then
         echo "evaluate.sh: split$s $m fine-tunes full's checkpoint, $(full_checkpoint "$s"), which is not there: add full to --models" >&2
         exit 1
       fi
+      # shellcheck disable=SC2046
       train_model "split$s $t (${#files[@]} tasks)" "$tdir/model" --data "${files[@]}" $(ablation "$t" "$s")
     fi
     mkdir -p "$dir"
@@ -408,7 +411,7 @@ splits, trials, demos, libero_trials, threshold = int(splits), int(trials), int(
 # evaluating one again keeps the others' rows.
 # In the tables' order: the deployed execution (ensembled) first, each model's closed-loop row after it.
 all_models = ("full_ensembled", "full", "full_open_loop", "full_no_dagger_ensembled", "full_no_dagger",
-              "full_mirror_ensembled", "full_mirror_ft_ensembled",
+              "full_mirror_ensembled", "full_ft_ensembled", "full_mirror_ft_ensembled",
               "baseline_ensembled", "baseline", "no_cot_ensembled", "no_cot", "no_depth_ensembled", "no_depth",
               "no_roi_ensembled", "no_roi")
 
@@ -500,8 +503,10 @@ now = dict(line.split() for line in open(f"{out}/checkpoints_now.txt") if line.s
 cost = {}
 for m in all_models:
     c = {"train_s": 0.0, "eval_s": 0.0}
+    # A row whose model has no row of its own (full_mirror_ensembled's full_mirror) has its training.
+    trained_dir = trained_of[m] if trained_of[m] not in all_models else m
     for s in range(splits):
-        c["train_s"] += (load(f"{out}/split{s}/{m}/model/train.json") or {}).get("wall_s", 0.0)
+        c["train_s"] += (load(f"{out}/split{s}/{trained_dir}/model/train.json") or {}).get("wall_s", 0.0)
         c["eval_s"] += (load(f"{out}/split{s}/{m}/eval/results.json") or {}).get("wall_s", 0.0)
     codes = set()
     for s in range(splits):
@@ -575,6 +580,8 @@ names = {"full_ensembled": "3D-CAVLA (ours, full), as deployed: chunks ensembled
          "full_no_dagger": "3D-CAVLA without DAgger, each chunk replacing the last",
          "full_mirror_ensembled": "3D-CAVLA without DAgger, half its training samples mirrored left to right "
                                   "(--mirror-rate 0.5), chunks ensembled",
+         "full_ft_ensembled": "3D-CAVLA (full, DAgger included) fine-tuned 2000 steps more on the demos, chunks "
+                              "ensembled",
          "full_mirror_ft_ensembled": "3D-CAVLA (full, DAgger included) fine-tuned 2000 steps on the demos with half "
                                      "its samples mirrored, chunks ensembled",
          "baseline_ensembled": "baseline (OFT-like: RGB + instruction + proprio), chunks ensembled",
@@ -632,6 +639,7 @@ for m in (m for m in all_models if table.get(m, {}).get("seen", {}).get("trials"
                        for s in range(splits))
     train = (f'{cost[m]["train_s"] / 60:.0f}' if own else
              "bundled (train_default.sh)" if trained_of[m] == "full" and (m == "full" or bundled_full) else
+             "not recorded" if trained_of[m] not in all_models else
              "the closed-loop row's" if trained_of[m] != m and f"tabletop10 {trained_of[m]}" not in carried else
              f"{trained_here / 60:.0f} (its own; the closed-loop row was another machine's)" if trained_of[m] != m
              else "-")
