@@ -171,39 +171,44 @@ void add_pipeline_bench_verb(CLI::App& bench) {
       // The policy side: the frames of this stamp, their camera models, the joint state.
       PolicyInput in;
       const auto deadline = clock::now() + std::chrono::seconds(i < warmup ? 10 : 2);
-      for (const std::string& cam : model.cameras) {
-        for (;;) {
-          std::optional<RgbdFrame> f = cam_in.at(cam)->latest();
-          const std::optional<CameraModel> m = cam_in.at(cam)->camera_model();
-          if (f && m && std::abs(f->stamp_s - stamp) < 1e-6) {  // stamps travel as sec + nanosec
-            in.frames[cam] = std::move(*f);
-            in.cameras[cam] = *m;
-            break;
-          }
-          if (clock::now() > deadline) throw Error("bench pipeline: no frame of camera '" + cam + "' arrived");
-          if (i < warmup && clock::now() - t_frames > std::chrono::milliseconds(200)) {
-            RgbdFrame again = robot.frames.at(cam);  // early frames may precede discovery
-            again.stamp_s = stamp;
-            cam_out.at(cam)->publish(again, robot.cameras.at(cam));
+      // Polls until `arrived` holds. A volatile writer's samples from before the reader's
+      // discovery are lost, so in the warm-up `resend` publishes this stamp's again every 200 ms.
+      const auto await = [&](const std::string& what, const auto& arrived, const auto& resend) {
+        for (auto t_sent = clock::now(); !arrived();) {
+          if (clock::now() > deadline) throw Error("bench pipeline: no " + what + " arrived");
+          if (i < warmup && clock::now() - t_sent > std::chrono::milliseconds(200)) {
+            resend();
+            t_sent = clock::now();
           }
           std::this_thread::yield();
         }
+      };
+      for (const std::string& cam : model.cameras) {
+        await(
+            "frame of camera '" + cam + "'",
+            [&] {
+              std::optional<RgbdFrame> f = cam_in.at(cam)->latest();
+              const std::optional<CameraModel> m = cam_in.at(cam)->camera_model();
+              if (!f || !m || std::abs(f->stamp_s - stamp) >= 1e-6) return false;  // stamps travel as sec + nanosec
+              in.frames[cam] = std::move(*f);
+              in.cameras[cam] = *m;
+              return true;
+            },
+            [&] {
+              RgbdFrame again = robot.frames.at(cam);
+              again.stamp_s = stamp;
+              cam_out.at(cam)->publish(again, robot.cameras.at(cam));
+            });
       }
-      for (auto t_state = clock::now();;) {
-        const std::optional<RobotState> s = state_in.latest();
-        if (s && std::abs(s->stamp_s - stamp) < 1e-6) {
-          in.robot = *s;
-          break;
-        }
-        if (clock::now() > deadline) throw Error("bench pipeline: no joint state arrived");
-        // As for the frames: the first states may precede the reader's discovery, and a
-        // volatile writer does not send them again.
-        if (i < warmup && clock::now() - t_state > std::chrono::milliseconds(200)) {
-          controller.publish_state(robot.robot);
-          t_state = clock::now();
-        }
-        std::this_thread::yield();
-      }
+      await(
+          "joint state",
+          [&] {
+            const std::optional<RobotState> s = state_in.latest();
+            if (!s || std::abs(s->stamp_s - stamp) >= 1e-6) return false;
+            in.robot = *s;
+            return true;
+          },
+          [&] { controller.publish_state(robot.robot); });
       // The pose and gripper as the deployed loop has them: kinematics and the gripper's reading.
       in.robot.X_BE = setup.robot.forward_kinematics(in.robot.q);
       in.robot.gripper_width_m = robot.robot.gripper_width_m;
