@@ -26,6 +26,11 @@
 #             mirroring mends the deployed model's unseen tasks without a training from scratch
 #             (the fine-tuning has no DAgger demos of its own)
 #   full_ft_ensembled  the same fine-tuning without mirroring: full_mirror_ft_ensembled's control
+#   full_clutter_ft_ensembled  the same fine-tuning with cluttered demos added: of each seen task,
+#             5 demos for each other object standing in the middle of the area from the start
+#             (configs/suites/tabletop10_cluttered.yaml, 20 per task), set down beside it where the
+#             place token says there is room: against full_ft_ensembled, whether the similar tasks'
+#             second motion, onto an area the first object stands on, then succeeds
 #   baseline  OpenVLA-OFT-like: the same backbone on RGB + instruction + proprio (--ablate cot,depth,roi)
 #   baseline_ensembled  baseline's checkpoint executed as full_ensembled is (the deployed
 #             execution): the row to set beside full_ensembled, where the closed-loop rows are all
@@ -62,7 +67,8 @@
 # Expected time on this 2-core machine, per split at the full protocol: demos 10.5 to 17.4 min for
 # split0's 7 tasks (two generators at a time; all splits' 10 tasks about 10/7 of that),
 # 6 trainings x 32-39 min (full, full_mirror, baseline and the three ablations), 2 fine-tunings
-# (full_ft, full_mirror_ft: 2000 steps, about 20 min each), and 14 rows x 19 tasks x 10 trials of
+# (full_ft, full_mirror_ft, full_clutter_ft: 2000 steps, about 20 min each; full_clutter_ft's
+# 140 cluttered demos about 4 min more), and 14 rows x 19 tasks x 10 trials of
 # closed-loop episodes at 15 to 45 s each (split 0's 3 trials per task took 19-22 min a row):
 # about 4.5 h of training and 16 h of evaluation (split 0 has one more training,
 # full_no_dagger: about 55 min more of training unless train_default.sh's round 0 is in runs/,
@@ -94,7 +100,7 @@
 #     --trials N          closed-loop trials per task (default 10)
 #     --models LIST       comma-separated among full,full_ensembled,full_open_loop,full_no_dagger,
 #                         full_no_dagger_ensembled,full_mirror_ensembled,full_ft_ensembled,
-#                         full_mirror_ft_ensembled,
+#                         full_mirror_ft_ensembled,full_clutter_ft_ensembled,
 #                         baseline,baseline_ensembled,
 #                         no_cot,no_depth,no_roi,
 #                         no_cot_ensembled,no_depth_ensembled,no_roi_ensembled (default all)
@@ -117,7 +123,7 @@ cd "$(dirname "$0")/.."
 
 source scripts/demo_settings.sh
 all_models="full full_ensembled full_open_loop full_no_dagger full_no_dagger_ensembled full_mirror_ensembled"
-all_models+=" full_ft_ensembled full_mirror_ft_ensembled"
+all_models+=" full_ft_ensembled full_mirror_ft_ensembled full_clutter_ft_ensembled"
 all_models+=" baseline baseline_ensembled"
 all_models+=" no_cot no_depth no_roi no_cot_ensembled no_depth_ensembled no_roi_ensembled"
 splits=5 trials=10 models=${all_models// /,} steps="" demos=$demo_episodes libero_trials=10 libero_models=full,baseline
@@ -223,6 +229,7 @@ ablation() {
     no_depth) echo "--ablate depth" ;; no_roi) echo "--ablate roi" ;; full_mirror) echo "--mirror-rate 0.5" ;;
     full_ft) echo "--steps 2000 --finetune-from $(full_checkpoint "$2")"; return ;;
     full_mirror_ft) echo "--mirror-rate 0.5 $(ablation full_ft "$2")"; return ;;
+    full_clutter_ft) ablation full_ft "$2"; return ;;
     *) echo "" ;; esac
   echo "${step_args[@]}"
 }
@@ -231,6 +238,9 @@ budget_args=(); [ -n "$max_steps" ] && budget_args=(--max-steps "$max_steps")
 # Demos per single task, shared by every split (a task's demo seeds do not depend on the split),
 # with train_default.sh's settings (scripts/demo_settings.sh).
 demo_dir=$out/demos_${demos}_$demo_tag
+# full_clutter_ft's: 5 per task of tabletop10_cluttered, with the same settings.
+csuite=configs/suites/tabletop10_cluttered.yaml
+cdemo_dir=$out/demos_cluttered_5_$demo_tag
 tasks_needed=$(/usr/bin/python3 - "$suite" "$splits" <<'PY'
 import sys, yaml
 s = yaml.safe_load(open(sys.argv[1]))
@@ -241,15 +251,16 @@ train_default_demos() {  # train_default.sh's demos of $task in part $1 are ther
   [ -f "runs/train_default/demos/$1/$task.hdf5" ] &&
     /usr/bin/python3 -c "import json,sys; j=json.load(open('runs/train_default/demos/$1/generate.json')); sys.exit(not ($demo_json_check))" 2>/dev/null
 }
-# generate_demos SUITE DIR TASKS...: DIR/TASK.hdf5 for each task that lacks one, one generator per
-# core (sim generate runs on one thread); train_default.sh's demos are linked where they match.
+# generate_demos SUITE DIR N TASKS...: DIR/TASK.hdf5 of N demos for each task that lacks one, one
+# generator per core (sim generate runs on one thread); train_default.sh's demos are linked where
+# they match.
 generate_demos() {
-  local gsuite=$1 dir=$2 task
-  shift 2
+  local gsuite=$1 dir=$2 n=$3 task
+  shift 3
   mkdir -p "$dir"
   for task in "$@"; do
     if [ -f "$dir/$task.hdf5" ]; then continue; fi
-    if [ "$gsuite" = "$suite" ] && [ "$demos" = "$demo_episodes" ]; then
+    if [ "$gsuite" = "$suite" ] && [ "$n" = "$demo_episodes" ]; then
       if train_default_demos part0; then
         ln -sf "$(realpath "runs/train_default/demos/part0/$task.hdf5")" "$dir/$task.hdf5"; continue
       fi
@@ -258,9 +269,9 @@ generate_demos() {
       fi
     fi
     while [ "$(jobs -rp | wc -l)" -ge "$(nproc)" ]; do wait -n || true; done
-    log "demos: $(basename "$gsuite" .yaml) $task x $demos"
+    log "demos: $(basename "$gsuite" .yaml) $task x $n"
     (
-      "$cavla" sim generate --suite "$gsuite" --episodes-per-task "$demos" "${demo_args[@]}" \
+      "$cavla" sim generate --suite "$gsuite" --episodes-per-task "$n" "${demo_args[@]}" \
         --tasks "$task" --out "$dir/gen_$task" >"$dir/gen_$task.log" 2>&1 ||
         { echo "evaluate.sh: sim generate failed for $task, see $dir/gen_$task.log" >&2; exit 1; }
       mv "$dir/gen_$task/$task.hdf5" "$dir/$task.hdf5"
@@ -315,7 +326,7 @@ for ((s = 0; s < splits * tabletop; s++)); do
 done
 if [ "$trainings_left" = 1 ]; then
   # shellcheck disable=SC2086
-  generate_demos "$suite" "$demo_dir" $tasks_needed
+  generate_demos "$suite" "$demo_dir" "$demos" $tasks_needed
 fi
 
 for ((s = 0; s < splits * tabletop; s++)); do
@@ -344,8 +355,16 @@ for ((s = 0; s < splits * tabletop; s++)); do
         echo "evaluate.sh: split$s $m fine-tunes full's checkpoint, $(full_checkpoint "$s"), which is not there: add full to --models" >&2
         exit 1
       fi
+      tfiles=("${files[@]}")
+      if [ "$t" = full_clutter_ft ] && [ ! -f "$tdir/model/train.json" ]; then
+        # shellcheck disable=SC2046,SC2086
+        cluttered=$(/usr/bin/python3 -c "import yaml; print(' '.join(t['id'] for t in yaml.safe_load(open('$csuite'))['tasks'] if t['id'].split('_beside_')[0] in '$seen'.split()))")
+        # shellcheck disable=SC2086
+        generate_demos "$csuite" "$cdemo_dir" 5 $cluttered
+        for c in $cluttered; do tfiles+=("$cdemo_dir/$c.hdf5"); done
+      fi
       # shellcheck disable=SC2046
-      train_model "split$s $t (${#files[@]} tasks)" "$tdir/model" --data "${files[@]}" $(ablation "$t" "$s")
+      train_model "split$s $t (${#tfiles[@]} tasks)" "$tdir/model" --data "${tfiles[@]}" $(ablation "$t" "$s")
     fi
     mkdir -p "$dir"
     echo "$ckpt" > "$dir/checkpoint.txt"
@@ -361,7 +380,7 @@ if [ "$libero_trials" -gt 0 ]; then
   lsuite=configs/suites/libero_object.yaml
   ldemos=$out/libero_object/demos_${demos}_$demo_tag
   # shellcheck disable=SC2046
-  generate_demos "$lsuite" "$ldemos" $(/usr/bin/python3 -c "import yaml; print(' '.join(t['id'] for t in yaml.safe_load(open('$lsuite'))['tasks']))")
+  generate_demos "$lsuite" "$ldemos" "$demos" $(/usr/bin/python3 -c "import yaml; print(' '.join(t['id'] for t in yaml.safe_load(open('$lsuite'))['tasks']))")
   for m in ${libero_models//,/ }; do
     case ",$models," in *",$m,"*) ;; *) continue ;; esac
     dir=$out/libero_object/$m
@@ -411,7 +430,7 @@ splits, trials, demos, libero_trials, threshold = int(splits), int(trials), int(
 # evaluating one again keeps the others' rows.
 # In the tables' order: the deployed execution (ensembled) first, each model's closed-loop row after it.
 all_models = ("full_ensembled", "full", "full_open_loop", "full_no_dagger_ensembled", "full_no_dagger",
-              "full_mirror_ensembled", "full_ft_ensembled", "full_mirror_ft_ensembled",
+              "full_mirror_ensembled", "full_ft_ensembled", "full_mirror_ft_ensembled", "full_clutter_ft_ensembled",
               "baseline_ensembled", "baseline", "no_cot_ensembled", "no_cot", "no_depth_ensembled", "no_depth",
               "no_roi_ensembled", "no_roi")
 
@@ -584,6 +603,9 @@ names = {"full_ensembled": "3D-CAVLA (ours, full), as deployed: chunks ensembled
                               "ensembled",
          "full_mirror_ft_ensembled": "3D-CAVLA (full, DAgger included) fine-tuned 2000 steps on the demos with half "
                                      "its samples mirrored, chunks ensembled",
+         "full_clutter_ft_ensembled": "3D-CAVLA (full, DAgger included) fine-tuned 2000 steps on the demos and on "
+                                      "demos with another object already on the area (tabletop10_cluttered), "
+                                      "chunks ensembled",
          "baseline_ensembled": "baseline (OFT-like: RGB + instruction + proprio), chunks ensembled",
          "baseline": "baseline, each chunk replacing the last",
          "no_cot": "without CoT", "no_depth": "without depth", "no_roi": "without TA-ROI"}

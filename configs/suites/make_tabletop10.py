@@ -5,7 +5,10 @@
 20 compound "similar" tasks "place both the <a> and the <b> in the <colour> area", the BDDL file
 of each in test_data/tasks/tabletop10/, and configs/suites/tabletop10.yaml with 5 seeded splits
 of 7 seen and 3 unseen single tasks. A split's similar tasks are the compounds made only of its
-seen single motions. Deterministic: run it again and nothing changes.
+seen single motions. Also configs/suites/tabletop10_cluttered.yaml, for training only: each single
+task with one other object already standing in the middle of its area ("pick_<o>_<area>_beside_<p>",
+the same instruction), which the expert sets the object down beside. Deterministic: run it again
+and nothing changes.
 
     /usr/bin/python3 configs/suites/make_tabletop10.py
 """
@@ -16,6 +19,7 @@ import random
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 TASKS = ROOT / "test_data" / "tasks" / "tabletop10"
 SUITE = ROOT / "configs" / "suites" / "tabletop10.yaml"
+CLUTTERED = ROOT / "configs" / "suites" / "tabletop10_cluttered.yaml"
 SEED = 2025
 
 OBJECTS = ["sugar_box", "soup_container", "mustard_bottle", "can_of_peas", "soda_can"]
@@ -24,6 +28,9 @@ AREAS = ["orange", "green"]
 # Every object may take any slot: the seeded sampler deals them out, so layouts differ per seed.
 SLOTS = [(0.15, -0.14), (0.15, 0.0), (0.15, 0.14), (0.0, -0.07), (0.0, 0.07)]
 AREA_AT = {"orange": (-0.13, 0.2), "green": (-0.13, -0.2)}
+# Where a cluttered task's occupant stands: within 2.5 cm of its area's nominal centre, as a
+# compound's first object ends up there.
+MIDDLE_HALF = 0.025
 
 
 def words(name):
@@ -34,7 +41,8 @@ def ranges(centres, half):
     return "\n".join(f"          ({x - half:.3f} {y - half:.3f} {x + half:.3f} {y + half:.3f})" for x, y in centres)
 
 
-def bddl(problem, language, goal_atoms):
+def bddl(problem, language, goal_atoms, occupant=None):
+    """occupant: (object, area) standing in the middle of that area from the start."""
     regions = [f"""      (object_region
           (:target main_table)
           (:ranges (
@@ -50,9 +58,22 @@ def bddl(problem, language, goal_atoms):
             )
           )
       )""")
+    if occupant:
+        regions.append(f"""      ({occupant[1]}_middle_region
+          (:target main_table)
+          (:ranges (
+{ranges([AREA_AT[occupant[1]]], MIDDLE_HALF)}
+            )
+          )
+      )""")
     objects = "\n".join(f"    {o}_1 - {o}" for o in OBJECTS)
     areas = "\n".join(f"    {a}_area_1 - {a}_area" for a in AREAS)
-    init = "\n".join(f"    (On {o}_1 main_table_object_region)" for o in OBJECTS)
+    init = "\n".join(
+        f"    (On {o}_1 main_table_{occupant[1]}_middle_region)"
+        if occupant and o == occupant[0]
+        else f"    (On {o}_1 main_table_object_region)"
+        for o in OBJECTS
+    )
     init += "\n" + "\n".join(f"    (On {a}_area_1 main_table_{a}_area_region)" for a in AREAS)
     goal = " ".join(goal_atoms)
     return f"""(define (problem {problem})
@@ -127,6 +148,28 @@ def main():
         lines.append(f"    unseen: [{', '.join(unseen)}]")
         lines.append(f"    similar: [{', '.join(similar)}]")
     SUITE.write_text("\n".join(lines) + "\n")
+
+    lines = [
+        "# Training layouts, not an evaluation suite. Written by make_tabletop10.py; edit that, not this.",
+        "# Each single task of tabletop10 with one other object already standing in the middle of its",
+        "# area: the same instruction, the object set down beside the one there.",
+        "name: tabletop10_cluttered",
+        "robot: ../robots/panda.yaml          # paths are relative to this file",
+        "cameras: ../cameras/tabletop.yaml",
+        "catalog: ../sim/objects.yaml",
+        "tasks_dir: ../../test_data/tasks/tabletop10",
+        "max_steps: 500                       # per single task, at 20 Hz",
+        "tasks:",
+    ]
+    for tid, o, area in single:
+        for p in OBJECTS:
+            if p == o:
+                continue
+            cid = f"{tid}_beside_{p}"
+            text = f"Pick up the {words(o)} and place it in the {area} area"
+            (TASKS / f"{cid}.bddl").write_text(bddl(cid, text, [f"(On {o}_1 {area}_area_1)"], (p, area)))
+            lines.append(f"  - {{id: {cid}, bddl: {cid}.bddl, kind: single}}")
+    CLUTTERED.write_text("\n".join(lines) + "\n")
 
 
 if __name__ == "__main__":

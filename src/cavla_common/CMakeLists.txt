@@ -17,6 +17,7 @@ cavla_add_library(cavla_common
   src/json.cpp
   src/logging.cpp
   src/interpolation.cpp
+  src/placement.cpp
   src/rotation.cpp
   src/task.cpp
   src/types.cpp)

@@ -1,6 +1,7 @@
 // cavla train --config F --data DIR --out DIR [--ablate cot,depth,roi] [--finetune-from CKPT --lora-rank R]
 // cavla bench policy [--config F | --checkpoint DIR] --out F.json
 // Compiled when cavla_core (libtorch) was built; no libtorch header is included here.
+#include <algorithm>
 #include <cavla_common/config.hpp>
 #include <cavla_common/task.hpp>
 #include <cavla_core/narrative.hpp>
@@ -47,6 +48,22 @@ std::vector<std::string> data_files(const std::vector<std::string>& data) {
   return files;
 }
 
+/// The solid objects of `scene` outside `entities` whose centre stands on one of the flat
+/// `places` (tabletop10_cluttered's layouts): what the place token must find room beside.
+std::vector<std::string> standing_on(const Scene& scene, const std::vector<std::string>& places,
+                                     const std::vector<std::string>& entities) {
+  std::vector<std::string> out;
+  for (const PlacedObject& o : scene.objects) {
+    if (o.shape == "area" || std::find(entities.begin(), entities.end(), o.name) != entities.end()) continue;
+    for (const PlacedObject& p : scene.objects) {
+      if (p.shape != "area" || std::find(places.begin(), places.end(), p.name) == places.end()) continue;
+      const Eigen::Vector2d d = (o.X_BO.translation() - p.X_BO.translation()).head<2>().cwiseAbs();
+      if ((d.array() <= 0.5 * p.size_m.head<2>().array()).all()) out.push_back(o.name);
+    }
+  }
+  return out;
+}
+
 /// Training ROI masks from the recorded segmentation: the instruction's entities (cavla_roi)
 /// and the gripper from the recorded joints, as the static camera's patch weights. The
 /// segmentation ids name the bodies of the scene rebuilt from the demo's seed.
@@ -66,13 +83,19 @@ class SegmentationRoi {
       if (info_.bddl_file_content.empty() || !e.seed || !e.segmentation.count(model_.static_camera))
         return std::nullopt;
       const TaskSpec task = parse_bddl(info_.bddl_file_content, info_.bddl_file_name);
-      names_ = make_simulation(setup_, task, *e.seed, true)->segment_names();
-      entities_ = entity_instances(extractor_.extract(task.language, Vocabulary::from_task(task)), task);
+      const auto sim = make_simulation(setup_, task, *e.seed, true);
+      names_ = sim->segment_names();
+      const Entities found = extractor_.extract(task.language, Vocabulary::from_task(task));
+      entities_ = entity_instances(found, task);
+      places_.clear();
+      for (const Entity& x : found.locations) places_.push_back(entity_instance(x, task));
+      occupants_ = standing_on(sim->scene(), places_, entities_);
     }
     if (!names_) return std::nullopt;
     const RgbdFrame frame = recorded_frame(e, model_.static_camera, step);
     const CameraModel camera = recorded_camera(info_, e, model_.static_camera, step);
-    const Detections d = SegmentationDetector(*names_).detect(frame, camera, entities_);
+    SegmentationDetector detector(*names_);
+    const Detections d = detector.detect(frame, camera, entities_);
     std::vector<const Mask*> parts;
     for (const auto& x : d.found) parts.push_back(&x.mask);
     Mask gripper;
@@ -82,8 +105,15 @@ class SegmentationRoi {
     }
     const RoiMask roi = make_roi_mask(camera.width, camera.height, parts, options_);
     if (roi.coverage != RoiCoverage::kPartial) return std::nullopt;
-    return RoiSample{roi.patch_weights, entity_positions_B(d, entities_, frame.depth, camera,
-                                                           entity_position_from(model_.entity_position))};
+    // The place token as the loop reads it: with room beside what stands on the place.
+    Detections seen = d;
+    if (!occupants_.empty()) {
+      const Detections o = detector.detect(frame, camera, occupants_);
+      seen.found.insert(seen.found.end(), o.found.begin(), o.found.end());
+    }
+    return RoiSample{roi.patch_weights,
+                     entity_positions_B(seen, entities_, frame.depth, camera,
+                                        entity_position_from(model_.entity_position), places_, occupants_)};
   }
 
  private:
@@ -95,6 +125,8 @@ class SegmentationRoi {
   EpisodeFileInfo info_;
   std::optional<std::vector<std::string>> names_;
   std::vector<std::string> entities_;
+  std::vector<std::string> places_;     // the entities that are places
+  std::vector<std::string> occupants_;  // the other objects standing on one from the start
 };
 
 void write_loss_png(const std::string& path, const std::vector<TrainMetrics>& metrics) {

@@ -115,7 +115,7 @@ std::optional<Eigen::Vector3f> free_place_B(const Image<float>& depth, const Cam
   extent_above(cloud, -std::numeric_limits<float>::max(), lo, hi);
   // Where the occupants stand on the place: within a centimetre of its extent. One beside it
   // (a compound's other object waiting at its start) leaves the empty place its centre.
-  constexpr float kOnItM = 0.01f;
+  constexpr auto kOnItM = static_cast<float>(kOnPlaceM);
   std::vector<Eigen::Vector2f> taken;
   for (std::size_t k = 0; k < occupants.size(); ++k) {
     if (!occupants[k]) continue;
@@ -126,35 +126,9 @@ std::optional<Eigen::Vector3f> free_place_B(const Image<float>& depth, const Cam
     }
   }
   if (taken.empty()) return centre;  // the empty place: its centre, as in every single motion
-  // Candidates on a grid centred on the place, out to margin_m inside its edge: the one farthest from
-  // every occupant's point, and of those within half a cell of it, the one nearest the centre
-  // (the middle of an edge rather than a corner a few millimetres clearer).
-  const Eigen::Vector2f mid = centre->head<2>();
-  const Eigen::Vector2f half = (0.5f * (hi - lo)).array() - static_cast<float>(o.margin_m);
-  const auto cell = static_cast<float>(o.cell_m);
-  // At most a cell apart, with the outermost on the margin itself.
-  const int nx = std::max(0, static_cast<int>(std::ceil(half.x() / cell)));
-  const int ny = std::max(0, static_cast<int>(std::ceil(half.y() / cell)));
-  const Eigen::Vector2f step(nx > 0 ? half.x() / static_cast<float>(nx) : 0.0f,
-                             ny > 0 ? half.y() / static_cast<float>(ny) : 0.0f);
-  std::vector<std::pair<Eigen::Vector2f, float>> candidates;  // with their clearance, m
-  float most = 0.0f;
-  for (int i = -nx; i <= nx; ++i) {
-    for (int j = -ny; j <= ny; ++j) {
-      const Eigen::Vector2f p = mid + step.cwiseProduct(Eigen::Vector2f(static_cast<float>(i), static_cast<float>(j)));
-      float nearest = std::numeric_limits<float>::max();
-      for (const Eigen::Vector2f& t : taken) nearest = std::min(nearest, (p - t).squaredNorm());
-      candidates.emplace_back(p, std::sqrt(nearest));
-      most = std::max(most, candidates.back().second);
-    }
-  }
-  Eigen::Vector2f best = mid;
-  float best_offset = std::numeric_limits<float>::max();
-  for (const auto& [p, clearance] : candidates) {
-    if (clearance < most - 0.5f * cell || (p - mid).norm() >= best_offset) continue;
-    best = p;
-    best_offset = (p - mid).norm();
-  }
+  // Out to margin_m inside its edge (cavla_common's rule, which the bench's expert places by too).
+  const Eigen::Vector2f half = ((0.5f * (hi - lo)).array() - static_cast<float>(o.margin_m)).cwiseMax(0.0f);
+  const Eigen::Vector2f best = free_spot_xy(centre->head<2>(), half, taken, o.cell_m);
   return Eigen::Vector3f(best.x(), best.y(), centre->z());
 }
 

@@ -1,6 +1,7 @@
 #include "cavla_sim/expert.hpp"
 
 #include <algorithm>
+#include <cavla_common/placement.hpp>
 #include <cavla_common/rotation.hpp>
 #include <cavla_waypoints/reference_path.hpp>
 #include <cmath>
@@ -93,6 +94,41 @@ struct ScriptedExpert::Impl {
     const auto& g = r->ranges.front();
     centre = sim.scene().table_centre_m + 0.5 * Eigen::Vector2d(g[0] + g[2], g[1] + g[3]);
     top = 0.0;
+  }
+
+  /// The flat area a pick's goal names (itself, or as the target of the region), or null.
+  const PlacedObject* support_area(const Simulation& sim, const Pick& p) const {
+    const Region* r = task.find_region(p.support);
+    const std::string name = r ? r->target : p.support;
+    for (const auto& o : sim.scene().objects) {
+      if (o.name == name) return o.shape == "area" ? &o : nullptr;
+    }
+    return nullptr;
+  }
+
+  /// Where on `area` there is room for `held`, from its centre (m): the footprints of the solid
+  /// objects standing on it (within kOnPlaceM of its extent), 5 mm apart, are what is taken.
+  Eigen::Vector2d room_on(const Simulation& sim, const PlacedObject& area, const std::string& held) const {
+    const Eigen::Isometry3d X_BA = sim.object_pose(area.name);
+    const Eigen::Vector2d half_A = 0.5 * area.size_m.head<2>();
+    std::vector<Eigen::Vector2f> taken;
+    const double step = 0.005;
+    for (const auto& o : sim.scene().objects) {
+      if (o.name == held || o.shape == "area") continue;
+      const Eigen::Isometry3d X_BO = sim.object_pose(o.name);
+      const Eigen::Vector2d h = 0.5 * o.size_m.head<2>();
+      for (double x = -h.x(); x <= h.x() + 1e-9; x += step) {
+        for (double y = -h.y(); y <= h.y() + 1e-9; y += step) {
+          if (o.shape == "cylinder" && std::hypot(x, y) > h.x() + 1e-9) continue;
+          const Eigen::Vector3d p_B = X_BO * Eigen::Vector3d(x, y, 0.0);
+          const Eigen::Vector3d p_A = X_BA.inverse() * p_B;
+          if ((p_A.head<2>().cwiseAbs() - half_A).maxCoeff() <= kOnPlaceM) taken.push_back(p_B.head<2>().cast<float>());
+        }
+      }
+    }
+    const Eigen::Vector2f centre = X_BA.translation().head<2>().cast<float>();
+    const Eigen::Vector2f half = (half_A.cast<float>().array() - static_cast<float>(kFreeSpotMarginM)).cwiseMax(0.0f);
+    return (free_spot_xy(centre, half, taken, kFreeSpotCellM) - centre).cast<double>();
   }
 
   const PlacedObject& placed(const Simulation& sim, const std::string& name) const {
@@ -398,6 +434,12 @@ void ScriptedExpert::reset(const TaskSpec& task, const Simulation& sim) {
     for (std::size_t k = 0; k < group.size(); ++k) {
       s.picks[group[k]].offset_m(row) = (static_cast<double>(k) - 0.5 * static_cast<double>(group.size() - 1)) * pitch;
     }
+  }
+  // A lone object bound for a flat area that something already stands on goes where there is
+  // room, by the rule the policy's place token follows (free_spot_xy): beside what is there.
+  for (Pick& p : s.picks) {
+    if (p.inside || !p.offset_m.isZero()) continue;
+    if (const PlacedObject* area = s.support_area(sim, p)) p.offset_m = s.room_on(sim, *area, p.object);
   }
   // Taking over mid-task (a policy handed over, sim generate --lead-policy): with the first
   // object already held, carry it on from where it is, keeping the grasp the fingers have.

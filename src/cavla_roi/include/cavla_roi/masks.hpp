@@ -10,6 +10,7 @@
 /// @endcode
 
 #include <Eigen/Core>
+#include <cavla_common/placement.hpp>
 #include <cavla_common/types.hpp>
 #include <optional>
 #include <string>
@@ -75,9 +76,9 @@ std::optional<Eigen::Vector3f> mask_top_centre_B(const Image<float>& depth, cons
 
 /// How free_place_B looks for room.
 struct FreePlaceOptions {
-  double cell_m = 0.01;    ///< spacing of the candidate spots at most, m
-  double margin_m = 0.01;  ///< a spot stays this far inside the place's edge, m
-  double flat_m = 0.01;    ///< a place whose heights span more (10th to 90th percentile) is not flat, m
+  double cell_m = kFreeSpotCellM;      ///< spacing of the candidate spots at most, m
+  double margin_m = kFreeSpotMarginM;  ///< a spot stays this far inside the place's edge, m
+  double flat_m = 0.01;                ///< a place whose heights span more (10th to 90th percentile) is not flat, m
 };
 
 /// Where to set an object down on the place of `place` (a flat area on the table), base frame,
