@@ -33,7 +33,7 @@ cavla_add_examples(cavla_common 01_parse_task 02_write_synthetic_episode)
 include(CTest)
 if(BUILD_TESTING)
   cavla_add_tests(cavla_common_tests LINK cavla_common ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES}
-    SOURCES test/test_config.cpp test/test_episode.cpp test/test_task.cpp test/test_types.cpp)
+    SOURCES test/test_config.cpp test/test_episode.cpp test/test_placement.cpp test/test_task.cpp test/test_types.cpp)
   target_include_directories(cavla_common_tests SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
 endif()
 

@@ -6,6 +6,8 @@
 #include <cavla_roi/detectors.hpp>
 #include <cavla_roi/masks.hpp>
 #include <cavla_sim/evaluation.hpp>
+#include <cavla_sim/expert.hpp>
+#include <cavla_sim/rollout.hpp>
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 
@@ -325,4 +327,37 @@ TEST(FreePlace, PutsTheNextObjectBesideOneOnTheAreaAndOnAnEmptyAreaAtItsCentre) 
   EXPECT_THROW(cavla::free_place_B(cavla::Image<float>(128, 128, 1, 1.0f),
                                    cavla::CameraModel::from_fovy("c", 128, 128, 45.0), none, {}, bad),
                cavla::RoiError);
+}
+
+TEST(FreePlace, IsWhereTheExpertSetsAnObjectDownBesideOneAlreadyOnTheArea) {
+  // tabletop10_cluttered's layouts, as the demos are made: the token the policy is trained on
+  // (free_place_B of the first frame) and the spot the expert sets the object down on come from
+  // one rule, the one from the masks, the other from the scene's ground truth.
+  const auto suite = cavla::Suite::load(CAVLA_CONFIG_DIR "/suites/tabletop10_cluttered.yaml");
+  const cavla::BenchSetup setup = cavla::BenchSetup::load(suite);
+  const cavla::TaskSpec task = cavla::load_bddl(suite.task("pick_soda_can_orange_beside_sugar_box").bddl_path);
+  for (const std::uint64_t seed : {1u, 2u}) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    cavla::Simulation sim(cavla::build_scene(task, setup.catalog, setup.cameras, seed, &setup.robot), setup.robot,
+                          setup.robot.rest_posture());
+    const cavla::RgbdFrame frame = sim.render("agentview", 128, 128);
+    const cavla::CameraModel camera = sim.camera_model("agentview", 128, 128);
+    const cavla::Detections d =
+        cavla::SegmentationDetector(sim.segment_names()).detect(frame, camera, {"orange_area_1", "sugar_box_1"});
+    ASSERT_EQ(d.found.size(), 2u);
+    const Eigen::Vector3f token = *cavla::free_place_B(frame.depth, camera, d.found[0].mask, {&d.found[1].mask});
+    const Eigen::Vector3d p_area = sim.object_pose("orange_area_1").translation();
+    const Eigen::Vector3d p_box = sim.object_pose("sugar_box_1").translation();
+    ASSERT_GT((token.head<2>().cast<double>() - p_area.head<2>()).norm(), 0.03) << "the token is off the centre";
+    cavla::ScriptedExpert expert(setup.robot);
+    cavla::RolloutOptions options;
+    options.max_steps = 600;
+    const cavla::RolloutResult r = cavla::run_rollout(sim, task, expert, options);
+    ASSERT_TRUE(r.success) << r.failure;
+    const Eigen::Vector3d p_can = sim.object_pose("soda_can_1").translation();
+    std::printf("seed %u: token (%.3f, %.3f) m, the can set down at (%.3f, %.3f) m\n", static_cast<unsigned>(seed),
+                token.x(), token.y(), p_can.x(), p_can.y());
+    EXPECT_LT((p_can.head<2>() - token.head<2>().cast<double>()).norm(), 0.015);
+    EXPECT_LT((sim.object_pose("sugar_box_1").translation() - p_box).norm(), 0.01) << "the box was not pushed";
+  }
 }

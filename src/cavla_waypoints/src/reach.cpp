@@ -76,7 +76,16 @@ OccupancyMap OccupancyMap::from_points(const std::vector<Eigen::Vector3d>& p_B, 
   st = OccupancyStats{};
   st.input_points = p_B.size();
   std::vector<PlacedCapsule> self;
-  if (robot && q) self = robot->placed_capsules(*q);
+  if (robot && q) {
+    // The fingers at both ends of their travel: a camera sees them closed as often as open,
+    // and closed fingers left in the map would block the arm's own way down (apart by their
+    // travel, 4 cm on the Panda, the two capsules and the padding cover all between).
+    self = robot->placed_capsules(*q, 1.0);
+    const std::vector<PlacedCapsule> closed = robot->placed_capsules(*q, 0.0);
+    for (std::size_t i = 0; i < closed.size(); ++i) {
+      if (!robot->capsules()[i].opening_L.isZero()) self.push_back(closed[i]);
+    }
+  }
   OccupancyMap map;
   map.voxel_m_ = voxel_m;
   std::unordered_set<std::uint64_t> seen;

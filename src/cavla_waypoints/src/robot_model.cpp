@@ -215,6 +215,7 @@ RobotModel RobotModel::load(const std::string& yaml_path) {
   for (const auto& [link_name, link] : model->links_) {
     int frame = -1;
     Eigen::Isometry3d offset = Eigen::Isometry3d::Identity();
+    Eigen::Vector3d opening_L = Eigen::Vector3d::Zero();
     if (auto it = frame_of_link.find(link_name); it != frame_of_link.end()) {
       frame = it->second;
     } else if (link->parent_joint && frame_of_link.count(link->parent_joint->parent_link_name)) {
@@ -223,7 +224,10 @@ RobotModel RobotModel::load(const std::string& yaml_path) {
       frame = frame_of_link.at(joint->parent_link_name);
       offset = to_eigen(joint->parent_to_joint_origin_transform);
       if (joint->type == urdf::Joint::PRISMATIC && joint->limits) {
-        offset.translate(Eigen::Vector3d(joint->axis.x, joint->axis.y, joint->axis.z) * joint->limits->upper);
+        const Eigen::Vector3d travel_J =
+            Eigen::Vector3d(joint->axis.x, joint->axis.y, joint->axis.z) * joint->limits->upper;
+        opening_L = offset.linear() * travel_J;
+        offset.translate(travel_J);
       }
     } else {
       continue;  // not attached to the arm's chain
@@ -234,6 +238,7 @@ RobotModel RobotModel::load(const std::string& yaml_path) {
       Capsule c;
       c.link = link_name;
       c.end_effector = frame > last_moving_frame;
+      c.opening_L = opening_L;
       if (collision->geometry->type == urdf::Geometry::CYLINDER) {
         const auto* cyl = static_cast<const urdf::Cylinder*>(collision->geometry.get());
         c.a_L = X * Eigen::Vector3d(0, 0, -0.5 * cyl->length);
@@ -317,8 +322,10 @@ Eigen::Matrix<double, 6, Eigen::Dynamic> RobotModel::jacobian(const Eigen::Vecto
   return J;
 }
 
-std::vector<PlacedCapsule> RobotModel::placed_capsules(const Eigen::VectorXd& q) const {
+std::vector<PlacedCapsule> RobotModel::placed_capsules(const Eigen::VectorXd& q, double opening) const {
   if (q.size() != num_joints()) throw WaypointsError("placed_capsules: q has " + std::to_string(q.size()) + " entries");
+  if (!(opening >= 0.0 && opening <= 1.0))
+    throw WaypointsError("placed_capsules: opening = " + std::to_string(opening) + ": expected within [0, 1]");
   std::vector<KDL::Frame> frames;
   impl_->frames(q, frames);
   std::vector<PlacedCapsule> out;
@@ -326,7 +333,8 @@ std::vector<PlacedCapsule> RobotModel::placed_capsules(const Eigen::VectorXd& q)
   for (size_t i = 0; i < impl_->capsules.size(); ++i) {
     const Eigen::Isometry3d X = to_eigen(frames[static_cast<size_t>(impl_->capsule_frame[i])]);
     const Capsule& c = impl_->capsules[i];
-    out.push_back({X * c.a_L, X * c.b_L, c.radius_m});
+    const Eigen::Vector3d closing_L = (1.0 - opening) * c.opening_L;
+    out.push_back({X * (c.a_L - closing_L), X * (c.b_L - closing_L), c.radius_m});
   }
   return out;
 }

@@ -53,6 +53,57 @@ TEST(OccupancyMap, DropsAndCountsNonFinitePointsAndTheRobotsOwnLinks) {
   EXPECT_THROW(cavla::OccupancyMap::from_points(cloud, 0.0), cavla::WaypointsError);
 }
 
+TEST(OccupancyMap, LeavesOutTheFingersClosedAsWellAsOpen) {
+  // What the loop's camera saw of a closed gripper at rest: the fingertips between where the
+  // open fingers would be. Left in the map, they blocked every way down of the arm's wrist.
+  const Eigen::VectorXd q = panda().rest_posture();
+  const auto& capsules = panda().capsules();
+  const auto open = panda().placed_capsules(q, 1.0);
+  const auto closed = panda().placed_capsules(q, 0.0);
+  ASSERT_EQ(open.size(), capsules.size());
+  std::vector<Eigen::Vector3d> on_fingers;
+  int fingers = 0;
+  for (std::size_t i = 0; i < capsules.size(); ++i) {
+    if (capsules[i].opening_L.isZero()) {
+      EXPECT_TRUE(open[i].a_B.isApprox(closed[i].a_B)) << capsules[i].link << " moves with the fingers";
+      continue;
+    }
+    ++fingers;
+    // The travel is the fingers' half of the gripper's width.
+    EXPECT_NEAR((open[i].a_B - closed[i].a_B).norm(), 0.5 * panda().gripper_max_width_m(), 1e-9) << capsules[i].link;
+    for (double t : {0.0, 0.25, 0.5, 0.75, 1.0}) {
+      for (double s : {0.0, 0.5, 1.0}) {
+        const Eigen::Vector3d a = t * open[i].a_B + (1.0 - t) * closed[i].a_B;
+        const Eigen::Vector3d b = t * open[i].b_B + (1.0 - t) * closed[i].b_B;
+        on_fingers.push_back(a + s * (b - a));
+      }
+    }
+  }
+  ASSERT_EQ(fingers, 2) << "the Panda has two fingers";
+  // Where the closed fingertips meet: farther than the padding from every capsule of the open
+  // hand, so that only the closed fingers' own capsules leave it out.
+  std::vector<Eigen::Vector3d> tips;
+  for (std::size_t i = 0; i < capsules.size(); ++i) {
+    if (!capsules[i].opening_L.isZero())
+      tips.push_back(closed[i].a_B.z() < closed[i].b_B.z() ? closed[i].a_B : closed[i].b_B);
+  }
+  const Eigen::Vector3d meet = 0.5 * (tips[0] + tips[1]);
+  for (const auto& c : open) {
+    const Eigen::Vector3d ab = c.b_B - c.a_B;
+    const double t = ab.squaredNorm() > 0 ? std::clamp((meet - c.a_B).dot(ab) / ab.squaredNorm(), 0.0, 1.0) : 0.0;
+    EXPECT_GT((meet - (c.a_B + t * ab)).norm(), c.radius_m + 0.03);
+  }
+  on_fingers.push_back(meet);
+  const Eigen::Vector3d below = panda().forward_kinematics(q).translation() - Eigen::Vector3d(0, 0, 0.10);
+  on_fingers.push_back(below);
+  cavla::OccupancyStats stats;
+  const auto map = cavla::OccupancyMap::from_points(on_fingers, 0.01, &panda(), &q, &stats);
+  EXPECT_EQ(stats.robot_excluded, on_fingers.size() - 1);
+  ASSERT_EQ(map.size(), 1u) << "10 cm below the fingertips is not the arm";
+  EXPECT_LT((map.centers()[0] - below).norm(), 0.01);
+  EXPECT_THROW(panda().placed_capsules(q, 1.5), cavla::WaypointsError);
+}
+
 TEST(CollisionChecker, NamesTheFirstSegmentOfAChainThatPassesAnObstacle) {
   // The chain of the deployed loop: the start, then one joint target per waypoint.
   for (std::uint64_t seed = 1; seed <= 3; ++seed) {

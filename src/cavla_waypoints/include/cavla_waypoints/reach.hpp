@@ -43,8 +43,9 @@ struct OccupancyStats {
 class OccupancyMap {
  public:
   /// Voxelizes `p_B` with edge `voxel_m`. When `robot` and `q` are given, points within the
-  /// robot's capsules at q (plus `self_padding_m`) are excluded: the arm sees itself in its
-  /// cameras. Non-finite points are dropped and counted. Throws WaypointsError on voxel_m <= 0.
+  /// robot's capsules at q (plus `self_padding_m`) are excluded, with the fingers both open and
+  /// closed: the arm sees itself in its cameras, whatever its gripper's opening. Non-finite points are dropped and
+  /// counted. Throws WaypointsError on voxel_m <= 0.
   static OccupancyMap from_points(const std::vector<Eigen::Vector3d>& p_B, double voxel_m,
                                   const RobotModel* robot = nullptr, const Eigen::VectorXd* q = nullptr,
                                   OccupancyStats* stats = nullptr, double self_padding_m = 0.03);

@@ -45,6 +45,9 @@ struct Capsule {
   /// Mounted on the flange, after the chain's last joint (the hand and the fingers): the part
   /// that touches what it grasps.
   bool end_effector = false;
+  /// A finger's travel from fully closed to fully open (its prismatic joint's axis times its
+  /// upper limit), in the same frame, m; zero for every other link.
+  Eigen::Vector3d opening_L = Eigen::Vector3d::Zero();
 };
 
 /// A capsule placed in the base frame for one configuration.
@@ -119,8 +122,10 @@ class RobotModel {
 
   /// The collision capsules in their link frames.
   const std::vector<Capsule>& capsules() const;
-  /// The capsules placed in the base frame for configuration q (fingers fully open).
-  std::vector<PlacedCapsule> placed_capsules(const Eigen::VectorXd& q) const;
+  /// The capsules placed in the base frame for configuration q, the fingers at `opening` of
+  /// their travel (1 fully open, 0 closed). Throws WaypointsError on a q of the wrong size or
+  /// an opening outside [0, 1].
+  std::vector<PlacedCapsule> placed_capsules(const Eigen::VectorXd& q, double opening = 1.0) const;
 
   /// Damped least squares with joint limits, null-space pull toward the rest posture, and
   /// restarts. Returns a status; never throws for an unreachable pose. Throws WaypointsError
