@@ -104,6 +104,19 @@ def bddl(problem, language, goal_atoms, occupant=None):
 """
 
 
+def header(name, comment):
+    """A suite file's lines up to its task list: the comment, then what both suites share."""
+    return [f"# {c}" for c in comment] + [
+        f"name: {name}",
+        "robot: ../robots/panda.yaml          # paths are relative to this file",
+        "cameras: ../cameras/tabletop.yaml",
+        "catalog: ../sim/objects.yaml",
+        "tasks_dir: ../../test_data/tasks/tabletop10",
+        "max_steps: 500                       # per single task, at 20 Hz",
+        "tasks:",
+    ]
+
+
 def main():
     TASKS.mkdir(parents=True, exist_ok=True)
     single, compound = [], []
@@ -122,18 +135,14 @@ def main():
             compound.append((tid, a, b, area))
 
     rng = random.Random(SEED)
-    lines = [
-        "# The paper's real-robot protocol on the bench. Written by make_tabletop10.py; edit that, not this.",
-        "# 5 objects x 2 areas = 10 single pick-and-place tasks; 5 seeded splits of 7 seen / 3 unseen;",
-        "# a split's similar tasks are the compounds made only of its seen single motions.",
-        "name: tabletop10",
-        "robot: ../robots/panda.yaml          # paths are relative to this file",
-        "cameras: ../cameras/tabletop.yaml",
-        "catalog: ../sim/objects.yaml",
-        "tasks_dir: ../../test_data/tasks/tabletop10",
-        "max_steps: 500                       # per single task, at 20 Hz",
-        "tasks:",
-    ]
+    lines = header(
+        "tabletop10",
+        [
+            "The paper's real-robot protocol on the bench. Written by make_tabletop10.py; edit that, not this.",
+            "5 objects x 2 areas = 10 single pick-and-place tasks; 5 seeded splits of 7 seen / 3 unseen;",
+            "a split's similar tasks are the compounds made only of its seen single motions.",
+        ],
+    )
     for tid, _, _ in single:
         lines.append(f"  - {{id: {tid}, bddl: {tid}.bddl, kind: single}}")
     for tid, _, _, _ in compound:
@@ -149,18 +158,14 @@ def main():
         lines.append(f"    similar: [{', '.join(similar)}]")
     SUITE.write_text("\n".join(lines) + "\n")
 
-    lines = [
-        "# Training layouts, not an evaluation suite. Written by make_tabletop10.py; edit that, not this.",
-        "# Each single task of tabletop10 with one other object already standing in the middle of its",
-        "# area: the same instruction, the object set down beside the one there.",
-        "name: tabletop10_cluttered",
-        "robot: ../robots/panda.yaml          # paths are relative to this file",
-        "cameras: ../cameras/tabletop.yaml",
-        "catalog: ../sim/objects.yaml",
-        "tasks_dir: ../../test_data/tasks/tabletop10",
-        "max_steps: 500                       # per single task, at 20 Hz",
-        "tasks:",
-    ]
+    lines = header(
+        "tabletop10_cluttered",
+        [
+            "Training layouts, not an evaluation suite. Written by make_tabletop10.py; edit that, not this.",
+            "Each single task of tabletop10 with one other object already standing in the middle of its",
+            "area: the same instruction, the object set down beside the one there.",
+        ],
+    )
     for tid, o, area in single:
         for p in OBJECTS:
             if p == o:

@@ -255,6 +255,20 @@ constexpr const char* kBoxOnTheArea = R"((define (problem box_on_the_area)
   (:goal (And (On soda_can_1 green_area_1)))))";
 
 /// Distance from `p_B` to the footprint of an upright box `o`, m (0 inside).
+/// What the agentview sees of a scene as it starts, 128 x 128: the frame, its camera and the
+/// segmentation masks of `names`.
+struct FirstView {
+  cavla::RgbdFrame frame;
+  cavla::CameraModel camera;
+  cavla::Detections d;
+};
+
+FirstView first_view(cavla::Simulation& sim, const std::vector<std::string>& names) {
+  FirstView v{sim.render("agentview", 128, 128), sim.camera_model("agentview", 128, 128), {}};
+  v.d = cavla::SegmentationDetector(sim.segment_names()).detect(v.frame, v.camera, names);
+  return v;
+}
+
 double distance_to_footprint(const Eigen::Vector2d& p_B, const cavla::PlacedObject& o, const Eigen::Isometry3d& X_BO) {
   const Eigen::Vector3d p_O = X_BO.inverse() * Eigen::Vector3d(p_B.x(), p_B.y(), X_BO.translation().z());
   const Eigen::Vector2d outside = (p_O.head<2>().cwiseAbs() - 0.5 * o.size_m.head<2>()).cwiseMax(0.0);
@@ -276,10 +290,7 @@ TEST(FreePlace, PutsTheNextObjectBesideOneOnTheAreaAndOnAnEmptyAreaAtItsCentre) 
     SCOPED_TRACE("seed " + std::to_string(seed));
     cavla::Simulation sim(cavla::build_scene(task, setup.catalog, setup.cameras, seed, &setup.robot), setup.robot,
                           setup.robot.rest_posture());
-    const cavla::RgbdFrame frame = sim.render("agentview", 128, 128);
-    const cavla::CameraModel camera = sim.camera_model("agentview", 128, 128);
-    const cavla::Detections d = cavla::SegmentationDetector(sim.segment_names())
-                                    .detect(frame, camera, {"green_area_1", "sugar_box_1", "soda_can_1"});
+    const auto [frame, camera, d] = first_view(sim, {"green_area_1", "sugar_box_1", "soda_can_1"});
     ASSERT_EQ(d.found.size(), 3u);
     const cavla::Mask& area = d.found[0].mask;
     const cavla::Mask& box = d.found[1].mask;
@@ -314,10 +325,7 @@ TEST(FreePlace, PutsTheNextObjectBesideOneOnTheAreaAndOnAnEmptyAreaAtItsCentre) 
   const cavla::TaskSpec beside = with_box_at("(-0.140 -0.060 -0.120 -0.050)");
   cavla::Simulation sim(cavla::build_scene(beside, setup.catalog, setup.cameras, 1, &setup.robot), setup.robot,
                         setup.robot.rest_posture());
-  const cavla::RgbdFrame frame = sim.render("agentview", 128, 128);
-  const cavla::CameraModel camera = sim.camera_model("agentview", 128, 128);
-  const cavla::Detections d =
-      cavla::SegmentationDetector(sim.segment_names()).detect(frame, camera, {"green_area_1", "sugar_box_1"});
+  const auto [frame, camera, d] = first_view(sim, {"green_area_1", "sugar_box_1"});
   ASSERT_EQ(d.found.size(), 2u);
   EXPECT_EQ(*cavla::free_place_B(frame.depth, camera, d.found[0].mask, {&d.found[1].mask}),
             *cavla::mask_top_centre_B(frame.depth, camera, d.found[0].mask));
@@ -340,10 +348,7 @@ TEST(FreePlace, IsWhereTheExpertSetsAnObjectDownBesideOneAlreadyOnTheArea) {
     SCOPED_TRACE("seed " + std::to_string(seed));
     cavla::Simulation sim(cavla::build_scene(task, setup.catalog, setup.cameras, seed, &setup.robot), setup.robot,
                           setup.robot.rest_posture());
-    const cavla::RgbdFrame frame = sim.render("agentview", 128, 128);
-    const cavla::CameraModel camera = sim.camera_model("agentview", 128, 128);
-    const cavla::Detections d =
-        cavla::SegmentationDetector(sim.segment_names()).detect(frame, camera, {"orange_area_1", "sugar_box_1"});
+    const auto [frame, camera, d] = first_view(sim, {"orange_area_1", "sugar_box_1"});
     ASSERT_EQ(d.found.size(), 2u);
     const Eigen::Vector3f token = *cavla::free_place_B(frame.depth, camera, d.found[0].mask, {&d.found[1].mask});
     const Eigen::Vector3d p_area = sim.object_pose("orange_area_1").translation();
