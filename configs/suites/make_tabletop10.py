@@ -7,8 +7,8 @@ of each in test_data/tasks/tabletop10/, and configs/suites/tabletop10.yaml with 
 of 7 seen and 3 unseen single tasks. A split's similar tasks are the compounds made only of its
 seen single motions. Also configs/suites/tabletop10_cluttered.yaml, for training only: each single
 task with one other object already standing in the middle of its area ("pick_<o>_<area>_beside_<p>",
-the same instruction), which the expert sets the object down beside. Deterministic: run it again
-and nothing changes.
+the same instruction; BDDL in test_data/tasks/tabletop10_cluttered/), which the expert sets the
+object down beside. Deterministic: run it again and nothing changes.
 
     /usr/bin/python3 configs/suites/make_tabletop10.py
 """
@@ -18,6 +18,7 @@ import random
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 TASKS = ROOT / "test_data" / "tasks" / "tabletop10"
+CLUTTERED_TASKS = ROOT / "test_data" / "tasks" / "tabletop10_cluttered"
 SUITE = ROOT / "configs" / "suites" / "tabletop10.yaml"
 CLUTTERED = ROOT / "configs" / "suites" / "tabletop10_cluttered.yaml"
 SEED = 2025
@@ -105,13 +106,14 @@ def bddl(problem, language, goal_atoms, occupant=None):
 
 
 def header(name, comment):
-    """A suite file's lines up to its task list: the comment, then what both suites share."""
+    """A suite file's lines up to its task list: the comment, then what both suites share (each
+    suite's BDDL files are in test_data/tasks/<name>/)."""
     return [f"# {c}" for c in comment] + [
         f"name: {name}",
         "robot: ../robots/panda.yaml          # paths are relative to this file",
         "cameras: ../cameras/tabletop.yaml",
         "catalog: ../sim/objects.yaml",
-        "tasks_dir: ../../test_data/tasks/tabletop10",
+        f"tasks_dir: ../../test_data/tasks/{name}",
         "max_steps: 500                       # per single task, at 20 Hz",
         "tasks:",
     ]
@@ -119,6 +121,7 @@ def header(name, comment):
 
 def main():
     TASKS.mkdir(parents=True, exist_ok=True)
+    CLUTTERED_TASKS.mkdir(parents=True, exist_ok=True)
     single, compound = [], []
     for area in AREAS:
         for o in OBJECTS:
@@ -172,7 +175,7 @@ def main():
                 continue
             cid = f"{tid}_beside_{p}"
             text = f"Pick up the {words(o)} and place it in the {area} area"
-            (TASKS / f"{cid}.bddl").write_text(bddl(cid, text, [f"(On {o}_1 {area}_area_1)"], (p, area)))
+            (CLUTTERED_TASKS / f"{cid}.bddl").write_text(bddl(cid, text, [f"(On {o}_1 {area}_area_1)"], (p, area)))
             lines.append(f"  - {{id: {cid}, bddl: {cid}.bddl, kind: single}}")
     CLUTTERED.write_text("\n".join(lines) + "\n")
 

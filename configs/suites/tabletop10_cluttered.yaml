@@ -5,7 +5,7 @@ name: tabletop10_cluttered
 robot: ../robots/panda.yaml          # paths are relative to this file
 cameras: ../cameras/tabletop.yaml
 catalog: ../sim/objects.yaml
-tasks_dir: ../../test_data/tasks/tabletop10
+tasks_dir: ../../test_data/tasks/tabletop10_cluttered
 max_steps: 500                       # per single task, at 20 Hz
 tasks:
   - {id: pick_sugar_box_orange_beside_soup_container, bddl: pick_sugar_box_orange_beside_soup_container.bddl, kind: single}
