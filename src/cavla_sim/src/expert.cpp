@@ -110,6 +110,7 @@ struct ScriptedExpert::Impl {
   /// objects standing on it (within kOnPlaceM of its extent), 5 mm apart, are what is taken.
   Eigen::Vector2d room_on(const Simulation& sim, const PlacedObject& area, const std::string& held) const {
     const Eigen::Isometry3d X_BA = sim.object_pose(area.name);
+    const Eigen::Isometry3d X_AB = X_BA.inverse();
     const Eigen::Vector2d half_A = 0.5 * area.size_m.head<2>();
     std::vector<Eigen::Vector2f> taken;
     const double step = 0.005;
@@ -121,7 +122,7 @@ struct ScriptedExpert::Impl {
         for (double y = -h.y(); y <= h.y() + 1e-9; y += step) {
           if (o.shape == "cylinder" && std::hypot(x, y) > h.x() + 1e-9) continue;
           const Eigen::Vector3d p_B = X_BO * Eigen::Vector3d(x, y, 0.0);
-          const Eigen::Vector3d p_A = X_BA.inverse() * p_B;
+          const Eigen::Vector3d p_A = X_AB * p_B;
           if ((p_A.head<2>().cwiseAbs() - half_A).maxCoeff() <= kOnPlaceM) taken.push_back(p_B.head<2>().cast<float>());
         }
       }
