@@ -291,6 +291,7 @@ void add_run_verb(CLI::App& app) {
       line["time_scale"] = cmd.time_scale;
       line["solver_iterations"] = cmd.solver_iterations;
       if (cmd.clamped_waypoints > 0) line["clamped_waypoints"] = cmd.clamped_waypoints;
+      if (cmd.floor_raise_m > 0.0) line["floor_raise_m"] = cmd.floor_raise_m;
       if (cmd.followed_targets) {  // smoothing timed out: the targets' spline, no solver
         line["followed_targets"] = true;
         ++followed;

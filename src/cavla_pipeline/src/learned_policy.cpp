@@ -65,9 +65,22 @@ constexpr double kSupportSurfaceM = 0.015;
 constexpr double kObstacleVoxelM = 0.01;
 constexpr double kObstaclePaddingM = 0.01;
 /// Where the chunk's end comes closer than kObstaclePaddingM (padding_to_goal), the way to it
-/// keeps that end's clearance less the margin, and no less than the least (m).
-constexpr double kMinObstaclePaddingM = 0.004;
+/// keeps that end's clearance less the margin, and no less than the least (m). 1 mm, not 4: on
+/// dev seed 2001, at the expert's own grasp height of a soup container beside a taller
+/// neighbour, panda_link7 came 2 mm from the sphere of a voxel on the neighbour's top; with 4 mm
+/// only a floor at the container's top let the chunk through.
+constexpr double kMinObstaclePaddingM = 0.001;
 constexpr double kGoalClearanceMarginM = 0.002;
+/// Beside a taller neighbour the policy asks for a grasp that brings an arm link (the elbow,
+/// the wrist) closer to the neighbour than kMinObstaclePaddingM allows, and asks for it again
+/// at every step from the held arm: a deadlock, whatever the least padding (lowered to 1 mm,
+/// the policy asked for 0.3 mm). The chunk then gets a floor: no TCP target below its end's
+/// height raised by the least multiple of this step (m) that gives the end that clearance ...
+constexpr double kFloorStepM = 0.005;
+/// ... up to this (m): higher, the fingers would close above the grasp of every object of the
+/// bench (the expert's is 2.8 cm below a tall one's top), and each floor tried costs the
+/// chunk's IK again.
+constexpr double kMaxFloorRaiseM = 0.03;
 /// The straight way to the chunk is checked every this much joint motion (rad).
 constexpr double kBlockedCheckStepRad = 0.02;
 /// Below this joint speed (rad/s, every joint) the arm counts as at rest: a reach starts at rest.
@@ -524,15 +537,7 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth,
   // quadratic, which Ipopt solves in a few iterations instead of tens through forward
   // kinematics. A pose IK cannot reach exactly (a joint limit, out of reach) keeps IK's nearest
   // configuration: the acceptance check below measures the poses the trajectory really meets.
-  {
-    IkOptions ik;
-    ik.restarts = 0;  // a restart could jump to another redundancy branch
-    Eigen::VectorXd seed = request.current.position;
-    for (const Waypoint& w : out.chunk.waypoints) {
-      seed = m.robot.inverse_kinematics(w.X_BE, seed, ik).q;
-      request.joint_targets.push_back(seed);
-    }
-  }
+  request.joint_targets = chained_ik(m.robot, request.current.position, request.chunk);
   // Smoothing's time is the joint targets' and the solve's, not the blocked check's between.
   const double targets_ms = ms_since(t0);
   // Blocked: the straight way through the joint targets passes an obstacle the task does not
@@ -544,18 +549,37 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth,
     const OccupancyMap map = obstacle_map(m.projector, frame->second, camera->second, roi->mask, m.robot, in.robot.q);
     // A chunk that ends beside an obstacle (grasping next to a taller box) is gone to with the
     // clearance its end keeps: with the full padding its goal would be refused at every step,
-    // and the arm would hold for the rest of the episode. Closer than the least, it is refused.
+    // and the arm would hold for the rest of the episode. Closer than the least, the chunk gets
+    // a floor (floored_chunk); it is refused only where no floor helps.
     const CollisionChecker arm(m.robot, map, kObstaclePaddingM, /*check_end_effector=*/false);
-    const double padding_m = padding_to_goal(arm, request.joint_targets.back(), kObstaclePaddingM, kMinObstaclePaddingM,
-                                             kGoalClearanceMarginM)
-                                 .value_or(kObstaclePaddingM);
+    std::optional<double> to_goal = padding_to_goal(arm, request.joint_targets.back(), kObstaclePaddingM,
+                                                    kMinObstaclePaddingM, kGoalClearanceMarginM);
+    if (!to_goal) {
+      // Closer than the least: refused, the policy would ask the same again from the held arm.
+      if (auto floored =
+              floored_chunk(m.robot, arm, request.current.position, request.chunk, kObstaclePaddingM,
+                            kMinObstaclePaddingM, kGoalClearanceMarginM, ChunkFloor{kFloorStepM, kMaxFloorRaiseM})) {
+        const Eigen::Vector3d p = request.chunk.waypoints.back().X_BE.translation();
+        logger()->debug(
+            "chunk at t = {:.2f} s ends at ({:.3f}, {:.3f}, {:.3f}) m, {:.1f} cm from an obstacle: floored "
+            "{:.1f} cm above its end",
+            in.robot.stamp_s, p.x(), p.y(), p.z(),
+            100.0 * arm.clearance(request.joint_targets.back(), kObstaclePaddingM).value_or(0.0),
+            100.0 * floored->raise_m);
+        request.chunk = std::move(floored->chunk);
+        request.joint_targets = std::move(floored->joint_targets);
+        out.floor_raise_m = floored->raise_m;
+        to_goal = floored->padding_m;
+      }
+    }
+    const double padding_m = to_goal.value_or(kObstaclePaddingM);
     if (padding_m < kObstaclePaddingM) {
       logger()->debug("chunk at t = {:.2f} s ends {:.1f} cm from an obstacle: {:.1f} cm of padding on the way",
                       in.robot.stamp_s, 100.0 * (padding_m + kGoalClearanceMarginM), 100.0 * padding_m);
     }
     const CollisionChecker checker(m.robot, map, padding_m, /*check_end_effector=*/false);
     if (checker.path_collides(request.current.position, request.joint_targets, kBlockedCheckStepRad)) {
-      const Eigen::Isometry3d X_BE_last = out.chunk.waypoints.back().X_BE;  // before out is moved
+      const Eigen::Isometry3d X_BE_last = request.chunk.waypoints.back().X_BE;  // floored, clamped
       StepCommand r =
           m.reach_around(std::move(out), in, request.joint_targets.back(), map, padding_m, ReachWhy::kBlocked,
                          fmt::format("the arm's way to the chunk passes within {:.1f} cm of an obstacle "

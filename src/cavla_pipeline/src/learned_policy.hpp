@@ -55,6 +55,9 @@ struct StepCommand {
   /// Waypoints whose TCP target lay outside the workspace box (less 5 mm) and was moved inside
   /// it before smoothing; `chunk` keeps the policy's own.
   int clamped_waypoints = 0;
+  /// When the chunk's end came closer to an obstacle than the loop allows (a grasp beside a
+  /// taller neighbour): how far above that end its TCP targets were floored (m), else 0.
+  double floor_raise_m = 0.0;
   StageTimes times;
 };
 

@@ -9,6 +9,7 @@
 #include <ompl/geometric/planners/rrt/RRTConnect.h>
 #include <ompl/util/Console.h>
 #include <ompl/util/RandomNumbers.h>
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -187,6 +188,45 @@ std::optional<double> padding_to_goal(const CollisionChecker& checker, const Eig
   if (!c) return padding_m;
   if (*c - margin_m < min_padding_m) return std::nullopt;
   return *c - margin_m;
+}
+
+std::vector<Eigen::VectorXd> chained_ik(const RobotModel& robot, const Eigen::VectorXd& q_start,
+                                        const ActionChunk& chunk) {
+  IkOptions ik;
+  ik.restarts = 0;
+  std::vector<Eigen::VectorXd> targets;
+  targets.reserve(chunk.waypoints.size());
+  Eigen::VectorXd seed = q_start;
+  for (const Waypoint& w : chunk.waypoints) {
+    seed = robot.inverse_kinematics(w.X_BE, seed, ik).q;
+    targets.push_back(seed);
+  }
+  return targets;
+}
+
+std::optional<FlooredChunk> floored_chunk(const RobotModel& robot, const CollisionChecker& checker,
+                                          const Eigen::VectorXd& q_start, const ActionChunk& chunk, double padding_m,
+                                          double min_padding_m, double margin_m, const ChunkFloor& floor) {
+  if (chunk.waypoints.empty()) throw WaypointsError("floored_chunk: the chunk has no waypoints");
+  if (!(floor.step_m > 0.0 && floor.step_m <= floor.max_raise_m && std::isfinite(floor.max_raise_m))) {
+    throw WaypointsError("floored_chunk: expected 0 < step_m (" + std::to_string(floor.step_m) + ") <= max_raise_m (" +
+                         std::to_string(floor.max_raise_m) + ")");
+  }
+  const double z_end_m = chunk.waypoints.back().X_BE.translation().z();
+  // The count of steps, not a sum of them: no rounding leaves out the last.
+  const int steps = static_cast<int>(std::floor(floor.max_raise_m / floor.step_m + 1e-9));
+  for (int k = 1; k <= steps; ++k) {
+    FlooredChunk out{chunk, {}, k * floor.step_m, 0.0};
+    for (Waypoint& w : out.chunk.waypoints) {
+      w.X_BE.translation().z() = std::max(w.X_BE.translation().z(), z_end_m + out.raise_m);
+    }
+    out.joint_targets = chained_ik(robot, q_start, out.chunk);
+    if (const auto p = padding_to_goal(checker, out.joint_targets.back(), padding_m, min_padding_m, margin_m)) {
+      out.padding_m = *p;
+      return out;
+    }
+  }
+  return std::nullopt;
 }
 
 std::string Contact::to_string() const {

@@ -36,6 +36,51 @@ std::size_t forearm() {
   return i;
 }
 
+/// The index of panda_link7's capsule, the wrist above the hand.
+std::size_t wrist() {
+  const auto& capsules = panda().capsules();
+  std::size_t i = 0;
+  while (i < capsules.size() && capsules[i].link != "panda_link7") ++i;
+  if (i == capsules.size()) throw std::runtime_error("the Panda model has no capsule on panda_link7");
+  return i;
+}
+
+/// A chunk descending 8 cm from the rest posture, as to a grasp, and one voxel at the end of
+/// its chained IK: the one of a grid around the wrist's capsule end `below` (or else above)
+/// whose clearance from the arm is nearest `gap_m`. Returns the map and that clearance.
+struct DescentBesideVoxel {
+  Eigen::VectorXd q_start;
+  cavla::ActionChunk chunk;
+  cavla::OccupancyMap map;
+  double gap_m = 0.0;
+};
+DescentBesideVoxel descent_beside_voxel(double gap_m, bool below) {
+  const Eigen::VectorXd q0 = panda().rest_posture();
+  cavla::ActionChunk chunk =
+      cavla::test::min_jerk_chunk(panda().forward_kinematics(q0), Eigen::Vector3d(0.0, 0.0, -0.08));
+  const Eigen::VectorXd q_end = cavla::chained_ik(panda(), q0, chunk).back();
+  const cavla::PlacedCapsule c = panda().placed_capsules(q_end)[wrist()];
+  const Eigen::Vector3d end = (c.a_B.z() < c.b_B.z()) == below ? c.a_B : c.b_B;
+  std::optional<std::pair<Eigen::Vector3d, double>> best;
+  for (int x = -10; x <= 10; ++x) {
+    for (int y = -10; y <= 10; ++y) {
+      for (int z = -10; z <= 10; ++z) {
+        const Eigen::Vector3d centre = (((end / 0.01).array().floor() + Eigen::Array3d(x, y, z) + 0.5)).matrix() * 0.01;
+        // Beside and below the wrist's lower end, or straight above its upper one.
+        if (below ? centre.z() > end.z() - 0.005 : (centre - end).head<2>().norm() > 0.01 || centre.z() < end.z()) {
+          continue;
+        }
+        const auto map = cavla::OccupancyMap::from_points({centre}, 0.01);
+        const auto c_m = cavla::CollisionChecker(panda(), map, 0.01, false).clearance(q_end, 0.05);
+        if (c_m && (!best || std::abs(*c_m - gap_m) < std::abs(best->second - gap_m)))
+          best = std::make_pair(centre, *c_m);
+      }
+    }
+  }
+  if (!best) throw std::runtime_error("descent_beside_voxel: no voxel near the wrist");
+  return {q0, chunk, cavla::OccupancyMap::from_points({best->first}, 0.01), best->second};
+}
+
 }  // namespace
 
 TEST(OccupancyMap, DropsAndCountsNonFinitePointsAndTheRobotsOwnLinks) {
@@ -271,6 +316,64 @@ TEST(PaddingToGoal, KeepsThePaddingWhereTheGoalAllowsItAndOtherwiseTheGoalsOwnCl
   EXPECT_THROW(cavla::padding_to_goal(checker, q, 0.01, 0.02, 0.002), cavla::WaypointsError);
   EXPECT_THROW(cavla::padding_to_goal(checker, q, 0.01, -0.001, 0.002), cavla::WaypointsError);
   EXPECT_THROW(cavla::padding_to_goal(checker, q, 0.01, 0.004, -0.002), cavla::WaypointsError);
+}
+
+TEST(FlooredChunk, RaisesTheEndByTheLeastStepThatGivesItTheClearanceAndLeavesWhatIsAboveTheFloor) {
+  const DescentBesideVoxel d = descent_beside_voxel(-0.004, /*below=*/true);
+  const cavla::CollisionChecker arm(panda(), d.map, 0.01, false);
+  const std::vector<Eigen::VectorXd> targets = cavla::chained_ik(panda(), d.q_start, d.chunk);
+  ASSERT_EQ(targets.size(), d.chunk.waypoints.size());
+  // The premise: the end is too close to go to (closer than the least padding plus the margin).
+  ASSERT_FALSE(cavla::padding_to_goal(arm, targets.back(), 0.01, 0.001, 0.002).has_value()) << d.gap_m;
+
+  const auto floored = cavla::floored_chunk(panda(), arm, d.q_start, d.chunk, 0.01, 0.001, 0.002);
+  ASSERT_TRUE(floored.has_value());
+  const double step = cavla::ChunkFloor{}.step_m;
+  EXPECT_GT(floored->raise_m, 0.0);
+  EXPECT_LE(floored->raise_m, cavla::ChunkFloor{}.max_raise_m + 1e-12);
+  EXPECT_NEAR(std::remainder(floored->raise_m, step), 0.0, 1e-12);
+  const double floor_z = d.chunk.waypoints.back().X_BE.translation().z() + floored->raise_m;
+  ASSERT_EQ(floored->chunk.waypoints.size(), d.chunk.waypoints.size());
+  for (std::size_t i = 0; i < d.chunk.waypoints.size(); ++i) {
+    const cavla::Waypoint& given = d.chunk.waypoints[i];
+    const cavla::Waypoint& got = floored->chunk.waypoints[i];
+    EXPECT_NEAR(got.X_BE.translation().z(), std::max(given.X_BE.translation().z(), floor_z), 1e-12) << i;
+    EXPECT_TRUE(got.X_BE.translation().head<2>().isApprox(given.X_BE.translation().head<2>())) << i;
+    EXPECT_TRUE(got.X_BE.linear().isApprox(given.X_BE.linear())) << i;
+    EXPECT_EQ(got.time_from_start_s, given.time_from_start_s) << i;
+    EXPECT_EQ(got.gripper, given.gripper) << i;
+  }
+  // Its joint targets are the floored chunk's chained IK, and its end keeps the rule.
+  const std::vector<Eigen::VectorXd> again = cavla::chained_ik(panda(), d.q_start, floored->chunk);
+  ASSERT_EQ(floored->joint_targets.size(), again.size());
+  for (std::size_t i = 0; i < again.size(); ++i) EXPECT_TRUE(floored->joint_targets[i].isApprox(again[i])) << i;
+  EXPECT_EQ(cavla::padding_to_goal(arm, floored->joint_targets.back(), 0.01, 0.001, 0.002),
+            std::optional<double>(floored->padding_m));
+  // The least such floor: up to one step lower, none is (the voxel overlaps the wrist by about 4 mm,
+  // more than one step's worth of rise).
+  ASSERT_GT(floored->raise_m, step + 1e-12);
+  EXPECT_FALSE(cavla::floored_chunk(panda(), arm, d.q_start, d.chunk, 0.01, 0.001, 0.002,
+                                    cavla::ChunkFloor{step, floored->raise_m - step})
+                   .has_value());
+}
+
+TEST(FlooredChunk, FindsNoneUnderAnObstacleAboveAndRejectsAnEmptyChunkOrABadFloor) {
+  const DescentBesideVoxel d = descent_beside_voxel(0.001, /*below=*/false);
+  const cavla::CollisionChecker arm(panda(), d.map, 0.01, false);
+  ASSERT_FALSE(cavla::padding_to_goal(arm, cavla::chained_ik(panda(), d.q_start, d.chunk).back(), 0.01, 0.001, 0.002)
+                   .has_value())
+      << d.gap_m;
+  // Higher is closer still.
+  EXPECT_FALSE(cavla::floored_chunk(panda(), arm, d.q_start, d.chunk, 0.01, 0.001, 0.002).has_value());
+
+  EXPECT_THROW(cavla::floored_chunk(panda(), arm, d.q_start, cavla::ActionChunk{}, 0.01, 0.001, 0.002),
+               cavla::WaypointsError);
+  EXPECT_THROW(cavla::floored_chunk(panda(), arm, d.q_start, d.chunk, 0.01, 0.001, 0.002, cavla::ChunkFloor{0.0, 0.03}),
+               cavla::WaypointsError);
+  EXPECT_THROW(
+      cavla::floored_chunk(panda(), arm, d.q_start, d.chunk, 0.01, 0.001, 0.002, cavla::ChunkFloor{0.01, 0.005}),
+      cavla::WaypointsError);
+  EXPECT_THROW(cavla::floored_chunk(panda(), arm, d.q_start, d.chunk, 0.01, 0.02, 0.002), cavla::WaypointsError);
 }
 
 TEST(Reacher, PlansAroundAWallThatBlocksTheStraightWayAndStaysCollisionFree) {

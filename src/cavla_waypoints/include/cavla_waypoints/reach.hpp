@@ -136,6 +136,38 @@ class CollisionChecker {
 std::optional<double> padding_to_goal(const CollisionChecker& checker, const Eigen::VectorXd& q_goal, double padding_m,
                                       double min_padding_m, double margin_m);
 
+/// IK of each TCP target of `chunk`, chained from `q_start`: each solution seeds the next, with
+/// no restarts (a restart could jump to another redundancy branch). A pose IK cannot reach
+/// exactly keeps IK's nearest configuration.
+std::vector<Eigen::VectorXd> chained_ik(const RobotModel& robot, const Eigen::VectorXd& q_start,
+                                        const ActionChunk& chunk);
+
+/// How floored_chunk raises its floor.
+struct ChunkFloor {
+  double step_m = 0.005;      ///< the floor rises above the chunk's end in steps of this (m, > 0) ...
+  double max_raise_m = 0.03;  ///< ... up to this (m, >= step_m)
+};
+
+/// A chunk given a floor, and what its end then keeps.
+struct FlooredChunk {
+  ActionChunk chunk;  ///< no TCP target below the floor; orientations, times and gripper as given
+  std::vector<Eigen::VectorXd> joint_targets;  ///< chained_ik of `chunk`
+  double raise_m = 0.0;                        ///< the floor's height above the given chunk's end (m)
+  double padding_m = 0.0;                      ///< padding_to_goal of the floored end (m)
+};
+
+/// For a chunk whose end comes closer to an obstacle than padding_to_goal allows (a grasp beside
+/// a taller neighbour, the elbow or the wrist over its top): the chunk with a floor, no TCP
+/// target below its end's height plus the least multiple of floor.step_m (up to
+/// floor.max_raise_m) that gives the end padding_to_goal's clearance. A policy that asks again
+/// at every step for the goal the loop refuses holds the arm for good; floored, the arm goes as
+/// low as the rule lets it. None when no floor does (an obstacle above). Throws WaypointsError
+/// for a chunk without waypoints, a floor that is not 0 < step_m <= max_raise_m, or what
+/// padding_to_goal throws for.
+std::optional<FlooredChunk> floored_chunk(const RobotModel& robot, const CollisionChecker& checker,
+                                          const Eigen::VectorXd& q_start, const ActionChunk& chunk, double padding_m,
+                                          double min_padding_m, double margin_m, const ChunkFloor& floor = {});
+
 enum class ReachStatus {
   kDirect,   ///< the straight joint-space way was free; no planning needed
   kPlanned,  ///< planned around obstacles
