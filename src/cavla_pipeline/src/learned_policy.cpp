@@ -73,9 +73,10 @@ constexpr double kMinObstaclePaddingM = 0.001;
 constexpr double kGoalClearanceMarginM = 0.002;
 /// Beside a taller neighbour the policy asks for a grasp that brings an arm link (the elbow,
 /// the wrist) closer to the neighbour than kMinObstaclePaddingM allows, and asks for it again
-/// at every step from the held arm: a deadlock, whatever the least padding (lowered to 1 mm,
-/// the policy asked for 0.3 mm). The chunk then gets a floor: no TCP target below its end's
-/// height raised by the least multiple of this step (m) that gives the end that clearance ...
+/// at every step from the held arm: a deadlock, whatever the least padding (lowered to 1 mm
+/// without a floor, the policy asked for 0.3 mm). The chunk then gets a floor: no TCP target
+/// below its end's height raised by the least multiple of this step (m) that gives the end that
+/// clearance ...
 constexpr double kFloorStepM = 0.005;
 /// ... up to this (m): higher, the fingers would close above the grasp of every object of the
 /// bench (the expert's is 2.8 cm below a tall one's top), and each floor tried costs the

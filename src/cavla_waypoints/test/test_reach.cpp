@@ -27,23 +27,17 @@ const cavla::Reacher& reacher() {
   return r;
 }
 
-/// The index of the forearm's capsule (panda_link4) among the Panda's capsules.
-std::size_t forearm() {
+/// The index of `link`'s capsule among the Panda's capsules.
+std::size_t capsule_of(const std::string& link) {
   const auto& capsules = panda().capsules();
   std::size_t i = 0;
-  while (i < capsules.size() && capsules[i].link != "panda_link4") ++i;
-  if (i == capsules.size()) throw std::runtime_error("the Panda model has no capsule on panda_link4");
+  while (i < capsules.size() && capsules[i].link != link) ++i;
+  if (i == capsules.size()) throw std::runtime_error("the Panda model has no capsule on " + link);
   return i;
 }
-
-/// The index of panda_link7's capsule, the wrist above the hand.
-std::size_t wrist() {
-  const auto& capsules = panda().capsules();
-  std::size_t i = 0;
-  while (i < capsules.size() && capsules[i].link != "panda_link7") ++i;
-  if (i == capsules.size()) throw std::runtime_error("the Panda model has no capsule on panda_link7");
-  return i;
-}
+/// The forearm's (panda_link4) and the wrist's above the hand (panda_link7).
+std::size_t forearm() { return capsule_of("panda_link4"); }
+std::size_t wrist() { return capsule_of("panda_link7"); }
 
 /// A chunk descending 8 cm from the rest posture, as to a grasp, and one voxel at the end of
 /// its chained IK: the one of a grid around the wrist's capsule end `below` (or else above)
