@@ -190,20 +190,6 @@ std::optional<double> padding_to_goal(const CollisionChecker& checker, const Eig
   return *c - margin_m;
 }
 
-std::vector<Eigen::VectorXd> chained_ik(const RobotModel& robot, const Eigen::VectorXd& q_start,
-                                        const ActionChunk& chunk) {
-  IkOptions ik;
-  ik.restarts = 0;
-  std::vector<Eigen::VectorXd> targets;
-  targets.reserve(chunk.waypoints.size());
-  Eigen::VectorXd seed = q_start;
-  for (const Waypoint& w : chunk.waypoints) {
-    seed = robot.inverse_kinematics(w.X_BE, seed, ik).q;
-    targets.push_back(seed);
-  }
-  return targets;
-}
-
 std::optional<FlooredChunk> floored_chunk(const RobotModel& robot, const CollisionChecker& checker,
                                           const Eigen::VectorXd& q_start, const ActionChunk& chunk, double padding_m,
                                           double min_padding_m, double margin_m, const ChunkFloor& floor) {

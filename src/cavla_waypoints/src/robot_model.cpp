@@ -412,4 +412,18 @@ IkResult RobotModel::inverse_kinematics(const Eigen::Isometry3d& X_target, const
   return best;
 }
 
+std::vector<Eigen::VectorXd> chained_ik(const RobotModel& robot, const Eigen::VectorXd& q_start,
+                                        const ActionChunk& chunk) {
+  IkOptions ik;
+  ik.restarts = 0;
+  std::vector<Eigen::VectorXd> targets;
+  targets.reserve(chunk.waypoints.size());
+  Eigen::VectorXd seed = q_start;
+  for (const Waypoint& w : chunk.waypoints) {
+    seed = robot.inverse_kinematics(w.X_BE, seed, ik).q;
+    targets.push_back(seed);
+  }
+  return targets;
+}
+
 }  // namespace cavla

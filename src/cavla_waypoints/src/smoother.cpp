@@ -706,17 +706,11 @@ SmoothingResult WaypointSmoother::smooth(const SmoothingRequest& req) const {
   // Initial guess in the mode's coordinates at each waypoint (IK chain in joint mode).
   std::vector<Eigen::VectorXd> guess;
   if (!req.warm_start) {
-    Eigen::VectorXd seed = req.current.position;
-    for (size_t k = 0; k < req.chunk.waypoints.size(); ++k) {
-      if (joint && !req.joint_targets.empty()) {
-        guess.push_back(req.joint_targets[k]);
-      } else if (joint) {
-        IkOptions ik;
-        ik.restarts = 0;  // random restarts would jump between redundancy branches
-        const IkResult r = robot.inverse_kinematics(req.chunk.waypoints[k].X_BE, seed, ik);
-        seed = r.q;  // best attempt even when not converged: it is only a starting point
-        guess.push_back(seed);
-      } else {
+    if (joint) {
+      // IK's best attempt even where it did not converge: it is only a starting point.
+      guess = req.joint_targets.empty() ? chained_ik(robot, req.current.position, req.chunk) : req.joint_targets;
+    } else {
+      for (size_t k = 0; k < req.chunk.waypoints.size(); ++k) {
         Eigen::VectorXd c(6);
         c << pb.p[k], pb.r[k];
         guess.push_back(c);

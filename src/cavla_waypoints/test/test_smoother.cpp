@@ -328,11 +328,7 @@ TEST(WaypointSmoother, SolvesJointTargetChunksFromAStandstillToTheSameOptimumCol
     SmoothingRequest req;
     req.current = at_rest(q);
     req.chunk = path.chunk(t0 + 0.1);
-    Eigen::VectorXd seed = q;
-    for (const cavla::Waypoint& w : req.chunk.waypoints) {
-      seed = panda().inverse_kinematics(w.X_BE, seed, ik).q;
-      req.joint_targets.push_back(seed);
-    }
+    req.joint_targets = cavla::chained_ik(panda(), q, req.chunk);
     req.options.monotone_barrier = true;
     req.options.max_waypoint_error_m = 0.05;
     req.options.max_waypoint_error_rad = 0.35;
@@ -368,17 +364,11 @@ namespace {
 /// reference path from `ahead_s` on, tracked through chained IK targets.
 SmoothingRequest loop_request(const Eigen::VectorXd& q0, const Eigen::VectorXd& dq0, unsigned path_seed, double t0,
                               double ahead_s) {
-  cavla::IkOptions ik;
-  ik.restarts = 0;
   const auto path = cavla::ReferencePath::random(panda().forward_kinematics(q0), path_seed);
   SmoothingRequest req;
   req.current = SmoothingRequest::joint_state(q0, dq0, Eigen::VectorXd::Zero(7));
   req.chunk = path.chunk(t0 + ahead_s);
-  Eigen::VectorXd seed = q0;
-  for (const cavla::Waypoint& w : req.chunk.waypoints) {
-    seed = panda().inverse_kinematics(w.X_BE, seed, ik).q;
-    req.joint_targets.push_back(seed);
-  }
+  req.joint_targets = cavla::chained_ik(panda(), q0, req.chunk);
   req.options.max_time_scale = 20.0;
   req.options.position_margin_rad = 0.01;
   return req;

@@ -136,12 +136,6 @@ class CollisionChecker {
 std::optional<double> padding_to_goal(const CollisionChecker& checker, const Eigen::VectorXd& q_goal, double padding_m,
                                       double min_padding_m, double margin_m);
 
-/// IK of each TCP target of `chunk`, chained from `q_start`: each solution seeds the next, with
-/// no restarts (a restart could jump to another redundancy branch). A pose IK cannot reach
-/// exactly keeps IK's nearest configuration.
-std::vector<Eigen::VectorXd> chained_ik(const RobotModel& robot, const Eigen::VectorXd& q_start,
-                                        const ActionChunk& chunk);
-
 /// How floored_chunk raises its floor.
 struct ChunkFloor {
   double step_m = 0.005;      ///< the floor rises above the chunk's end in steps of this (m, > 0) ...

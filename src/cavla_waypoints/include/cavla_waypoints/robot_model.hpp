@@ -5,6 +5,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <cavla_common/types.hpp>
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -144,5 +145,11 @@ class RobotModel {
 
 /// Rotation error log(R_target * R^T) expressed in the base frame (rad).
 Eigen::Vector3d rotation_error(const Eigen::Matrix3d& R_target, const Eigen::Matrix3d& R);
+
+/// IK of each TCP target of `chunk`, chained from `q_start`: each solution seeds the next, with
+/// no restarts (a restart could jump to another redundancy branch). A pose IK cannot reach
+/// exactly keeps IK's nearest configuration.
+std::vector<Eigen::VectorXd> chained_ik(const RobotModel& robot, const Eigen::VectorXd& q_start,
+                                        const ActionChunk& chunk);
 
 }  // namespace cavla
