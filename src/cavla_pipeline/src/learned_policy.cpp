@@ -354,7 +354,9 @@ StepCommand PolicyStep::Impl::reach_result(StepCommand out, const PolicyInput& i
   }
   out.trajectory = r.trajectory;
   // The policy takes over for the last period, from the state the reach ends in (at rest).
-  reaching_until_s = in.robot.stamp_s + r.trajectory.duration_s() - out.chunk.period_s;
+  reaching_until_s = in.robot.stamp_s + r.trajectory.duration_s() - period_s;
+  logger()->debug("{} at t = {:.2f} s: reach sent, {:.2f} s long; the policy takes over at t = {:.2f} s", why,
+                  in.robot.stamp_s, r.trajectory.duration_s(), *reaching_until_s);
   return out;
 }
 
@@ -455,11 +457,39 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth,
   }
   if (model.use_roi && roi_weights) m.task.roi_weights = std::move(roi_weights);
   out.times.roi_ms = ms_since(t0);
-  if (m.pending_reach && smooth) {  // the arm holds at rest: the chunk would wait, so no network
+  // While the loop holds for OMPL, follows its reach, or goes back to rest between motions, the
+  // arm does not follow the policy: no network, and the gripper keeps its last command. A chunk
+  // computed meanwhile would be blended, once the reach ends, into chunks from states the arm
+  // has left, and its gripper would go out: on the way back to rest after a compound's first
+  // motion the policy, still above what it released, asked for a close at most steps (dev seed
+  // 2000), and the bench's fingers followed.
+  out.gripper_width_m = m.gripper_closed ? 0.0 : m.robot.gripper_max_width_m();
+  out.subtask = m.subtask;
+  if (m.pending_reach && smooth) {  // the arm holds at rest
     t0 = std::chrono::steady_clock::now();
-    out.gripper_width_m = m.gripper_closed ? 0.0 : m.robot.gripper_max_width_m();
-    out.subtask = m.subtask;
     StepCommand r = m.reach_result(std::move(out), in);
+    r.times.reach_ms = ms_since(t0);
+    return r;
+  }
+  if (m.reaching_until_s && smooth) {
+    if (in.robot.stamp_s < *m.reaching_until_s) {
+      out.keep_running = true;
+      out.refusal = "reaching around an obstacle";
+      return out;
+    }
+    m.reaching_until_s.reset();  // its last period: the policy takes over, its ensemble empty
+  }
+  const bool sees_roi = sees && roi && roi->coverage != RoiCoverage::kEmpty &&
+                        roi->mask.width == frame->second.depth.width && roi->mask.height == frame->second.depth.height;
+  if (m.return_to_rest && smooth) {
+    // Around what the camera sees outside every entity's ROI (an empty map without it). Moving,
+    // the step holds first; a way OMPL does not find leaves the policy to go on from here.
+    t0 = std::chrono::steady_clock::now();
+    const OccupancyMap map =
+        sees_roi ? obstacle_map(m.projector, frame->second, camera->second, roi->mask, m.robot, in.robot.q)
+                 : OccupancyMap::from_points({}, kObstacleVoxelM);
+    StepCommand r = m.reach_around(std::move(out), in, m.robot.rest_posture(), map, kObstaclePaddingM,
+                                   ReachWhy::kBetweenMotions, "holding to plan the way back to the rest posture");
     r.times.reach_ms = ms_since(t0);
     return r;
   }
@@ -477,30 +507,7 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth,
   out.times.depth_ms = m.policy.last_times().depth_ms;
   out.times.network_ms = m.policy.last_times().network_ms;
   out.gripper_width_m = m.gripper_closed ? 0.0 : m.robot.gripper_max_width_m();
-  out.subtask = m.subtask;
   if (!smooth) return out;
-  if (m.reaching_until_s) {
-    if (in.robot.stamp_s < *m.reaching_until_s) {
-      out.keep_running = true;
-      out.refusal = "reaching around an obstacle";
-      return out;
-    }
-    m.reaching_until_s.reset();
-  }
-  const bool sees_roi = sees && roi && roi->coverage != RoiCoverage::kEmpty &&
-                        roi->mask.width == frame->second.depth.width && roi->mask.height == frame->second.depth.height;
-  if (m.return_to_rest) {
-    // Around what the camera sees outside every entity's ROI (an empty map without it). Moving,
-    // the step holds first; a way OMPL does not find leaves the policy to go on from here.
-    t0 = std::chrono::steady_clock::now();
-    const OccupancyMap map =
-        sees_roi ? obstacle_map(m.projector, frame->second, camera->second, roi->mask, m.robot, in.robot.q)
-                 : OccupancyMap::from_points({}, kObstacleVoxelM);
-    StepCommand r = m.reach_around(std::move(out), in, m.robot.rest_posture(), map, kObstaclePaddingM,
-                                   ReachWhy::kBetweenMotions, "holding to plan the way back to the rest posture");
-    r.times.reach_ms = ms_since(t0);
-    return r;
-  }
   // Closed loop: each step's chunk replaces the running trajectory.
   t0 = std::chrono::steady_clock::now();
   SmoothingRequest request;

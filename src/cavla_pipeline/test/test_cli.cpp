@@ -8,6 +8,7 @@
 #include <chrono>
 #include <csignal>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -823,7 +824,7 @@ TEST(CavlaCli, SimGenerateWithALeadPolicyRecordsTheExpertFromWhereTheCheckpointL
   EXPECT_NE(bad.err.find("--handover"), std::string::npos) << bad.err;
 }
 
-TEST(CavlaCli, SimEvalRunsACompoundOneMotionAtATimeAndStartsTheNextOnceTheFirstObjectLiesInItsPlace) {
+TEST(CavlaCli, SimEvalRunsACompoundOneMotionAtATimeAndStartsTheNextFromRestOnceTheFirstObjectLiesInItsPlace) {
   REQUIRE_CORE();
   // "Place both the sugar box and the mustard bottle in the orange area", with the sugar box
   // already in the orange area: the first motion is done from the start (the gripper open, the
@@ -843,7 +844,7 @@ TEST(CavlaCli, SimEvalRunsACompoundOneMotionAtATimeAndStartsTheNextOnceTheFirstO
   std::ofstream(dir / "suite.yaml") << "name: first_placed\nrobot: " << c << "/robots/panda.yaml\ncameras: " << c
                                     << "/cameras/tabletop.yaml\ncatalog: " << c
                                     << "/sim/objects.yaml\ntasks_dir: " << (dir / "tasks").string()
-                                    << "\nmax_steps: 40\ntasks:\n"
+                                    << "\nmax_steps: 120\ntasks:\n"
                                     << "  - {id: first_placed, bddl: first_placed.bddl, kind: compound}\n"
                                     << "splits:\n  - {name: s0, seen: [], unseen: [], similar: [first_placed]}\n";
   const CliRun r = cavla_cli("--log-level debug sim eval --policy " + kDefaultModel + " --lexicon " + c +
@@ -864,7 +865,21 @@ TEST(CavlaCli, SimEvalRunsACompoundOneMotionAtATimeAndStartsTheNextOnceTheFirstO
   const auto launched = r.err.find(": planning a reach on the worker thread, holding", planning);
   ASSERT_NE(launched, std::string::npos) << r.err.substr(planning);
   const auto reached = std::min(r.err.find(": reach direct", launched), r.err.find(": reach planned", launched));
-  EXPECT_NE(reached, std::string::npos) << r.err.substr(launched);
+  ASSERT_NE(reached, std::string::npos) << r.err.substr(launched);
+  // While the arm goes back, the policy does not run: its chunks (and their gripper) would be
+  // blended into the chunks after the reach from states the arm has left. It takes over, with
+  // nothing earlier to blend, for the reach's last period.
+  const auto sent = r.err.find(": reach sent, ", reached);
+  ASSERT_NE(sent, std::string::npos) << r.err.substr(reached);
+  const auto takes_over = r.err.find("the policy takes over at t = ", sent);
+  ASSERT_NE(takes_over, std::string::npos);
+  const double t_takes_over = std::stod(r.err.substr(takes_over + std::strlen("the policy takes over at t = ")));
+  const auto first_chunk = r.err.find("chunk at t = ", sent);
+  ASSERT_NE(first_chunk, std::string::npos) << "the episode ended before the reach did: " << r.err.substr(sent);
+  const double t_first_chunk = std::stod(r.err.substr(first_chunk + std::strlen("chunk at t = ")));
+  EXPECT_GE(t_first_chunk, t_takes_over - 1e-6) << r.err.substr(sent, first_chunk - sent + 200);
+  const std::string line = r.err.substr(first_chunk, r.err.find('\n', first_chunk) - first_chunk);
+  EXPECT_NE(line.find("ensembled with 0 earlier"), std::string::npos) << line;
 }
 
 TEST(CavlaCli, SimEvalInOpenLoopRunsEachChunkToItsEndBeforeThePolicyPlansAgain) {
