@@ -86,8 +86,10 @@ TEST(PointCloudDetector, FindsTheObjectsOfInterestOfTheLiberoObjectScenes) {
   std::printf("%zu masks, worst IoU %.3f\n", all.size(), *std::min_element(all.begin(), all.end()));
 }
 
-/// Runs the scripted expert on `task_id` and tracks the picked object and its target area from
-/// the point-cloud detector's first masks, holding every step to the segmentation.
+/// Runs the scripted expert on `task_id` and tracks what its goal names (the objects carried and
+/// their target area) from the point-cloud detector's first masks, holding every step to the
+/// segmentation. Two objects' masks never share a pixel: one object is never tracked as another
+/// (an object's mask and its area's do, where it stands).
 void track_through_episode(const std::string& task_id, std::uint64_t seed) {
   SCOPED_TRACE(task_id + " seed " + std::to_string(seed));
   const auto suite = cavla::Suite::load(kSuite);
@@ -95,10 +97,15 @@ void track_through_episode(const std::string& task_id, std::uint64_t seed) {
   const cavla::TaskSpec task = cavla::load_bddl(suite.task(task_id).bddl_path);
   auto sim = cavla::make_simulation(setup, task, seed, true);
   const cavla::CameraModel camera = sim->camera_model("agentview", 128, 128);
-  // The goal (On X Y): X is carried onto Y.
-  ASSERT_EQ(task.goal.children.size(), 1u);
-  const std::vector<std::string> names = task.goal.children[0].arguments;
-  const std::string& carried = names.at(0);
+  // The goal (On X Y) ...: each X is carried onto its Y, the first one first.
+  ASSERT_GE(task.goal.children.size(), 1u);
+  std::vector<std::string> names;
+  for (const auto& child : task.goal.children) {
+    for (const std::string& a : child.arguments) {
+      if (std::find(names.begin(), names.end(), a) == names.end()) names.push_back(a);
+    }
+  }
+  const std::string& carried = task.goal.children.back().arguments.at(0);  // the last one carried
   cavla::EntityTracker tracker(bench_catalog());
   cavla::ScriptedExpert expert(setup.robot);
   cavla::RolloutOptions options;
@@ -116,7 +123,7 @@ void track_through_episode(const std::string& task_id, std::uint64_t seed) {
       detector.set_scene(cavla::instance_types(task));
       detector.set_robot(&setup.robot, sim->robot_state().q);
       ASSERT_TRUE(tracker.start(frame, camera, detector.detect(frame, camera, names)));
-      ASSERT_EQ(tracker.tracks().size(), 2u);
+      ASSERT_EQ(tracker.tracks().size(), names.size());
       return;
     }
     tracker.set_robot(&setup.robot, sim->robot_state().q);
@@ -134,6 +141,20 @@ void track_through_episode(const std::string& task_id, std::uint64_t seed) {
                           << " px seen)";
       worst = std::min(worst, iou);
     }
+    const auto flat = [&](const std::string& instance) {
+      return std::any_of(tracker.tracks().begin(), tracker.tracks().end(),
+                         [&](const cavla::Track& t) { return t.instance == instance && t.flat; });
+    };
+    for (std::size_t a = 0; a < d.found.size(); ++a) {
+      for (std::size_t b = a + 1; b < d.found.size(); ++b) {
+        if (flat(d.found[a].instance) || flat(d.found[b].instance)) continue;  // an object stands on its area
+        std::size_t shared = 0;
+        for (std::size_t i = 0; i < d.found[a].mask.data.size(); ++i)
+          shared += d.found[a].mask.data[i] && d.found[b].mask.data[i] ? 1 : 0;
+        EXPECT_EQ(shared, 0u) << d.found[a].instance << " and " << d.found[b].instance << " share " << shared
+                              << " pixels at step " << step;
+      }
+    }
     ++steps;
     if (sim->object_pose(carried).translation().z() > rest_height + 0.03) ++lifted_steps;
   });
@@ -149,6 +170,12 @@ TEST(EntityTracker, FollowsTheObjectThroughAGraspAndCarryWithIoUOfAtLeastSevenTe
   track_through_episode("pick_soda_can_green", 2);
   track_through_episode("pick_can_of_peas_orange", 4);
   track_through_episode("pick_can_of_peas_orange", 1);
+}
+
+TEST(EntityTracker, KeepsTwoObjectsApartWhenTheSecondIsSetDownBesideTheFirst) {
+  // A compound: the mustard bottle lowered beside the sugar box already on the orange area. The
+  // two touch, and one cluster of the cloud holds both; each track keeps its own object.
+  track_through_episode("both_sugar_box_mustard_bottle_orange", 1);
 }
 
 TEST(PointCloudDetector, ReportsNoDetectionsWithTheReasonForAnEmptyCloud) {
