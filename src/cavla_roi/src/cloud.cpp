@@ -163,12 +163,14 @@ namespace {
 int bin_of(float c, int bins) { return std::clamp(static_cast<int>(c * static_cast<float>(bins)), 0, bins - 1); }
 }  // namespace
 
+int chroma_bin(const Eigen::Vector3f& rgb, int bins) {
+  const Eigen::Vector2f c = chromaticity(rgb);
+  return bin_of(c.x(), bins) * bins + bin_of(c.y(), bins);
+}
+
 Eigen::VectorXf chroma_histogram(const SceneCloud& cloud, const std::vector<int>& indices, int bins) {
   Eigen::VectorXf h = Eigen::VectorXf::Zero(bins * bins);
-  for (const int i : indices) {
-    const Eigen::Vector2f c = chromaticity(cloud.rgb.col(i).cast<float>());
-    h[bin_of(c.x(), bins) * bins + bin_of(c.y(), bins)] += 1.0f;
-  }
+  for (const int i : indices) h[chroma_bin(cloud.rgb.col(i).cast<float>(), bins)] += 1.0f;
   const float total = h.sum();
   if (total > 0.0f) h /= total;
   return h;

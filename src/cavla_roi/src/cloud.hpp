@@ -42,6 +42,8 @@ std::vector<std::vector<int>> euclidean_clusters(const SceneCloud& cloud, const 
 
 /// r / (r + g + b) and g / (r + g + b) of a colour.
 Eigen::Vector2f chromaticity(const Eigen::Vector3f& rgb);
+/// The bin of a colour's chromaticity in a bins x bins histogram (chroma_histogram's index).
+int chroma_bin(const Eigen::Vector3f& rgb, int bins);
 /// A normalized bins x bins chromaticity histogram of `indices`.
 Eigen::VectorXf chroma_histogram(const SceneCloud& cloud, const std::vector<int>& indices, int bins);
 /// A prototype colour's histogram: a Gaussian of `sigma` around its chromaticity.

@@ -1,7 +1,9 @@
 #include "cavla_roi/tracker.hpp"
 
+#include <algorithm>
 #include <cavla_waypoints/robot_model.hpp>
 #include <limits>
+#include <utility>
 
 #include "cloud.hpp"
 
@@ -43,6 +45,67 @@ struct EntityTracker::Impl {
     t.histogram = first ? c.histogram : Eigen::VectorXf(0.8f * t.histogram + 0.2f * c.histogram);
     t.mask = mask_of(c.pixels, cloud.width, cloud.height);
     t.lost_frames = 0;
+  }
+
+  /// Gives each point that two objects' tracks chose (`chosen_of`, per track) to one of them. Two
+  /// objects that touch, a compound's second set down beside its first, are one cluster of the
+  /// cloud, and each track took it whole: both then followed the same mask, and the place's free
+  /// spot, measured away from the first object, moved away from where it stood. A point goes to
+  /// the track whose colour histogram holds its colour at least twice as strongly as any other's,
+  /// else to the track whose predicted box it lies nearest (inside two boxes: the nearer
+  /// centre). Areas share their points with the objects standing on them, as before.
+  void share_out(const SceneCloud& cloud, std::vector<std::vector<int>>& chosen_of) const {
+    std::vector<std::vector<std::size_t>> claims(static_cast<std::size_t>(cloud.p_B.cols()));
+    bool shared = false;
+    for (std::size_t k = 0; k < tracks.size(); ++k) {
+      if (tracks[k].flat) continue;
+      for (const int i : chosen_of[k]) {
+        auto& c = claims[static_cast<std::size_t>(i)];
+        c.push_back(k);
+        shared = shared || c.size() > 1;
+      }
+    }
+    if (!shared) return;
+    const int bins = options.cloud.histogram_bins;
+    const auto box_distance = [&](const Track& t, const Eigen::Vector3f& p) {
+      const Eigen::Vector3f lo = t.min_B + t.velocity_B, hi = t.max_B + t.velocity_B;
+      return std::make_pair((lo - p).cwiseMax(p - hi).cwiseMax(0.0f).norm(), (0.5f * (lo + hi) - p).norm());
+    };
+    for (std::size_t k = 0; k < tracks.size(); ++k) {
+      if (tracks[k].flat) continue;
+      std::vector<int> kept;
+      for (const int i : chosen_of[k]) {
+        const auto& c = claims[static_cast<std::size_t>(i)];
+        if (c.size() < 2) {
+          kept.push_back(i);
+          continue;
+        }
+        const int bin = chroma_bin(cloud.rgb.col(i).cast<float>(), bins);
+        std::size_t winner = c[0];
+        float strongest = -1.0f, runner_up = -1.0f;
+        for (const std::size_t j : c) {
+          const float v = tracks[j].histogram[bin];
+          if (v > strongest) {
+            runner_up = strongest;
+            strongest = v;
+            winner = j;
+          } else {
+            runner_up = std::max(runner_up, v);
+          }
+        }
+        if (!(strongest > 0.0f && strongest >= 2.0f * runner_up)) {
+          const Eigen::Vector3f p = cloud.p_B.col(i);
+          winner = *std::min_element(c.begin(), c.end(), [&](std::size_t a, std::size_t b) {
+            return box_distance(tracks[a], p) < box_distance(tracks[b], p);
+          });
+        }
+        if (winner == k) kept.push_back(i);
+      }
+      // What another object's track left of a cluster is no object of its own.
+      if (kept.size() < chosen_of[k].size() && kept.size() < static_cast<std::size_t>(options.cloud.min_cluster_points))
+        kept.clear();
+      chosen_of[k] = std::move(kept);
+    }
   }
 
   /// The cloud's points inside the track's predicted box grown by the gate margin: those in the
@@ -134,10 +197,11 @@ Detections EntityTracker::update(const RgbdFrame& frame, const CameraModel& came
     return out;
   }
   const SceneCloud cloud = scene_cloud(m.projector, frame, camera, o);
+  std::vector<std::vector<int>> chosen_of(m.tracks.size());
   for (std::size_t k = 0; k < m.tracks.size(); ++k) {
     Track& t = m.tracks[k];
     std::vector<int> gated = m.gate(t, cloud, t.flat);
-    std::vector<int> chosen;
+    std::vector<int>& chosen = chosen_of[k];
     if (t.flat) {
       // Every piece of its colour: an object standing on it or the arm above it splits it.
       CloudDetectorOptions pieces = o;
@@ -172,14 +236,26 @@ Detections EntityTracker::update(const RgbdFrame& frame, const CameraModel& came
                             ((parts[best].min_B - parts[p].max_B).array() <= reach).all();
           if (p == best || near) chosen.insert(chosen.end(), members[p].begin(), members[p].end());
         }
-        // Only an object that stands on the table hides the plane under it; a lifted one does not.
-        float lowest = std::numeric_limits<float>::infinity();
-        for (const int i : chosen) lowest = std::min(lowest, height_above(*m.plane, cloud.p_B.col(i)));
-        if (lowest <= 2.0f * o.plane_distance_m + o.cluster_tolerance_m) {
-          chosen = with_footprint(cloud, chosen, m.gate(t, cloud, true));
-        }
       }
     }
+  }
+  // Each object's own points first, then the plane under those that stand on the table (its
+  // hull would take in the gap to a neighbour), then the plane points two hulls share.
+  m.share_out(cloud, chosen_of);
+  for (std::size_t k = 0; k < m.tracks.size(); ++k) {
+    std::vector<int>& chosen = chosen_of[k];
+    if (m.tracks[k].flat || chosen.empty()) continue;
+    // Only an object that stands on the table hides the plane under it; a lifted one does not.
+    float lowest = std::numeric_limits<float>::infinity();
+    for (const int i : chosen) lowest = std::min(lowest, height_above(*m.plane, cloud.p_B.col(i)));
+    if (lowest <= 2.0f * o.plane_distance_m + o.cluster_tolerance_m) {
+      chosen = with_footprint(cloud, chosen, m.gate(m.tracks[k], cloud, true));
+    }
+  }
+  m.share_out(cloud, chosen_of);
+  for (std::size_t k = 0; k < m.tracks.size(); ++k) {
+    Track& t = m.tracks[k];
+    const std::vector<int>& chosen = chosen_of[k];
     if (chosen.empty()) {
       ++t.lost_frames;
       t.mask = Mask(camera.width, camera.height, 1, 0);

@@ -1,5 +1,9 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <limits>
+
+#include <cavla_common/rotation.hpp>
 #include <cavla_common/task.hpp>
 #include <cavla_roi/cloud_detector.hpp>
 #include <cavla_roi/tracker.hpp>
@@ -176,6 +180,98 @@ TEST(EntityTracker, KeepsTwoObjectsApartWhenTheSecondIsSetDownBesideTheFirst) {
   // A compound: the mustard bottle lowered beside the sugar box already on the orange area. The
   // two touch, and one cluster of the cloud holds both; each track keeps its own object.
   track_through_episode("both_sugar_box_mustard_bottle_orange", 1);
+}
+
+namespace {
+
+/// A box standing on the table (z = 0), base frame.
+struct Block {
+  std::string name;
+  Eigen::Vector3d centre_B;  ///< of its footprint, z = 0, m
+  Eigen::Vector3d half_m;    ///< half extents, m (z: half its height)
+  Eigen::Vector3i rgb;
+};
+
+/// Ray-cast frame of the table and `blocks` for `camera`, with each block's true mask.
+cavla::RgbdFrame cast_frame(const cavla::CameraModel& camera, const std::vector<Block>& blocks,
+                            std::map<std::string, cavla::Mask>& truth) {
+  cavla::RgbdFrame f;
+  f.camera = camera.name;
+  f.rgb = cavla::Image<std::uint8_t>(camera.width, camera.height, 3, 0);
+  f.depth = cavla::Image<float>(camera.width, camera.height, 1, 0.0f);
+  truth.clear();
+  for (const Block& b : blocks) truth[b.name] = cavla::Mask(camera.width, camera.height, 1, 0);
+  const Eigen::Vector3d o = camera.X_BC.translation();
+  for (int v = 0; v < camera.height; ++v) {
+    for (int u = 0; u < camera.width; ++u) {
+      const Eigen::Vector3d d_C((u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy, 1.0);
+      const Eigen::Vector3d d = camera.X_BC.linear() * d_C;                                  // t along it is the depth
+      double best = d.z() < 0.0 ? -o.z() / d.z() : std::numeric_limits<double>::infinity();  // the table
+      Eigen::Vector3i rgb(120, 100, 80);
+      const Block* hit = nullptr;
+      for (const Block& b : blocks) {  // slabs
+        const Eigen::Vector3d lo = b.centre_B - Eigen::Vector3d(b.half_m.x(), b.half_m.y(), 0.0);
+        const Eigen::Vector3d hi = b.centre_B + Eigen::Vector3d(b.half_m.x(), b.half_m.y(), 2.0 * b.half_m.z());
+        double t0 = 0.0, t1 = std::numeric_limits<double>::infinity();
+        for (int a = 0; a < 3; ++a) {
+          const double ta = (lo[a] - o[a]) / d[a], tb = (hi[a] - o[a]) / d[a];
+          t0 = std::max(t0, std::min(ta, tb));
+          t1 = std::min(t1, std::max(ta, tb));
+        }
+        if (t0 <= t1 && t0 < best) {
+          best = t0;
+          rgb = b.rgb;
+          hit = &b;
+        }
+      }
+      if (!std::isfinite(best)) continue;
+      f.depth.at(v, u) = static_cast<float>(best);
+      for (int c = 0; c < 3; ++c) f.rgb.at(v, u, c) = static_cast<std::uint8_t>(rgb[c]);
+      if (hit) truth[hit->name].at(v, u) = 1;
+    }
+  }
+  return f;
+}
+
+}  // namespace
+
+TEST(EntityTracker, GivesEachOfTwoObjectsOfOneColourItsOwnPointsWhenTheyTouch) {
+  // A can of the box's colour slides along the table to 4 mm from the box, under the cloud's
+  // clustering tolerance (1.5 cm), stays, then slides back: while they touch, the cloud has one
+  // cluster where there are two objects.
+  cavla::CameraModel camera = cavla::CameraModel::from_fovy("agentview", 128, 128, 45.0);
+  camera.X_BC = cavla::look_at(Eigen::Vector3d(1.1, 0.0, 0.6), Eigen::Vector3d(0.45, 0.05, 0.05));
+  Block box{"box_1", {0.45, 0.0, 0.0}, {0.03, 0.03, 0.08}, {200, 170, 40}};
+  Block can{"can_1", {0.45, 0.22, 0.0}, {0.025, 0.025, 0.05}, {196, 168, 44}};
+  std::vector<double> can_y;
+  for (double y = 0.22; y > 0.059; y -= 0.012) can_y.push_back(y);
+  for (int k = 0; k < 6; ++k) can_y.push_back(0.059);  // 4 mm from the box
+  for (double y = 0.059; y < 0.2; y += 0.012) can_y.push_back(y);
+  std::map<std::string, cavla::Mask> truth;
+  can.centre_B.y() = can_y.front();
+  const cavla::RgbdFrame first = cast_frame(camera, {box, can}, truth);
+  cavla::Detections initial;
+  for (const auto& [name, mask] : truth) initial.found.push_back({name, mask, cavla::count(mask)});
+  cavla::EntityTracker tracker(bench_catalog());
+  ASSERT_TRUE(tracker.start(first, camera, initial));
+  int touching = 0;
+  for (std::size_t k = 1; k < can_y.size(); ++k) {
+    can.centre_B.y() = can_y[k];
+    const cavla::RgbdFrame frame = cast_frame(camera, {box, can}, truth);
+    const cavla::Detections d = tracker.update(frame, camera);
+    ASSERT_EQ(d.found.size(), 2u) << "frame " << k << ", the can at y = " << can_y[k];
+    touching += can_y[k] < 0.06 ? 1 : 0;
+    std::size_t shared = 0;
+    for (std::size_t i = 0; i < d.found[0].mask.data.size(); ++i)
+      shared += d.found[0].mask.data[i] && d.found[1].mask.data[i] ? 1 : 0;
+    EXPECT_EQ(shared, 0u) << "frame " << k << ", the can at y = " << can_y[k];
+    for (const cavla::Detection& x : d.found) {
+      // The footprint the tracker adds under a standing object is table, not in the truth.
+      EXPECT_GE(cavla::iou(x.mask, truth.at(x.instance)), 0.75)
+          << x.instance << " at frame " << k << ", the can at y = " << can_y[k];
+    }
+  }
+  EXPECT_GE(touching, 6);
 }
 
 TEST(PointCloudDetector, ReportsNoDetectionsWithTheReasonForAnEmptyCloud) {

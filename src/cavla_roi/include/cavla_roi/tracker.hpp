@@ -3,7 +3,9 @@
 /// Masks that follow their objects from frame to frame, by re-detection with association: each
 /// track keeps its object's 3-D box, velocity and colour; in the next frame only the points
 /// near the predicted box are clustered (the arm cut out when its configuration is known), and
-/// the clusters whose colour matches the track become its new mask. Flat areas do not move, so
+/// the clusters whose colour matches the track become its new mask; a point that two objects'
+/// tracks both take (the two touch: one cluster) goes to one of them, by colour or else by the
+/// nearer predicted box. Flat areas do not move, so
 /// they are re-found by colour inside their first box. A lost track is kept (the arm may hide
 /// an object for seconds) and looks further afield each frame. Any detector can start the tracks.
 ///
