@@ -55,6 +55,9 @@ struct EntityTracker::Impl {
   /// else to the track whose predicted box it lies nearest (inside two boxes: the nearer
   /// centre). Areas share their points with the objects standing on them, as before.
   void share_out(const SceneCloud& cloud, std::vector<std::vector<int>>& chosen_of) const {
+    std::size_t objects = 0;  // with points this frame: a single task's one object shares nothing
+    for (std::size_t k = 0; k < tracks.size(); ++k) objects += !tracks[k].flat && !chosen_of[k].empty() ? 1 : 0;
+    if (objects < 2) return;
     std::vector<std::vector<std::size_t>> claims(static_cast<std::size_t>(cloud.p_B.cols()));
     bool shared = false;
     for (std::size_t k = 0; k < tracks.size(); ++k) {
