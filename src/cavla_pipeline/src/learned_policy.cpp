@@ -127,27 +127,58 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
-/// What the static camera sees that the task does not name: its points outside the ROI (the
-/// task's entities and the gripper, dilated), above the table, off the arm's own links. The
-/// loop checks the arm's links against it, not the hand: the hand goes where the policy sends
-/// it, next to what it grasps, and a mask's edge left there would block every grasp.
-OccupancyMap obstacle_map(BackProjector& projector, const RgbdFrame& frame, const CameraModel& camera, const Mask& roi,
-                          const RobotModel& robot, const Eigen::VectorXd& q) {
-  Image<float> outside = frame.depth;  // the depth only: colour and segmentation are not needed
-  for (std::size_t i = 0; i < outside.data.size(); ++i) {
-    if (roi.data[i] != 0) outside.data[i] = 0.0f;  // 0 = no return: dropped
+/// Which of a mask's pixels masked_points keeps.
+enum class Keep { kOutside, kInside };
+
+/// The static camera's points outside (or inside) `mask`, above the table (base frame, m).
+std::vector<Eigen::Vector3d> masked_points(BackProjector& projector, const RgbdFrame& frame, const CameraModel& camera,
+                                           const Mask& mask, Keep keep) {
+  Image<float> depth = frame.depth;  // the depth only: colour and segmentation are not needed
+  for (std::size_t i = 0; i < depth.data.size(); ++i) {
+    if ((mask.data[i] != 0) == (keep == Keep::kOutside)) depth.data[i] = 0.0f;  // 0 = no return: dropped
   }
-  const PointCloud cloud = projector.backproject(outside, camera, CloudFrame::kBase);
+  const PointCloud cloud = projector.backproject(depth, camera, CloudFrame::kBase);
   std::vector<Eigen::Vector3d> points;
   points.reserve(static_cast<std::size_t>(cloud.xyz.cols()));
   for (Eigen::Index i = 0; i < cloud.xyz.cols(); ++i) {
     if (cloud.xyz(2, i) > kSupportSurfaceM) points.push_back(cloud.xyz.col(i).cast<double>());
   }
+  return points;
+}
+
+/// `points` as voxels, off the arm's own links at q.
+OccupancyMap points_map(const std::vector<Eigen::Vector3d>& points, const RobotModel& robot, const Eigen::VectorXd& q,
+                        const char* what) {
   OccupancyStats stats;
   OccupancyMap map = OccupancyMap::from_points(points, kObstacleVoxelM, &robot, &q, &stats);
-  logger()->debug("obstacles: {} of {} points above the table, {} on the arm, {} voxels", points.size(),
-                  cloud.xyz.cols(), stats.robot_excluded, stats.occupied_voxels);
+  logger()->debug("{}: {} points above the table, {} on the arm, {} voxels", what, points.size(), stats.robot_excluded,
+                  stats.occupied_voxels);
   return map;
+}
+
+/// What the static camera sees that the task does not name: its points outside the ROI (the
+/// task's entities and the gripper, dilated). The loop checks the arm's links against it, not
+/// the hand: the hand goes where the policy sends it, next to what it grasps, and a mask's edge
+/// left there would block every grasp.
+OccupancyMap obstacle_map(BackProjector& projector, const RgbdFrame& frame, const CameraModel& camera, const Mask& roi,
+                          const RobotModel& robot, const Eigen::VectorXd& q) {
+  return points_map(masked_points(projector, frame, camera, roi, Keep::kOutside), robot, q, "obstacles");
+}
+
+/// What the whole arm, the hand included, keeps clear of: a compound's objects outside its
+/// current motion (TaskRoi::Step::aside), each seen point with a column under it down to the
+/// table. The camera sees an object's top and its near side; the arm comes at it from the far
+/// side, where an arm on its way to the next object knocked a placed sugar box over.
+OccupancyMap set_aside_map(BackProjector& projector, const RgbdFrame& frame, const CameraModel& camera,
+                           const Mask& aside, const RobotModel& robot, const Eigen::VectorXd& q) {
+  std::vector<Eigen::Vector3d> points = masked_points(projector, frame, camera, aside, Keep::kInside);
+  const std::size_t seen = points.size();
+  for (std::size_t i = 0; i < seen; ++i) {
+    for (double z = points[i].z() - kObstacleVoxelM; z > kSupportSurfaceM; z -= kObstacleVoxelM) {
+      points.emplace_back(points[i].x(), points[i].y(), z);
+    }
+  }
+  return points_map(points, robot, q, "objects set aside");
 }
 
 }  // namespace
@@ -221,9 +252,10 @@ struct PolicyStep::Impl {
   /// reach_text begins the log lines and the other refusals.
   /// `X_BE_goal`, when given, is q_goal's pose: a q_goal in collision is then replaced by
   /// another IK solution of it that is free, if the reacher finds one. The arm's links keep
-  /// `padding_m` from the map's voxels.
+  /// `padding_m` from the map's voxels, and the whole arm from `whole_arm_map`'s when given.
   StepCommand reach_around(StepCommand out, const PolicyInput& in, const Eigen::VectorXd& q_goal,
-                           const OccupancyMap& map, double padding_m, ReachWhy why, const std::string& holding,
+                           const OccupancyMap& map, const OccupancyMap* whole_arm_map, double padding_m, ReachWhy why,
+                           const std::string& holding,
                            const std::optional<Eigen::Isometry3d>& X_BE_goal = std::nullopt);
   /// The reacher's answer, on the worker thread.
   ReachResult plan_reach(ReachRequest request, const OccupancyMap& map,
@@ -267,8 +299,8 @@ bool PolicyStep::Impl::motion_done(const RobotState& state) {
 }
 
 StepCommand PolicyStep::Impl::reach_around(StepCommand out, const PolicyInput& in, const Eigen::VectorXd& q_goal,
-                                           const OccupancyMap& map, double padding_m, ReachWhy why_code,
-                                           const std::string& holding,
+                                           const OccupancyMap& map, const OccupancyMap* whole_arm_map, double padding_m,
+                                           ReachWhy why_code, const std::string& holding,
                                            const std::optional<Eigen::Isometry3d>& X_BE_goal) {
   restart();
   const std::string why = reach_text(why_code);
@@ -285,6 +317,7 @@ StepCommand PolicyStep::Impl::reach_around(StepCommand out, const PolicyInput& i
   request.planning_budget_s = kReachBudgetS;
   request.padding_m = padding_m;
   request.check_end_effector = false;
+  if (whole_arm_map) request.whole_arm_obstacles = *whole_arm_map;
   logger()->debug("{} at t = {:.2f} s: planning a reach on the worker thread, holding", why, in.robot.stamp_s);
   pending_reach = PendingReach{
       std::async(std::launch::async, [this, request, map, X_BE_goal] { return plan_reach(request, map, X_BE_goal); }),
@@ -436,11 +469,13 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth,
   const bool sees = frame != in.frames.end() && camera != in.cameras.end();
   std::optional<RoiMask> roi;  // also what is not an obstacle
   std::optional<Eigen::MatrixXf> roi_weights;
+  std::optional<Mask> aside;  // what the whole arm keeps clear of
   if (sees && (model.use_roi || smooth)) {
     TaskRoi::Step r = m.roi->step(frame->second, camera->second, in.robot.q);
     roi = std::move(r.roi);
     roi_weights = r.focus_roi ? r.focus_roi->patch_weights : roi->patch_weights;
     m.positions_B = std::move(r.entity_positions_B);
+    aside = std::move(r.aside);
     // The next motion from this step on (its focused ROI from the next frame).
     if (m.subtask + 1 < m.subtasks.size() && m.motion_done(in.robot)) m.begin_subtask(m.subtask + 1);
     m.task.entity_positions_B.clear();
@@ -488,7 +523,8 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth,
     const OccupancyMap map =
         sees_roi ? obstacle_map(m.projector, frame->second, camera->second, roi->mask, m.robot, in.robot.q)
                  : OccupancyMap::from_points({}, kObstacleVoxelM);
-    StepCommand r = m.reach_around(std::move(out), in, m.robot.rest_posture(), map, kObstaclePaddingM,
+    // The hand leaves from what it has just released: nothing is set aside for it.
+    StepCommand r = m.reach_around(std::move(out), in, m.robot.rest_posture(), map, nullptr, kObstaclePaddingM,
                                    ReachWhy::kBetweenMotions, "holding to plan the way back to the rest posture");
     r.times.reach_ms = ms_since(t0);
     return r;
@@ -559,41 +595,63 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth,
     // clearance its end keeps: with the full padding its goal would be refused at every step,
     // and the arm would hold for the rest of the episode. Closer than the least, the chunk gets
     // a floor (floored_chunk); it is refused only where no floor helps.
-    const CollisionChecker arm(m.robot, map, kObstaclePaddingM, /*check_end_effector=*/false);
-    std::optional<double> to_goal = padding_to_goal(arm, request.joint_targets.back(), kObstaclePaddingM,
-                                                    kMinObstaclePaddingM, kGoalClearanceMarginM);
-    if (!to_goal) {
-      // Closer than the least: refused, the policy would ask the same again from the held arm.
-      if (auto floored =
-              floored_chunk(m.robot, arm, request.current.position, request.chunk, kObstaclePaddingM,
-                            kMinObstaclePaddingM, kGoalClearanceMarginM, ChunkFloor{kFloorStepM, kMaxFloorRaiseM})) {
-        const Eigen::Vector3d p = request.chunk.waypoints.back().X_BE.translation();
-        logger()->debug(
-            "chunk at t = {:.2f} s ends at ({:.3f}, {:.3f}, {:.3f}) m, {:.1f} cm from an obstacle: floored "
-            "{:.1f} cm above its end",
-            in.robot.stamp_s, p.x(), p.y(), p.z(),
-            100.0 * arm.clearance(request.joint_targets.back(), kObstaclePaddingM).value_or(0.0),
-            100.0 * floored->raise_m);
-        request.chunk = std::move(floored->chunk);
-        request.joint_targets = std::move(floored->joint_targets);
-        out.floor_raise_m = floored->raise_m;
-        to_goal = floored->padding_m;
+    // A compound's objects outside the current motion are obstacles for the whole arm, the hand
+    // included, unless the hand is already that close to one (it set it down a moment ago: a
+    // check from where it is would refuse every way out) or the chunk ends beside one (the
+    // policy sets the next object down by it).
+    std::optional<OccupancyMap> aside_map;
+    if (aside) {
+      aside_map = set_aside_map(m.projector, frame->second, camera->second, *aside, m.robot, in.robot.q);
+      const OccupancyMap none = OccupancyMap::from_points({}, kObstacleVoxelM);
+      if (CollisionChecker(m.robot, none, kObstaclePaddingM, false, &*aside_map).collides(in.robot.q)) {
+        logger()->debug("chunk at t = {:.2f} s: the arm is within {:.1f} cm of an object set aside: not checked",
+                        in.robot.stamp_s, 100.0 * kObstaclePaddingM);
+        aside_map.reset();
       }
+    }
+    const OccupancyMap* whole_arm = aside_map ? &*aside_map : nullptr;
+    std::optional<double> to_goal;
+    for (;;) {
+      const CollisionChecker arm(m.robot, map, kObstaclePaddingM, /*check_end_effector=*/false, whole_arm);
+      to_goal = padding_to_goal(arm, request.joint_targets.back(), kObstaclePaddingM, kMinObstaclePaddingM,
+                                kGoalClearanceMarginM);
+      if (!to_goal) {
+        // Closer than the least: refused, the policy would ask the same again from the held arm.
+        if (auto floored =
+                floored_chunk(m.robot, arm, request.current.position, request.chunk, kObstaclePaddingM,
+                              kMinObstaclePaddingM, kGoalClearanceMarginM, ChunkFloor{kFloorStepM, kMaxFloorRaiseM})) {
+          const Eigen::Vector3d p = request.chunk.waypoints.back().X_BE.translation();
+          logger()->debug(
+              "chunk at t = {:.2f} s ends at ({:.3f}, {:.3f}, {:.3f}) m, {:.1f} cm from an obstacle: floored "
+              "{:.1f} cm above its end",
+              in.robot.stamp_s, p.x(), p.y(), p.z(),
+              100.0 * arm.clearance(request.joint_targets.back(), kObstaclePaddingM).value_or(0.0),
+              100.0 * floored->raise_m);
+          request.chunk = std::move(floored->chunk);
+          request.joint_targets = std::move(floored->joint_targets);
+          out.floor_raise_m = floored->raise_m;
+          to_goal = floored->padding_m;
+        }
+      }
+      if (to_goal || whole_arm == nullptr) break;
+      logger()->debug("chunk at t = {:.2f} s ends beside an object set aside: not checked against it",
+                      in.robot.stamp_s);
+      whole_arm = nullptr;
     }
     const double padding_m = to_goal.value_or(kObstaclePaddingM);
     if (padding_m < kObstaclePaddingM) {
       logger()->debug("chunk at t = {:.2f} s ends {:.1f} cm from an obstacle: {:.1f} cm of padding on the way",
                       in.robot.stamp_s, 100.0 * (padding_m + kGoalClearanceMarginM), 100.0 * padding_m);
     }
-    const CollisionChecker checker(m.robot, map, padding_m, /*check_end_effector=*/false);
+    const CollisionChecker checker(m.robot, map, padding_m, /*check_end_effector=*/false, whole_arm);
     if (checker.path_collides(request.current.position, request.joint_targets, kBlockedCheckStepRad)) {
       const Eigen::Isometry3d X_BE_last = request.chunk.waypoints.back().X_BE;  // floored, clamped
-      StepCommand r =
-          m.reach_around(std::move(out), in, request.joint_targets.back(), map, padding_m, ReachWhy::kBlocked,
-                         fmt::format("the arm's way to the chunk passes within {:.1f} cm of an obstacle "
-                                     "in the point cloud; holding to plan around it",
-                                     100.0 * padding_m),
-                         X_BE_last);
+      StepCommand r = m.reach_around(std::move(out), in, request.joint_targets.back(), map, whole_arm, padding_m,
+                                     ReachWhy::kBlocked,
+                                     fmt::format("the arm's way to the chunk passes within {:.1f} cm of an obstacle "
+                                                 "in the point cloud; holding to plan around it",
+                                                 100.0 * padding_m),
+                                     X_BE_last);
       r.times.reach_ms = ms_since(t0);
       return r;
     }

@@ -111,6 +111,11 @@ TaskRoi::Step TaskRoi::step(const RgbdFrame& frame, const CameraModel& camera,
   for (const std::string& name : names_) {
     if (!focus_.empty() && !contains(focus_, name) && !contains(places_, name)) occupants.push_back(name);
   }
+  for (const Detection& d : s.detections.found) {
+    if (!contains(occupants, d.instance)) continue;
+    if (!s.aside) s.aside = Mask(d.mask.width, d.mask.height, 1, 0);
+    for (std::size_t i = 0; i < d.mask.data.size(); ++i) s.aside->data[i] |= d.mask.data[i];
+  }
   s.entity_positions_B =
       entity_positions_B(s.detections, names_, frame.depth, camera, entity_position_, places_, occupants);
   return s;

@@ -57,6 +57,9 @@ class TaskRoi {
     /// With a focus (set_focus): the ROI of the focused entities and the gripper alone; `roi`
     /// keeps every entity (what is not an obstacle).
     std::optional<RoiMask> focus_roi;
+    /// With a focus: the pixels of the objects outside it (a compound's object already placed,
+    /// or still to be), undilated; none when there are none. The hand must keep clear of them.
+    std::optional<Mask> aside;
     double track_ms = 0.0;  ///< the detection (first frame) or tracking update alone
   };
   Step step(const RgbdFrame& frame, const CameraModel& camera, const std::optional<Eigen::VectorXd>& q);

@@ -880,6 +880,12 @@ TEST(CavlaCli, SimEvalRunsACompoundOneMotionAtATimeAndStartsTheNextFromRestOnceT
   EXPECT_GE(t_first_chunk, t_takes_over - 1e-6) << r.err.substr(sent, first_chunk - sent + 200);
   const std::string line = r.err.substr(first_chunk, r.err.find('\n', first_chunk) - first_chunk);
   EXPECT_NE(line.find("ensembled with 0 earlier"), std::string::npos) << line;
+  // The sugar box, placed, is no entity of the second motion: the whole arm keeps clear of it
+  // (its seen points, each with a column under it to the table).
+  const auto aside = r.err.find("objects set aside: ", first_chunk);
+  ASSERT_NE(aside, std::string::npos) << r.err.substr(first_chunk);
+  EXPECT_GE(std::stoi(r.err.substr(aside + std::strlen("objects set aside: "))), 100)
+      << r.err.substr(aside, r.err.find('\n', aside) - aside);
 }
 
 TEST(CavlaCli, SimEvalInOpenLoopRunsEachChunkToItsEndBeforeThePolicyPlansAgain) {
@@ -900,6 +906,8 @@ TEST(CavlaCli, SimEvalInOpenLoopRunsEachChunkToItsEndBeforeThePolicyPlansAgain) 
   for (auto at = r.err.find("chunk at t = "); at != std::string::npos; at = r.err.find("chunk at t = ", at + 1))
     ++chunks;
   EXPECT_GE(chunks, 2) << r.err;
+  // A single motion sets nothing aside: every object but its own is left to the obstacle map.
+  EXPECT_EQ(r.err.find("objects set aside"), std::string::npos);
   EXPECT_LE(chunks, kSteps / 2) << r.err;
 }
 

@@ -126,29 +126,37 @@ std::uint64_t OccupancyMap::bucket_key(const Eigen::Array3i& cell) {
 }
 
 CollisionChecker::CollisionChecker(const RobotModel& robot, const OccupancyMap& map, double padding_m,
-                                   bool check_end_effector)
-    : robot_(robot), map_(map), padding_m_(padding_m), check_end_effector_(check_end_effector) {}
+                                   bool check_end_effector, const OccupancyMap* whole_arm_map)
+    : robot_(robot),
+      map_(map),
+      padding_m_(padding_m),
+      check_end_effector_(check_end_effector),
+      whole_arm_map_(whole_arm_map) {}
 
 namespace {
-/// Calls `f(capsule index, capsule, voxel centre, clearance)` for every voxel whose circumscribed
-/// sphere comes within `up_to_m` of a checked capsule at q (clearance: capsule surface to the
-/// voxel's centre, m), capsule by capsule; stops as soon as `f` returns true.
+/// Calls `f(capsule index, capsule, voxel centre, clearance, voxel radius)` for every voxel whose
+/// circumscribed sphere comes within `up_to_m` of a checked capsule at q (clearance: capsule
+/// surface to the voxel's centre, m), capsule by capsule; stops as soon as `f` returns true.
+/// Every capsule is checked against `whole_arm_map` when there is one; against `map`, the links
+/// are, and the hand when check_end_effector.
 template <typename F>
 void for_each_voxel_near(const RobotModel& robot, const OccupancyMap& map, bool check_end_effector,
-                         const Eigen::VectorXd& q, double up_to_m, F&& f) {
-  // A voxel is occupied somewhere inside: its circumscribed sphere covers it.
-  const double voxel_radius = 0.5 * std::sqrt(3.0) * map.voxel_m();
+                         const OccupancyMap* whole_arm_map, const Eigen::VectorXd& q, double up_to_m, F&& f) {
   const std::vector<PlacedCapsule> placed = robot.placed_capsules(q);
   for (std::size_t i = 0; i < placed.size(); ++i) {
-    if (!check_end_effector && robot.capsules()[i].end_effector) continue;
     const PlacedCapsule& c = placed[i];
-    const double reach = c.radius_m + up_to_m + voxel_radius;
-    const Eigen::Vector3d lo = c.a_B.cwiseMin(c.b_B).array() - reach, hi = c.a_B.cwiseMax(c.b_B).array() + reach;
-    const bool stop = map.any_near(lo, hi, [&](const Eigen::Vector3d& v) {
-      const double d = distance_to_segment(v, c.a_B, c.b_B);
-      return d <= reach && f(i, c, v, d - c.radius_m);
-    });
-    if (stop) return;
+    for (const OccupancyMap* against : {&map, whole_arm_map}) {
+      if (against == nullptr || (against == &map && !check_end_effector && robot.capsules()[i].end_effector)) continue;
+      // A voxel is occupied somewhere inside: its circumscribed sphere covers it.
+      const double voxel_radius = 0.5 * std::sqrt(3.0) * against->voxel_m();
+      const double reach = c.radius_m + up_to_m + voxel_radius;
+      const Eigen::Vector3d lo = c.a_B.cwiseMin(c.b_B).array() - reach, hi = c.a_B.cwiseMax(c.b_B).array() + reach;
+      const bool stop = against->any_near(lo, hi, [&](const Eigen::Vector3d& v) {
+        const double d = distance_to_segment(v, c.a_B, c.b_B);
+        return d <= reach && f(i, c, v, d - c.radius_m, voxel_radius);
+      });
+      if (stop) return;
+    }
   }
 }
 }  // namespace
@@ -156,8 +164,8 @@ void for_each_voxel_near(const RobotModel& robot, const OccupancyMap& map, bool 
 std::optional<Contact> CollisionChecker::first_contact(const Eigen::VectorXd& q) const {
   ++checks_;
   std::optional<Contact> hit;
-  for_each_voxel_near(robot_, map_, check_end_effector_, q, padding_m_,
-                      [&](std::size_t i, const PlacedCapsule&, const Eigen::Vector3d& v, double clearance_m) {
+  for_each_voxel_near(robot_, map_, check_end_effector_, whole_arm_map_, q, padding_m_,
+                      [&](std::size_t i, const PlacedCapsule&, const Eigen::Vector3d& v, double clearance_m, double) {
                         hit = Contact{robot_.capsules()[i].link, v, clearance_m};
                         return true;
                       });
@@ -166,14 +174,14 @@ std::optional<Contact> CollisionChecker::first_contact(const Eigen::VectorXd& q)
 
 std::optional<double> CollisionChecker::clearance(const Eigen::VectorXd& q, double up_to_m) const {
   ++checks_;
-  const double voxel_radius = 0.5 * std::sqrt(3.0) * map_.voxel_m();
   std::optional<double> nearest;
-  for_each_voxel_near(robot_, map_, check_end_effector_, q, up_to_m,
-                      [&](std::size_t, const PlacedCapsule&, const Eigen::Vector3d&, double to_centre_m) {
-                        const double c = to_centre_m - voxel_radius;
-                        nearest = std::min(nearest.value_or(c), c);
-                        return false;  // every voxel near: the nearest, not the first
-                      });
+  for_each_voxel_near(
+      robot_, map_, check_end_effector_, whole_arm_map_, q, up_to_m,
+      [&](std::size_t, const PlacedCapsule&, const Eigen::Vector3d&, double to_centre_m, double voxel_radius) {
+        const double c = to_centre_m - voxel_radius;
+        nearest = std::min(nearest.value_or(c), c);
+        return false;  // every voxel near: the nearest, not the first
+      });
   return nearest;
 }
 
@@ -305,10 +313,12 @@ ReachResult Reacher::reach(const ReachRequest& req, const OccupancyMap& map) con
       return out;
     }
   }
-  const CollisionChecker checker(robot, map, req.padding_m, req.check_end_effector);
+  const OccupancyMap* whole_arm = req.whole_arm_obstacles ? &*req.whole_arm_obstacles : nullptr;
+  const CollisionChecker checker(robot, map, req.padding_m, req.check_end_effector, whole_arm);
   // Planning keeps extra clearance: the smoothing spline rounds the path's corners, and the
   // smoothed trajectory is checked with the requested padding afterwards.
-  const CollisionChecker planning_checker(robot, map, req.padding_m + kPlanningMargin_m, req.check_end_effector);
+  const CollisionChecker planning_checker(robot, map, req.padding_m + kPlanningMargin_m, req.check_end_effector,
+                                          whole_arm);
   if (const auto contact = checker.first_contact(req.q_start)) {
     out.status = ReachStatus::kStartInCollision;
     out.message = "the start configuration is within padding of an obstacle: " + contact->to_string();

@@ -191,6 +191,45 @@ TEST(CollisionChecker, LeavesOutTheHandAndFingersWhenAskedButNoLinkOfTheArm) {
   EXPECT_FALSE(cavla::CollisionChecker(panda(), at_tcp, 0.005, false).collides(q));
 }
 
+TEST(CollisionChecker, ChecksEveryCapsuleAgainstTheWholeArmMapAndTheLinksAloneAgainstTheOther) {
+  const Eigen::VectorXd q = panda().rest_posture();
+  const auto& capsules = panda().capsules();
+  const auto placed = panda().placed_capsules(q);
+  const auto empty = cavla::OccupancyMap::from_points({}, 0.01);
+  const auto is_hand = [&](const std::string& link) {
+    for (const auto& c : capsules) {
+      if (c.link == link) return c.end_effector;
+    }
+    return false;
+  };
+  for (std::size_t i = 0; i < capsules.size(); ++i) {
+    // A point on this capsule's axis (the hand's also lies near the wrist's end).
+    const auto on_axis = cavla::OccupancyMap::from_points({0.5 * (placed[i].a_B + placed[i].b_B)}, 0.02);
+    // In the whole arm's map every capsule finds it, whether the hand is left out or not ...
+    for (const bool hand : {false, true}) {
+      EXPECT_TRUE(cavla::CollisionChecker(panda(), empty, 0.0, hand, &on_axis).collides(q)) << capsules[i].link;
+    }
+    // ... in the other, with the hand left out, only the links do.
+    const auto in_link_map = cavla::CollisionChecker(panda(), on_axis, 0.0, false, &empty).first_contact(q);
+    if (!capsules[i].end_effector) {
+      EXPECT_TRUE(in_link_map.has_value()) << capsules[i].link;
+    }
+    if (in_link_map) {
+      EXPECT_FALSE(is_hand(in_link_map->link)) << capsules[i].link << ": " << in_link_map->link;
+    }
+  }
+  // Between the open fingers, where a grasped object sits, nothing is found in either map.
+  const Eigen::Vector3d tcp = panda().forward_kinematics(q).translation();
+  const auto at_tcp = cavla::OccupancyMap::from_points({tcp + Eigen::Vector3d(0, 0, 0.01)}, 0.01);
+  EXPECT_FALSE(cavla::CollisionChecker(panda(), empty, 0.005, false, &at_tcp).collides(q));
+  // Beside a finger, the whole arm's map finds the finger.
+  const auto finger = placed[capsule_of("panda_leftfinger")];
+  const auto by_finger = cavla::OccupancyMap::from_points({0.5 * (finger.a_B + finger.b_B)}, 0.01);
+  const auto contact = cavla::CollisionChecker(panda(), empty, 0.0, false, &by_finger).first_contact(q);
+  ASSERT_TRUE(contact.has_value());
+  EXPECT_TRUE(is_hand(contact->link)) << contact->link;
+}
+
 TEST(CollisionChecker, SaysWhichLinkComesWithinPaddingOfWhichVoxelAndHowClose) {
   const Eigen::VectorXd q = panda().rest_posture();
   const auto placed = panda().placed_capsules(q);
@@ -221,22 +260,27 @@ TEST(CollisionChecker, FindsAConfigurationCollidingAtAPaddingExactlyWhenItsClear
   for (std::uint64_t seed = 1; seed <= 4; ++seed) {
     const auto scene = cavla::TabletopScene::random(panda(), seed);
     const auto map = cavla::OccupancyMap::from_points(scene.cloud_B, 0.01);
+    const auto coarse = cavla::OccupancyMap::from_points(scene.cloud_B, 0.02);
     for (int k = 0; k < 40; ++k) {
       const auto& limits = panda().limits();
       Eigen::VectorXd q(limits.position_min_rad.size());
       for (Eigen::Index j = 0; j < q.size(); ++j) {
         q[j] = std::uniform_real_distribution<double>(limits.position_min_rad[j], limits.position_max_rad[j])(rng);
       }
-      for (const bool hand : {true, false}) {
-        const cavla::CollisionChecker unpadded(panda(), map, 0.0, hand);
+      // The hand checked with the links, left out, and left out with a coarser whole-arm map.
+      for (const int mode : {0, 1, 2}) {
+        const bool hand = mode == 0;
+        const cavla::OccupancyMap* own = mode == 2 ? &coarse : nullptr;
+        const cavla::CollisionChecker unpadded(panda(), map, 0.0, hand, own);
         for (const double padding_m : {0.0, 0.01, 0.03}) {
-          const cavla::CollisionChecker checker(panda(), map, padding_m, hand);
+          const cavla::CollisionChecker checker(panda(), map, padding_m, hand, own);
           const auto c = unpadded.clearance(q, padding_m);
-          ASSERT_EQ(checker.collides(q), c.has_value()) << "seed " << seed << " k " << k << " padding " << padding_m;
+          ASSERT_EQ(checker.collides(q), c.has_value())
+              << "seed " << seed << " k " << k << " padding " << padding_m << " mode " << mode;
           if (c) {
             EXPECT_LE(*c, padding_m + 1e-12);
             // The nearest: no padding below it finds a contact.
-            EXPECT_FALSE(cavla::CollisionChecker(panda(), map, *c - 1e-6, hand).collides(q));
+            EXPECT_FALSE(cavla::CollisionChecker(panda(), map, *c - 1e-6, hand, own).collides(q));
             ++near;
           } else {
             ++free;
@@ -393,6 +437,37 @@ TEST(Reacher, PlansAroundAWallThatBlocksTheStraightWayAndStaysCollisionFree) {
     EXPECT_LT((end.translation() - scene.X_BE_goal.translation()).norm(), 0.002);
   }
   EXPECT_GE(planned, 2) << "the wall should block the straight way in most scenes";
+}
+
+TEST(Reacher, TakesTheHandAroundWhatTheWholeArmMustNotTouch) {
+  // The links' map empty and the hand left out of it: the straight way is taken through the
+  // wall. With the wall as a whole-arm map, the hand goes around it too.
+  int around = 0;
+  for (std::uint64_t seed = 1; seed <= 3; ++seed) {
+    const auto scene = cavla::TabletopScene::random(panda(), seed);
+    const auto wall = cavla::OccupancyMap::from_points(scene.cloud_B, 0.02);
+    const auto empty = cavla::OccupancyMap::from_points({}, 0.02);
+    cavla::ReachRequest req;
+    req.q_start = scene.q_start;
+    req.X_BE_goal = scene.X_BE_goal;
+    req.planning_budget_s = 2.0;
+    req.check_end_effector = false;
+    const auto unchecked = reacher().reach(req, empty);
+    ASSERT_TRUE(unchecked.ok()) << cavla::to_string(unchecked.status) << ": " << unchecked.message;
+    EXPECT_EQ(unchecked.status, ReachStatus::kDirect);
+    const cavla::CollisionChecker hand(panda(), empty, 0.0, false, &wall);
+    bool through = false;
+    for (const auto& s : unchecked.trajectory.samples) through = through || hand.collides(s.q);
+    if (!through) continue;  // the wall stands in no capsule's way in this scene
+    req.whole_arm_obstacles = wall;
+    const auto r = reacher().reach(req, empty);
+    ASSERT_TRUE(r.ok()) << "seed " << seed << ": " << cavla::to_string(r.status) << ": " << r.message;
+    EXPECT_EQ(r.status, ReachStatus::kPlanned);
+    EXPECT_TRUE(r.collision_free);
+    for (const auto& s : r.trajectory.samples) ASSERT_FALSE(hand.collides(s.q)) << "seed " << seed << " t " << s.t_s;
+    ++around;
+  }
+  EXPECT_GE(around, 1) << "the wall should stand in the hand's straight way in some scene";
 }
 
 TEST(Reacher, ReportsStatusesForBlockedStartsAndUnreachableGoals) {

@@ -98,9 +98,11 @@ struct Contact {
 class CollisionChecker {
  public:
   /// `check_end_effector` = false checks the arm's links only (Capsule::end_effector): the hand
-  /// may come close to what it reaches for.
+  /// may come close to what it reaches for. `whole_arm_map`, when given, is checked by every
+  /// capsule, the hand's included: what nothing may touch, such as a compound's object already
+  /// placed. Both maps must outlive the checker.
   CollisionChecker(const RobotModel& robot, const OccupancyMap& map, double padding_m = 0.01,
-                   bool check_end_effector = true);
+                   bool check_end_effector = true, const OccupancyMap* whole_arm_map = nullptr);
   /// Whether any capsule at q comes within padding of an occupied voxel (voxels count as their
   /// circumscribed sphere, so nothing between sample points is missed within a voxel).
   bool collides(const Eigen::VectorXd& q) const { return first_contact(q).has_value(); }
@@ -124,6 +126,7 @@ class CollisionChecker {
   const OccupancyMap& map_;
   double padding_m_;
   bool check_end_effector_;
+  const OccupancyMap* whole_arm_map_;
   mutable std::size_t checks_ = 0;
 };
 
@@ -188,10 +191,13 @@ struct ReachRequest {
   /// joint limit. Those land elsewhere on the arm's self-motion (the elbow up, say). >= 0.
   int random_ik_starts = 0;
   // Options.
-  double planning_budget_s = 1.0;         ///< must be > 0
-  std::string planner = "RRTConnect";     ///< RRTConnect, RRT, BiTRRT, PRM, KPIECE1
-  double padding_m = 0.01;                ///< clearance kept from occupied voxels
-  bool check_end_effector = true;         ///< false: the arm's links only (the hand may touch its target)
+  double planning_budget_s = 1.0;      ///< must be > 0
+  std::string planner = "RRTConnect";  ///< RRTConnect, RRT, BiTRRT, PRM, KPIECE1
+  double padding_m = 0.01;             ///< clearance kept from occupied voxels
+  bool check_end_effector = true;      ///< false: the arm's links only (the hand may touch its target)
+  /// What the hand keeps `padding_m` from as well as the links, whatever check_end_effector
+  /// says (objects that are not its target).
+  std::optional<OccupancyMap> whole_arm_obstacles;
   double max_joint_speed_fraction = 0.5;  ///< path timing: fraction of the velocity limits
 };
 
