@@ -209,12 +209,31 @@ std::optional<FlooredChunk> floored_chunk(const RobotModel& robot, const Collisi
   const double z_end_m = chunk.waypoints.back().X_BE.translation().z();
   // The count of steps, not a sum of them: no rounding leaves out the last.
   const int steps = static_cast<int>(std::floor(floor.max_raise_m / floor.step_m + 1e-9));
+  // The waypoints before the first one a floor moves are the given chunk's, and so is their
+  // chained IK: only the rest is solved again. A higher floor moves no fewer, so the IK of the
+  // first floor's unmoved waypoints serves every floor after it.
+  std::vector<Eigen::VectorXd> unmoved;
   for (int k = 1; k <= steps; ++k) {
     FlooredChunk out{chunk, {}, k * floor.step_m, 0.0};
-    for (Waypoint& w : out.chunk.waypoints) {
-      w.X_BE.translation().z() = std::max(w.X_BE.translation().z(), z_end_m + out.raise_m);
+    std::size_t first_moved = chunk.waypoints.size();
+    for (std::size_t i = 0; i < out.chunk.waypoints.size(); ++i) {
+      double& z = out.chunk.waypoints[i].X_BE.translation().z();
+      if (z < z_end_m + out.raise_m) {
+        z = z_end_m + out.raise_m;
+        first_moved = std::min(first_moved, i);
+      }
     }
-    out.joint_targets = chained_ik(robot, q_start, out.chunk);
+    ActionChunk part = out.chunk;
+    if (k == 1) {
+      part.waypoints.resize(first_moved);
+      unmoved = chained_ik(robot, q_start, part);
+    }
+    out.joint_targets.assign(unmoved.begin(), unmoved.begin() + static_cast<std::ptrdiff_t>(first_moved));
+    part.waypoints.assign(out.chunk.waypoints.begin() + static_cast<std::ptrdiff_t>(first_moved),
+                          out.chunk.waypoints.end());
+    for (Eigen::VectorXd& q : chained_ik(robot, first_moved == 0 ? q_start : unmoved[first_moved - 1], part)) {
+      out.joint_targets.push_back(std::move(q));
+    }
     if (const auto p = padding_to_goal(checker, out.joint_targets.back(), padding_m, min_padding_m, margin_m)) {
       out.padding_m = *p;
       return out;
