@@ -167,8 +167,8 @@ OccupancyMap obstacle_map(BackProjector& projector, const RgbdFrame& frame, cons
 
 /// What the whole arm, the hand included, keeps clear of: a compound's objects outside its
 /// current motion (TaskRoi::Step::aside), each seen point with a column under it down to the
-/// table. The camera sees an object's top and its near side; the arm comes at it from the far
-/// side, where an arm on its way to the next object knocked a placed sugar box over.
+/// table. The camera sees an object's top and its near side; the arm comes at it from the
+/// robot's side, which the camera does not see.
 OccupancyMap set_aside_map(BackProjector& projector, const RgbdFrame& frame, const CameraModel& camera,
                            const Mask& aside, const RobotModel& robot, const Eigen::VectorXd& q) {
   std::vector<Eigen::Vector3d> points = masked_points(projector, frame, camera, aside, Keep::kInside);
