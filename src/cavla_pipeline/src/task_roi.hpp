@@ -58,7 +58,8 @@ class TaskRoi {
     /// keeps every entity (what is not an obstacle).
     std::optional<RoiMask> focus_roi;
     /// With a focus: the pixels of the objects outside it (a compound's object already placed,
-    /// or still to be), undilated; none when there are none. The hand must keep clear of them.
+    /// or still to be), undilated; none when there are none. The whole arm, the hand included,
+    /// keeps clear of them (set_aside_map in learned_policy.cpp).
     std::optional<Mask> aside;
     double track_ms = 0.0;  ///< the detection (first frame) or tracking update alone
   };
