@@ -602,8 +602,7 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth,
     std::optional<OccupancyMap> aside_map;
     if (aside) {
       aside_map = set_aside_map(m.projector, frame->second, camera->second, *aside, m.robot, in.robot.q);
-      const OccupancyMap none = OccupancyMap::from_points({}, kObstacleVoxelM);
-      if (CollisionChecker(m.robot, none, kObstaclePaddingM, false, &*aside_map).collides(in.robot.q)) {
+      if (CollisionChecker(m.robot, *aside_map, kObstaclePaddingM).collides(in.robot.q)) {  // every capsule
         logger()->debug("chunk at t = {:.2f} s: the arm is within {:.1f} cm of an object set aside: not checked",
                         in.robot.stamp_s, 100.0 * kObstaclePaddingM);
         aside_map.reset();
