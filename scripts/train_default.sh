@@ -23,8 +23,12 @@
 # niced build or test, slows the training's torch threads several-fold. A run cut off goes on
 # with --keep-demos --keep-model (below).
 #
-#   ./scripts/train_default.sh [--steps N] [--keep-demos] [--keep-model] [--dagger-rounds N]
+#   ./scripts/train_default.sh [--steps N] [--mirror-rate R] [--keep-demos] [--keep-model]
+#                              [--dagger-rounds N]
 #     --steps N          override the config's optimizer steps of stage 2 (a quicker, weaker model)
+#     --mirror-rate R    mirror a share R of the training samples left to right, in stage 2 and in
+#                        every DAgger fine-tuning (`cavla train --mirror-rate`; default: the
+#                        config's, 0). --keep-model reuses a model only if it was trained with R
 #     --keep-demos       reuse runs/train_default/demos when it is complete
 #     --keep-model       with --keep-demos, also reuse stage 2's model and the DAgger rounds that
 #                        are complete (each only when everything before it was reused); the
@@ -37,12 +41,14 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 steps=()
+mirror_rate=
 keep=0
 keep_model=0
 dagger_rounds_arg=
 while [ $# -gt 0 ]; do
   case "$1" in
     --steps) steps=(--steps "$2"); shift ;;
+    --mirror-rate) mirror_rate="$2"; shift ;;
     --keep-demos) keep=1 ;;
     --keep-model) keep_model=1 ;;
     --dagger-rounds) dagger_rounds_arg="$2"; shift ;;
@@ -67,6 +73,21 @@ split0 = next(s for s in suite["splits"] if s["name"] == "split0")
 if sorted(split0["seen"]) != sorted(sys.argv[2:]):
     sys.exit(f"train_default.sh: split0's seen tasks are {split0['seen']}, the script lists {sys.argv[2:]}")
 PY
+
+# The training settings that a reused model must share ("config" for the config's own rate).
+mirror=()
+if [ -n "$mirror_rate" ]; then
+  /usr/bin/python3 -c "import sys; r = float(sys.argv[1]); sys.exit(not 0 <= r <= 1)" "$mirror_rate" 2>/dev/null ||
+    { echo "train_default.sh: --mirror-rate needs a share from 0 to 1, got '$mirror_rate'" >&2; exit 2; }
+  mirror=(--mirror-rate "$mirror_rate")
+fi
+settings="{\"mirror_rate\": \"${mirror_rate:-config}\"}"
+if [ "$keep_model" -eq 1 ] && [ "$(cat "$out/settings.json" 2>/dev/null)" != "$settings" ]; then
+  echo "train_default.sh: the models in $out were trained with $(cat "$out/settings.json" 2>/dev/null || echo 'unrecorded settings'), not $settings: training them again"
+  keep_model=0
+fi
+mkdir -p "$out"
+echo "$settings" >"$out/settings.json"
 
 start=$(date +%s)
 reused=0
@@ -120,7 +141,7 @@ else
   resume=$(resume_args "$out/model" $((reused * keep_model)))
   # shellcheck disable=SC2086
   "$cavla" train --config configs/train/default.yaml --data "$demos/part0" "$demos/part1" --out "$out/model" \
-    "${steps[@]}" $resume >/dev/null
+    "${steps[@]}" "${mirror[@]}" $resume >/dev/null
   echo "{\"train_s\": $(($(date +%s) - generated)), \"resumed\": $(if [ -n "$resume" ]; then echo true; else echo false; fi)}" >"$out/model/time.json"
 fi
 trained=$(date +%s)
@@ -163,7 +184,7 @@ for round in $(seq 1 "$dagger_rounds"); do
     chain=0
     # shellcheck disable=SC2086
     "$cavla" train --config configs/train/default.yaml --finetune-from "$previous" --steps "$dagger_steps" \
-      --data "${data[@]}" --out "$model" $resume >/dev/null
+      "${mirror[@]}" --data "${data[@]}" --out "$model" $resume >/dev/null
     finetuned=$(date +%s)
     echo "DAgger round $round fine-tuning: $((finetuned - aggregated)) s"
     echo "{\"round\": $round, \"dagger_s\": $dagger_s, \"finetune_s\": $((finetuned - aggregated)), \"resumed\": $(if [ -n "$resume" ]; then echo true; else echo false; fi), \"generate_args\": \"${dagger_args[*]}\"}" >"$out/round$round.json"
@@ -189,11 +210,12 @@ done
 cp "$final/train.json" "$final/loss.png" "$final/metrics.csv" "$target/"
 cp "$out/model/metrics.csv" "$target/metrics_round0.csv"  # training from scratch: evaluate.sh's convergence
 /usr/bin/python3 - "$target" "$out" "$dagger_rounds" "$((generated - start))" "$((trained - generated))" "$reused" \
-  "$model_reused" "$demo_episodes" "${demo_args[*]}" "$dagger_episodes" "$dagger_steps" <<'PY'
+  "$model_reused" "$demo_episodes" "${demo_args[*]}" "$dagger_episodes" "$dagger_steps" "$mirror_rate" <<'PY'
 import json, sys
 target, out, rounds = sys.argv[1], sys.argv[2], int(sys.argv[3])
 gen_s, train_s, reused, model_reused = int(sys.argv[4]), int(sys.argv[5]), sys.argv[6] == "1", sys.argv[7] == "1"
 episodes, generate_args, dagger_episodes, dagger_steps = sys.argv[8], sys.argv[9], sys.argv[10], sys.argv[11]
+mirrored = f", a share {sys.argv[12]} of the samples mirrored left to right (`--mirror-rate {sys.argv[12]}`)" if sys.argv[12] else ""
 t = json.load(open(f"{target}/train.json"))
 def measured(path, key):  # a reused stage's wall time, from the run that made it
     try:
@@ -205,7 +227,7 @@ def figures(j):
 with open(f"{target}/README.md", "w") as f:
     f.write("# The default 3D-CAVLA policy\n\n")
     f.write("Written by `scripts/train_default.sh`; do not edit. Trained on tabletop10 split0's 7 seen tasks,\n")
-    f.write(f"{episodes} scripted demos each (`cavla sim generate {generate_args}`), with `configs/train/default.yaml`;\n")
+    f.write(f"{episodes} scripted demos each (`cavla sim generate {generate_args}`), with `configs/train/default.yaml`{mirrored};\n")
     f.write(f"then {rounds} DAgger round(s): {dagger_episodes} expert demos per task from the states the previous model\n")
     f.write(f"reaches (`cavla sim generate --lead-policy`), and that model fine-tuned for {dagger_steps} steps on every demo so far.\n\n")
     f.write("| stage | wall time | figures |\n| --- | --- | --- |\n")
