@@ -13,18 +13,24 @@
 #             (sim eval --execution open_loop, the paper's execution); every other row replans every
 #             step, each chunk replacing the last (--execution closed_loop)
 #   full_no_dagger  the same without DAgger, trained like the rows below: split 0's is the
-#             bundled default's round 0 (reused from runs/train_default when it is that run's);
-#             on the other splits full has no DAgger, and the two are one run
+#             bundled default's round 0 (reused from runs/train_default when it is that run's and
+#             was trained without mirroring); on the other splits full has no DAgger, and the two
+#             are one run
 #   full_no_dagger_ensembled  full_no_dagger's checkpoint executed as full_ensembled is: with
 #             baseline_ensembled, the like-for-like pair in the deployed execution
 #   full_mirror_ensembled  full_no_dagger with half of its training samples mirrored left to right
 #             (cavla train --mirror-rate 0.5: the scene's y -> -y, each area then on either side),
-#             executed as full_ensembled is: against full_no_dagger_ensembled, what mirroring does
+#             executed as full_ensembled is: against full_no_dagger_ensembled, what mirroring does;
+#             split 0's is the bundled default's round 0 when that was trained so
+#             (train_default.sh --mirror-rate 0.5)
 #   full_mirror_ft_ensembled  full (split 0: the bundled default, DAgger included) fine-tuned for
 #             2000 steps, as a DAgger round is, on the split's demos with half of its samples
 #             mirrored (--finetune-from, --mirror-rate 0.5), executed as full_ensembled is: whether
 #             mirroring mends the deployed model's unseen tasks without a training from scratch
-#             (the fine-tuning has no DAgger demos of its own)
+#             (the fine-tuning has no DAgger demos of its own). Each fine-tuning records the
+#             checkpoint it began from (model/base.sha1); when full's is another now (a new bundled
+#             default), --models with it fine-tunes it again; otherwise its row is marked [fine-tuned
+#             from an earlier checkpoint]
 #   full_ft_ensembled  the same fine-tuning without mirroring: full_mirror_ft_ensembled's control
 #   full_clutter_ft_ensembled  the same fine-tuning with cluttered demos added: of each seen task,
 #             5 demos for each other object standing in the middle of the area from the start
@@ -307,12 +313,28 @@ model_dir() {
   if [ "$1" = full_no_dagger ] && ! bundled_default full "$2"; then echo "$out/split$2/full"; else echo "$out/split$2/$1"; fi
 }
 # reuses_round0 MODEL SPLIT: whether the model is the bundled default's round 0 (its training from
-# scratch, before DAgger) and runs/train_default/model is that run (the same metrics row for row).
+# scratch, before DAgger) and runs/train_default/model is that run (the same metrics row for row):
+# full_no_dagger when that round was trained without mirroring, full_mirror when with half of its
+# samples mirrored (train_default.sh --mirror-rate 0.5).
 reuses_round0() {
-  [ "$1" = full_no_dagger ] && bundled_default full "$2" &&
+  local rate
+  case "$1" in full_no_dagger) rate=0 ;; full_mirror) rate=0.5 ;; *) return 1 ;; esac
+  bundled_default full "$2" &&
     [ -f runs/train_default/model/train.json ] && [ -f test_data/models/default/metrics_round0.csv ] &&
+    /usr/bin/python3 -c "import json,sys; sys.exit(json.load(open(sys.argv[1])).get('mirror_rate', 0) != $rate)" \
+      runs/train_default/model/train.json &&
     /usr/bin/python3 scripts/compare_metrics.py runs/train_default/model/metrics.csv \
       test_data/models/default/metrics_round0.csv >/dev/null 2>&1
+}
+# stale_finetune MODEL SPLIT: whether the model is a fine-tuning of full (full_ft, full_mirror_ft,
+# full_clutter_ft), finished or cut off, begun from another checkpoint than full's now (a new
+# bundled default): its base.sha1, written as it began, is not full's fingerprint. One without it
+# counts as stale.
+stale_finetune() {
+  local base
+  [[ "$1" = full*_ft ]] && [ -e "$(model_dir "$1" "$2")/model" ] || return 1
+  base=$(full_checkpoint "$2")
+  [ -e "$base/model.json" ] && [ "$(cat "$(model_dir "$1" "$2")/model/base.sha1" 2>/dev/null)" != "$(fingerprint "$base")" ]
 }
 # The demos are needed only by a training that has not finished: evaluating the bundled default
 # again, or models trained before, does not make them (10.5 min for split0's 7 tasks).
@@ -320,8 +342,8 @@ trainings_left=0
 for ((s = 0; s < splits * tabletop; s++)); do
   for m in ${models//,/ }; do
     t=$(trained "$m")
-    bundled_default "$t" "$s" || [ -f "$(model_dir "$t" "$s")/model/train.json" ] || reuses_round0 "$t" "$s" ||
-      trainings_left=1
+    bundled_default "$t" "$s" || { [ -f "$(model_dir "$t" "$s")/model/train.json" ] && ! stale_finetune "$t" "$s"; } ||
+      reuses_round0 "$t" "$s" || trainings_left=1
   done
 done
 if [ "$trainings_left" = 1 ]; then
@@ -346,10 +368,20 @@ for ((s = 0; s < splits * tabletop; s++)); do
     if bundled_default "$t" "$s"; then
       ckpt=test_data/models/default
     else
+      # A link to runs/train_default/model made for an earlier bundled default's round 0 is not
+      # this model once train_default.sh has run again with other settings.
+      if [ -L "$tdir/model" ] && ! reuses_round0 "$t" "$s"; then
+        log "split$s $m: $tdir/model is no longer the bundled default's round 0 (runs/train_default/model): training it"
+        rm "$tdir/model"
+      fi
       if [ ! -e "$tdir/model" ] && reuses_round0 "$t" "$s"; then
         mkdir -p "$tdir"
         ln -s "$(realpath runs/train_default/model)" "$tdir/model"
         log "split$s $m: the bundled default's round 0, runs/train_default/model"
+      fi
+      if stale_finetune "$t" "$s"; then
+        log "split$s $m: $tdir/model was fine-tuned from another checkpoint than $(full_checkpoint "$s") now: fine-tuning it again"
+        rm -rf "$tdir/model"
       fi
       if [[ "$t" = full*_ft ]] && [ ! -e "$(full_checkpoint "$s")/model.json" ]; then
         echo "evaluate.sh: split$s $m fine-tunes full's checkpoint, $(full_checkpoint "$s"), which is not there: add full to --models" >&2
@@ -362,6 +394,10 @@ for ((s = 0; s < splits * tabletop; s++)); do
         # shellcheck disable=SC2086
         generate_demos "$csuite" "$cdemo_dir" 5 $cluttered
         for c in $cluttered; do tfiles+=("$cdemo_dir/$c.hdf5"); done
+      fi
+      if [[ "$t" = full*_ft ]] && [ ! -f "$tdir/model/base.sha1" ]; then  # what it begins from
+        mkdir -p "$tdir/model"
+        fingerprint "$(full_checkpoint "$s")" >"$tdir/model/base.sha1"
       fi
       # shellcheck disable=SC2046
       train_model "split$s $t (${#tfiles[@]} tasks)" "$tdir/model" --data "${tfiles[@]}" $(ablation "$t" "$s")
@@ -542,6 +578,12 @@ for m in all_models:
                 else "not recorded"
             ckpts.add(fp)
             c["checkpoint_replaced"] |= now.get(d, fp) != fp
+            # A fine-tuning of full begun from another checkpoint than full's now (base.sha1).
+            if trained_of[m].endswith("_ft"):
+                base = f"{out}/split{s}/{trained_of[m]}/model/base.sha1"
+                base_now = now.get(f"{out}/split{s}/full", bundled_fp if s == 0 else None)
+                c["base_replaced"] = c.get("base_replaced", False) or not os.path.exists(base) or \
+                    open(base).read().strip() != base_now
     c["checkpoint"] = sorted(ckpts)
     cost[m] = c
 
@@ -560,6 +602,8 @@ if all(pp.get(k) == v for k, v in (("splits", splits), ("trials_per_task", trial
             if trained_of[m] in ("full", "full_no_dagger") and pp.get("split0_full_bundled", True):
                 cost[m]["checkpoint_replaced"] = cost[m].get("checkpoint_replaced") or \
                     pp.get("bundled_checkpoint") != bundled_fp
+            if trained_of[m].endswith("_ft"):  # fine-tunings of the bundled checkpoint then
+                cost[m]["base_replaced"] = cost[m].get("base_replaced") or pp.get("bundled_checkpoint") != bundled_fp
             if m in prev.get("failures", {}):
                 prev_failures[m] = prev["failures"][m]
             carried.append(f"tabletop10 {m}")
@@ -580,6 +624,11 @@ full_ckpt = f"{out}/split0/full/checkpoint.txt"
 bundled_full = os.path.exists(full_ckpt) and open(full_ckpt).read().strip() == "test_data/models/default"
 if "tabletop10 full" in carried:  # at the default steps and demos split0's full model is the bundled one
     bundled_full = pp.get("split0_full_bundled", steps == "config")
+# The bundled default's mirroring (train_default.sh --mirror-rate; its last fine-tuning's train.json).
+bundled_mirror = (load("test_data/models/default/train.json") or {}).get("mirror_rate", 0.0) if bundled_full else 0.0
+# Which row, if any, evaluates its round 0 (evaluate.sh links runs/train_default/model there).
+round0_row = next((m for m in ("full_no_dagger", "full_mirror") if os.path.islink(f"{out}/split0/{m}/model")
+                   and os.path.realpath(f"{out}/split0/{m}/model") == os.path.realpath("runs/train_default/model")), None)
 paper = {"diffusion_policy": [84.2, 46.0, 21.8], "openvla_oft": [88.6, 54.4, 30.2], "3d_cavla": [90.0, 60.0, 38.0]}
 protocol = {"suite": "tabletop10", "splits": splits, "trials_per_task": trials, "demos_per_task": demos,
             "training_steps": steps, "evaluation_seed": 3000, "demo_seed": 1001, "libero_trials_per_task": libero_trials,
@@ -615,6 +664,9 @@ for m in ("no_cot", "no_depth", "no_roi"):  # without DAgger, as the rows above 
 replaced = [m for m in all_models if table[m]["seen"]["trials"] and cost[m].get("checkpoint_replaced")]
 for m in replaced:
     names[m] += " [an earlier checkpoint]"
+rebased = [m for m in all_models if table[m]["seen"]["trials"] and cost[m].get("base_replaced")]
+for m in rebased:
+    names[m] += " [fine-tuned from an earlier checkpoint]"
 def cell(v):
     if not v or not v["trials"]:
         return "not run"
@@ -627,13 +679,19 @@ md = ["# Results on the bench", "",
       f"(replanning every step, each chunk replacing the last, unless the row says otherwise), "
       f"{demos} demos per seen task, training steps: {steps}, evaluation seed 3000 (demos 1001). "
       f"This invocation took {int(wall) // 60} min (a resumed run reuses the trainings and evaluations it finds)."
-      + (" Split 0's full model is the bundled default: trained like the others, then fine-tuned after DAgger "
+      + (" Split 0's full model is the bundled default: trained like the others"
+         + (f" but with a share {bundled_mirror:g} of its samples mirrored left to right" if bundled_mirror else "")
+         + ", then fine-tuned after DAgger "
          "rounds (expert demos from its own states, `scripts/train_default.sh`, test_data/models/default/README.md); "
          "the other models have no DAgger, so the comparison with them is not like for like"
-         + ("; the rows without DAgger are its round 0, trained like them: compare those."
+         + ("; the mirrored row without DAgger is its round 0, and the rows without DAgger and without mirroring "
+            "are trained like the rest: compare those." if bundled_mirror and round0_row == "full_mirror"
+            else "; its round 0 has no row of its own, and the rows without DAgger and without mirroring are trained "
+            "like the rest: compare those." if bundled_mirror else "; the rows without DAgger are its round 0, trained like them: compare those."
             if table["full_no_dagger"]["seen"]["trials"] else ".")
          + (" The ensembled baseline row runs the baseline's checkpoint in the deployed 3D-CAVLA row's "
             "execution: against that row the two differ in the 3D-CAVLA additions and in DAgger"
+            + (" and mirroring" if bundled_mirror else "")
             + (", against the ensembled row without DAgger in the 3D-CAVLA additions alone."
                if table["full_no_dagger_ensembled"]["seen"]["trials"] else ".")
             if table["baseline_ensembled"]["seen"]["trials"] else "")
@@ -641,7 +699,9 @@ md = ["# Results on the bench", "",
       + (f" Carried over from the previous results.json, made under this protocol by runs that are not in {out} "
          f"(another machine): {', '.join(carried)}." if carried else "")
       + (" Rows marked [an earlier checkpoint] were evaluated on a checkpoint that has since been replaced at its "
-         f"path (the bundled default is now {bundled_fp}); they are not this checkpoint's figures." if replaced else ""), "",
+         f"path (the bundled default is now {bundled_fp}); they are not this checkpoint's figures." if replaced else "")
+      + (" Rows marked [fine-tuned from an earlier checkpoint] fine-tuned another full model than today's "
+         f"(the bundled default is now {bundled_fp}); `--models` with them fine-tunes them again." if rebased else ""), "",
       "| model | seen | similar | unseen |", "|---|---|---|---|"]
 for m in all_models:
     md.append(f"| {names[m]} | " + " | ".join(cell(table.get(m, {}).get(c)) for c in ("seen", "similar", "unseen")) + " |")
