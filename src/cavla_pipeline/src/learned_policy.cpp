@@ -130,10 +130,10 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
 /// Which of a mask's pixels masked_points keeps.
 enum class Keep { kOutside, kInside };
 
-/// The static camera's points outside (or inside) `mask`, above the table (base frame, m).
-std::vector<Eigen::Vector3d> masked_points(BackProjector& projector, const RgbdFrame& frame, const CameraModel& camera,
-                                           const Mask& mask, Keep keep) {
-  Image<float> depth = frame.depth;  // the depth only: colour and segmentation are not needed
+/// The static camera's points outside (or inside) `mask` of `depth_m`, above the table (base frame, m).
+std::vector<Eigen::Vector3d> masked_points(BackProjector& projector, const Image<float>& depth_m,
+                                           const CameraModel& camera, const Mask& mask, Keep keep) {
+  Image<float> depth = depth_m;
   for (std::size_t i = 0; i < depth.data.size(); ++i) {
     if ((mask.data[i] != 0) == (keep == Keep::kOutside)) depth.data[i] = 0.0f;  // 0 = no return: dropped
   }
@@ -162,16 +162,16 @@ OccupancyMap points_map(const std::vector<Eigen::Vector3d>& points, const RobotM
 /// left there would block every grasp.
 OccupancyMap obstacle_map(BackProjector& projector, const RgbdFrame& frame, const CameraModel& camera, const Mask& roi,
                           const RobotModel& robot, const Eigen::VectorXd& q) {
-  return points_map(masked_points(projector, frame, camera, roi, Keep::kOutside), robot, q, "obstacles");
+  return points_map(masked_points(projector, frame.depth, camera, roi, Keep::kOutside), robot, q, "obstacles");
 }
 
 /// What the whole arm, the hand included, keeps clear of: a compound's objects outside its
 /// current motion (TaskRoi::Step::aside), each seen point with a column under it down to the
 /// table. The camera sees an object's top and its near side; the arm comes at it from the
-/// robot's side, which the camera does not see.
-OccupancyMap set_aside_map(BackProjector& projector, const RgbdFrame& frame, const CameraModel& camera,
+/// robot's side, which the camera does not see. `depth_m`: the frame's, or Step::aside_depth_m.
+OccupancyMap set_aside_map(BackProjector& projector, const Image<float>& depth_m, const CameraModel& camera,
                            const Mask& aside, const RobotModel& robot, const Eigen::VectorXd& q) {
-  std::vector<Eigen::Vector3d> points = masked_points(projector, frame, camera, aside, Keep::kInside);
+  std::vector<Eigen::Vector3d> points = masked_points(projector, depth_m, camera, aside, Keep::kInside);
   const std::size_t seen = points.size();
   for (std::size_t i = 0; i < seen; ++i) {
     for (double z = points[i].z() - kObstacleVoxelM; z > kSupportSurfaceM; z -= kObstacleVoxelM) {
@@ -469,13 +469,19 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth,
   const bool sees = frame != in.frames.end() && camera != in.cameras.end();
   std::optional<RoiMask> roi;  // also what is not an obstacle
   std::optional<Eigen::MatrixXf> roi_weights;
-  std::optional<Mask> aside;  // what the whole arm keeps clear of
+  std::optional<Mask> aside;                  // what the whole arm keeps clear of
+  std::optional<Image<float>> aside_depth_m;  // what it is read from, when not the frame's depth
   if (sees && (model.use_roi || smooth)) {
     TaskRoi::Step r = m.roi->step(frame->second, camera->second, in.robot.q);
     roi = std::move(r.roi);
     roi_weights = r.focus_roi ? r.focus_roi->patch_weights : roi->patch_weights;
     m.positions_B = std::move(r.entity_positions_B);
     aside = std::move(r.aside);
+    aside_depth_m = std::move(r.aside_depth_m);
+    for (const std::string& name : r.held) {
+      logger()->debug("held at t = {:.2f} s: {} read from its last clear view (something in front hides it)",
+                      in.robot.stamp_s, name);
+    }
     // The next motion from this step on (its focused ROI from the next frame).
     if (m.subtask + 1 < m.subtasks.size() && m.motion_done(in.robot)) m.begin_subtask(m.subtask + 1);
     m.task.entity_positions_B.clear();
@@ -601,7 +607,8 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth,
     // policy sets the next object down by it).
     std::optional<OccupancyMap> aside_map;
     if (aside) {
-      aside_map = set_aside_map(m.projector, frame->second, camera->second, *aside, m.robot, in.robot.q);
+      aside_map = set_aside_map(m.projector, aside_depth_m ? *aside_depth_m : frame->second.depth, camera->second,
+                                *aside, m.robot, in.robot.q);
       if (CollisionChecker(m.robot, *aside_map, kObstaclePaddingM).collides(in.robot.q)) {  // every capsule
         logger()->debug("chunk at t = {:.2f} s: the arm is within {:.1f} cm of an object set aside: not checked",
                         in.robot.stamp_s, 100.0 * kObstaclePaddingM);

@@ -111,14 +111,54 @@ TaskRoi::Step TaskRoi::step(const RgbdFrame& frame, const CameraModel& camera,
   for (const std::string& name : names_) {
     if (!focus_.empty() && !contains(focus_, name) && !contains(places_, name)) occupants.push_back(name);
   }
-  for (const Detection& d : s.detections.found) {
+  const Detections scene = with_held_views(s, frame.depth, occupants);
+  for (const Detection& d : scene.found) {
     if (!contains(occupants, d.instance)) continue;
     if (!s.aside) s.aside = Mask(d.mask.width, d.mask.height, 1, 0);
     for (std::size_t i = 0; i < d.mask.data.size(); ++i) s.aside->data[i] |= d.mask.data[i];
   }
-  s.entity_positions_B =
-      entity_positions_B(s.detections, names_, frame.depth, camera, entity_position_, places_, occupants);
+  s.entity_positions_B = entity_positions_B(scene, names_, s.aside_depth_m ? *s.aside_depth_m : frame.depth, camera,
+                                            entity_position_, places_, occupants);
   return s;
+}
+
+Detections TaskRoi::with_held_views(Step& s, const Image<float>& depth_m, const std::vector<std::string>& occupants) {
+  for (auto it = holds_.begin(); it != holds_.end();)
+    it = contains(occupants, it->first) ? std::next(it) : holds_.erase(it);
+  Detections scene = s.detections;
+  if (occupants.empty()) return scene;
+  // What is found and not set aside (the focus: the object carried in front) keeps its own
+  // pixels and depth; a held view shows only what lies behind everything else.
+  Mask others(depth_m.width, depth_m.height, 1, 0);
+  for (const Detection& d : scene.found) {
+    if (contains(occupants, d.instance)) continue;
+    for (std::size_t i = 0; i < d.mask.data.size(); ++i) others.data[i] |= d.mask.data[i];
+  }
+  for (const std::string& name : occupants) {
+    auto found =
+        std::find_if(scene.found.begin(), scene.found.end(), [&](const Detection& x) { return x.instance == name; });
+    ViewHold& hold = holds_.try_emplace(name).first->second;
+    if (hold.update(found != scene.found.end() ? &found->mask : nullptr, depth_m) != ViewHold::State::kHeld) continue;
+    if (!s.aside_depth_m) s.aside_depth_m = depth_m;
+    Mask mask = hold.mask();
+    for (std::size_t i = 0; i < mask.data.size(); ++i) {
+      if (mask.data[i] == 0) continue;
+      if (others.data[i] != 0) {
+        mask.data[i] = 0;
+      } else {
+        s.aside_depth_m->data[i] = hold.depth_m().data[i];
+      }
+    }
+    if (found != scene.found.end()) {
+      found->mask = std::move(mask);
+      found->pixels = count(found->mask);
+    } else {
+      const std::size_t pixels = count(mask);
+      scene.found.push_back(Detection{name, std::move(mask), pixels});
+    }
+    s.held.push_back(name);
+  }
+  return scene;
 }
 
 }  // namespace cavla::cli

@@ -9,6 +9,7 @@
 #include <cavla_roi/masks.hpp>
 #include <cavla_roi/tracker.hpp>
 #include <cavla_waypoints/robot_model.hpp>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -59,8 +60,14 @@ class TaskRoi {
     std::optional<RoiMask> focus_roi;
     /// With a focus: the pixels of the objects outside it (a compound's object already placed,
     /// or still to be), undilated; none when there are none. The whole arm, the hand included,
-    /// keeps clear of them (set_aside_map in learned_policy.cpp).
+    /// keeps clear of them (set_aside_map in learned_policy.cpp). An object that something in
+    /// front hides (the arm, as it works beside it) is its last clear view (ViewHold).
     std::optional<Mask> aside;
+    /// When such a view is held: the depth to read `aside` from, m, the frame's with each held
+    /// view's depth where something in front now hides it; none: the frame's own.
+    std::optional<Image<float>> aside_depth_m;
+    /// The objects outside the focus that are read from their held view in this frame.
+    std::vector<std::string> held;
     double track_ms = 0.0;  ///< the detection (first frame) or tracking update alone
   };
   Step step(const RgbdFrame& frame, const CameraModel& camera, const std::optional<Eigen::VectorXd>& q);
@@ -77,6 +84,10 @@ class TaskRoi {
   void set_entity_position(EntityPosition how) { entity_position_ = how; }
 
  private:
+  /// `s.detections` with each of `occupants` that something in front hides read from its held
+  /// view; fills s.aside_depth_m and s.held.
+  Detections with_held_views(Step& s, const Image<float>& depth_m, const std::vector<std::string>& occupants);
+
   const AppearanceCatalog& catalog_;
   const RobotModel& robot_;
   std::vector<std::string> names_;
@@ -86,6 +97,7 @@ class TaskRoi {
   std::map<std::string, std::string> types_;
   RoiOptions options_;
   EntityTracker tracker_;
+  std::map<std::string, ViewHold> holds_;  ///< of the objects outside the focus
   bool started_ = false;
 };
 

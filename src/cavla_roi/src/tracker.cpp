@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cavla_waypoints/robot_model.hpp>
+#include <cmath>
 #include <limits>
 #include <utility>
 
@@ -270,6 +271,69 @@ Detections EntityTracker::update(const RgbdFrame& frame, const CameraModel& came
     out.found.push_back(Detection{t.instance, t.mask, count(t.mask)});
   }
   return out;
+}
+
+ViewHold::ViewHold(ViewHoldOptions options) : options_(options) {
+  if (!(options.in_front_m > 0.0f) || !(options.hidden_share >= 0.0 && options.hidden_share < 1.0) ||
+      !(options.moved_share > 0.0 && options.moved_share <= 1.0)) {
+    throw RoiError("view hold options: in_front_m must be positive, hidden_share in [0, 1), moved_share in (0, 1]");
+  }
+}
+
+ViewHold::State ViewHold::update(const Mask* mask, const Image<float>& depth_m) {
+  const auto size = [](const auto& image) { return std::to_string(image.width) + "x" + std::to_string(image.height); };
+  if (mask != nullptr && (mask->width != depth_m.width || mask->height != depth_m.height)) {
+    throw RoiError("view hold: the mask is " + size(*mask) + ", the depth image " + size(depth_m));
+  }
+  if (!mask_.empty() && (mask_.width != depth_m.width || mask_.height != depth_m.height)) {
+    throw RoiError("view hold: the held view is " + size(mask_) + ", this frame's depth image " + size(depth_m));
+  }
+  const bool found = mask != nullptr && count(*mask) > 0;
+  const auto take = [&] {
+    mask_ = *mask;
+    depth_m_ = Image<float>(depth_m.width, depth_m.height, 1, 0.0f);
+    for (std::size_t i = 0; i < mask_.data.size(); ++i) {
+      if (mask_.data[i] != 0 && std::isfinite(depth_m.data[i]) && depth_m.data[i] > 0.0f) {
+        depth_m_.data[i] = depth_m.data[i];
+      } else {
+        mask_.data[i] = 0;  // a pixel without depth says nothing of the object
+      }
+    }
+    return State::kSeen;
+  };
+  const auto gone = [&] {
+    mask_ = Mask();
+    depth_m_ = Image<float>();
+    return State::kGone;
+  };
+  if (mask_.empty()) return found ? take() : gone();
+  std::size_t pixels = 0, in_front = 0, behind = 0;
+  for (std::size_t i = 0; i < mask_.data.size(); ++i) {
+    if (mask_.data[i] == 0) continue;
+    ++pixels;
+    const float now = depth_m.data[i], then = depth_m_.data[i];
+    if (!std::isfinite(now) || now <= 0.0f || now > then + options_.in_front_m) {
+      ++behind;
+    } else if (now < then - options_.in_front_m) {
+      ++in_front;
+    }
+  }
+  const auto share = [&](std::size_t n) { return static_cast<double>(n) / static_cast<double>(pixels); };
+  if (pixels == 0 || share(behind) >= options_.moved_share) return found ? take() : gone();
+  if (share(in_front) > options_.hidden_share || !found) return State::kHeld;
+  return take();
+}
+
+const char* to_string(ViewHold::State s) {
+  switch (s) {
+    case ViewHold::State::kSeen:
+      return "seen";
+    case ViewHold::State::kHeld:
+      return "held";
+    case ViewHold::State::kGone:
+      return "gone";
+  }
+  return "unknown";
 }
 
 }  // namespace cavla

@@ -6,6 +6,7 @@
 #include <cavla_common/rotation.hpp>
 #include <cavla_common/task.hpp>
 #include <cavla_roi/cloud_detector.hpp>
+#include <cavla_roi/masks.hpp>
 #include <cavla_roi/tracker.hpp>
 #include <cavla_sim/evaluation.hpp>
 #include <cavla_sim/expert.hpp>
@@ -272,6 +273,87 @@ TEST(EntityTracker, GivesEachOfTwoObjectsOfOneColourItsOwnPointsWhenTheyTouch) {
     }
   }
   EXPECT_GE(touching, 6);
+}
+
+TEST(ViewHold, StandsInForAStillBoxWhileSomethingInFrontHidesItAndLetsGoWhenTheBoxLeaves) {
+  // A grey slab comes down between the camera and a standing box, as the arm does when it
+  // carries a compound's second object past the first, then goes. The tracker's mask shrinks to
+  // what is still seen, and the top read from it slides down; the held view keeps the top.
+  cavla::CameraModel camera = cavla::CameraModel::from_fovy("agentview", 128, 128, 45.0);
+  camera.X_BC = cavla::look_at(Eigen::Vector3d(1.1, 0.0, 0.6), Eigen::Vector3d(0.45, 0.05, 0.05));
+  Block box{"box_1", {0.45, 0.0, 0.0}, {0.03, 0.03, 0.08}, {200, 170, 40}};
+  Block slab{"slab", {0.72, 0.0, 0.0}, {0.02, 0.08, 0.03}, {90, 90, 95}};
+  std::map<std::string, cavla::Mask> truth;
+  const cavla::RgbdFrame first = cast_frame(camera, {box}, truth);
+  cavla::Detections initial;
+  initial.found.push_back({"box_1", truth.at("box_1"), cavla::count(truth.at("box_1"))});
+  cavla::EntityTracker tracker(bench_catalog());
+  ASSERT_TRUE(tracker.start(first, camera, initial));
+  cavla::ViewHold hold;
+  ASSERT_EQ(hold.update(&initial.found[0].mask, first.depth), cavla::ViewHold::State::kSeen);
+  const Eigen::Vector3f top_B = *cavla::mask_top_centre_B(first.depth, camera, hold.mask());
+  ASSERT_NEAR(top_B.z(), 0.16f, 0.01f);
+  const auto track = [&](const std::vector<Block>& blocks) {
+    const cavla::RgbdFrame frame = cast_frame(camera, blocks, truth);
+    const cavla::Detections d = tracker.update(frame, camera);
+    const auto it = std::find_if(d.found.begin(), d.found.end(), [](const auto& x) { return x.instance == "box_1"; });
+    const cavla::Mask* mask = it == d.found.end() ? nullptr : &it->mask;
+    const cavla::ViewHold::State state = hold.update(mask, frame.depth);
+    // The top as the tracker's own mask gives it (none while the track is lost).
+    std::optional<Eigen::Vector3f> tracked;
+    if (mask != nullptr) tracked = cavla::mask_top_centre_B(frame.depth, camera, *mask);
+    return std::make_pair(state, tracked);
+  };
+  double lowest_tracked_top_m = 1.0;
+  int held = 0;
+  for (double z = 0.42; z >= 0.22; z -= 0.02) {  // its underside's height, m
+    slab.centre_B.z() = z;
+    const auto [state, tracked] = track({box, slab});
+    const std::size_t hidden = cavla::count(initial.found[0].mask) - cavla::count(truth.at("box_1"));
+    SCOPED_TRACE("the slab at z = " + std::to_string(z) + ", " + std::to_string(hidden) + " pixels of the box hidden");
+    if (tracked) lowest_tracked_top_m = std::min(lowest_tracked_top_m, static_cast<double>(tracked->z()));
+    if (hidden == 0) {
+      EXPECT_EQ(state, cavla::ViewHold::State::kSeen);
+      continue;
+    }
+    ASSERT_EQ(state, cavla::ViewHold::State::kHeld);
+    ++held;
+    const Eigen::Vector3f read_B = *cavla::mask_top_centre_B(hold.depth_m(), camera, hold.mask());
+    EXPECT_LT((read_B - top_B).norm(), 1e-3f);
+  }
+  std::printf("held in %d frames; the tracked top as low as %.3f m, the held one at %.3f m\n", held,
+              lowest_tracked_top_m, top_B.z());
+  EXPECT_GE(held, 4);
+  EXPECT_LT(lowest_tracked_top_m, top_B.z() - 0.02);  // what the held view mends
+  // The slab gone: the frame's own view again.
+  EXPECT_EQ(track({box}).first, cavla::ViewHold::State::kSeen);
+  EXPECT_EQ(cavla::iou(hold.mask(), truth.at("box_1")), 1.0);
+  // Knocked away while hidden: its pixels now see the table behind, and the view is let go.
+  slab.centre_B.z() = 0.3;
+  box.centre_B.y() = 0.3;
+  EXPECT_EQ(track({slab}).first, cavla::ViewHold::State::kGone);
+  EXPECT_TRUE(hold.mask().empty());
+}
+
+TEST(ViewHold, RefusesImagesOfAnotherSizeAndBadOptionsNamingThem) {
+  cavla::ViewHold hold;
+  const cavla::Mask mask(8, 6, 1, 1);
+  EXPECT_THROW(
+      {
+        try {
+          hold.update(&mask, cavla::Image<float>(8, 5, 1, 1.0f));
+        } catch (const cavla::RoiError& e) {
+          EXPECT_NE(std::string(e.what()).find("the mask is 8x6, the depth image 8x5"), std::string::npos) << e.what();
+          throw;
+        }
+      },
+      cavla::RoiError);
+  ASSERT_EQ(hold.update(&mask, cavla::Image<float>(8, 6, 1, 1.0f)), cavla::ViewHold::State::kSeen);
+  EXPECT_THROW(hold.update(nullptr, cavla::Image<float>(4, 4, 1, 1.0f)), cavla::RoiError);
+  cavla::ViewHoldOptions bad;
+  bad.moved_share = 0.0;
+  EXPECT_THROW(cavla::ViewHold{bad}, cavla::RoiError);
+  EXPECT_STREQ(cavla::to_string(cavla::ViewHold::State::kHeld), "held");
 }
 
 TEST(PointCloudDetector, ReportsNoDetectionsWithTheReasonForAnEmptyCloud) {

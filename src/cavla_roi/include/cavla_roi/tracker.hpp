@@ -75,4 +75,56 @@ class EntityTracker {
   std::unique_ptr<Impl> impl_;
 };
 
+/// How ViewHold tells what hides a still object from the object having moved.
+struct ViewHoldOptions {
+  float in_front_m = 0.02f;  ///< a pixel this much nearer than the held view has something in front of it, m
+  /// The view is held when more than this share of its pixels has something in front. Any, by
+  /// default: a view taken again while a little of it is hidden loses that part, and an arm that
+  /// comes down slowly in front would wear it down frame by frame.
+  double hidden_share = 0.0;
+  /// The object has left where it stood from this share of the view's pixels farther away than
+  /// the view by in_front_m, or without depth.
+  double moved_share = 0.25;
+};
+
+/// The last clear view of an object that does not move by itself: its mask and the depth under
+/// it, from the last frame with nothing in front of it. While something passes in front (the arm
+/// carrying a compound's second object past the first), the tracker's mask shrinks to what is
+/// still seen, an object's top read from it slides down, and the track may be lost; the held
+/// view stands in until nothing is in front again, or until the object has gone from where it
+/// stood.
+///
+/// @code
+///   cavla::ViewHold hold;
+///   const Detection* d = ...;  // the object in this frame's detections, or nullptr
+///   if (hold.update(d ? &d->mask : nullptr, frame.depth) == cavla::ViewHold::State::kHeld) {
+///     // read the object from hold.mask() and hold.depth_m()
+///   }
+/// @endcode
+class ViewHold {
+ public:
+  enum class State {
+    kSeen,  ///< this frame's mask, which is now the held view
+    kHeld,  ///< the held view stands in: something is in front of part of it, or the frame still
+            ///< shows it where it was not found
+    kGone,  ///< no view: not found and nothing held, or it has left where it stood
+  };
+  explicit ViewHold(ViewHoldOptions options = {});
+  /// One frame: `mask` is the object's mask in it (nullptr or all zero: not found), `depth_m`
+  /// the frame's depth. Throws RoiError when the two, or they and the held view, differ in size.
+  State update(const Mask* mask, const Image<float>& depth_m);
+  /// The view after update(): this frame's (kSeen), the held one (kHeld), or empty (kGone).
+  const Mask& mask() const { return mask_; }
+  /// The depth of the view's pixels, m (its other pixels are 0).
+  const Image<float>& depth_m() const { return depth_m_; }
+
+ private:
+  ViewHoldOptions options_;
+  Mask mask_;
+  Image<float> depth_m_;
+};
+
+/// ViewHold::State's string: "seen", "held" or "gone".
+const char* to_string(ViewHold::State s);
+
 }  // namespace cavla
