@@ -9,3 +9,14 @@ demo_args=(--seed 1001 --start-jitter 0.3 --near-object 0.3)
 # generate.json's record of those settings, checked before demos are reused.
 demo_json_check='j["seed"] == 1001 and j.get("start_jitter_rad") == 0.3 and j.get("near_object_fraction") == 0.3'
 demo_tag=jitter0.3_near0.3
+
+# DAgger rounds (train_default.sh's, and evaluate.sh's full_dagger_ft: one round more from the
+# bundled default): 20 expert demos per seen task, each from a state the lead policy reaches when
+# the expert takes over after a seeded 10-400 steps from near the rest posture, then a fine-tuning
+# of that policy for 2000 steps on every demo so far.
+dagger_episodes=20
+dagger_steps=2000
+# dagger_round_args ROUND LEAD_CHECKPOINT: sets dagger_args, round ROUND's `sim generate` options.
+dagger_round_args() {
+  dagger_args=(--seed $((1001 + $1)) --start-jitter 0.1 --lead-policy "$2" --handover 10,400)
+}

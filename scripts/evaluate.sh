@@ -32,6 +32,13 @@
 #             default), --models with it fine-tunes it again; otherwise its row is marked [fine-tuned
 #             from an earlier checkpoint]
 #   full_ft_ensembled  the same fine-tuning without mirroring: full_mirror_ft_ensembled's control
+#   full_dagger_ft_ensembled  full after one DAgger round more (split 0: the bundled default's
+#             round 3, as train_default.sh --dagger-rounds 3 would make it): the expert's demos from
+#             the states full reaches (scripts/demo_settings.sh, seed 1001 + round), then full
+#             fine-tuned on the split's demos, those and the earlier rounds' DAgger demos when
+#             runs/train_default holds the run that made the bundled default (otherwise without
+#             them, and its row says so), executed as full_ensembled is: whether another round
+#             mends what the deployed model still fails
 #   full_clutter_ft_ensembled  the same fine-tuning with cluttered demos added: of each seen task,
 #             5 demos for each other object standing in the middle of the area from the start
 #             (configs/suites/tabletop10_cluttered.yaml, 20 per task), set down beside it where the
@@ -73,8 +80,9 @@
 # Expected time on this 2-core machine, per split at the full protocol: demos 10.5 to 17.4 min for
 # split0's 7 tasks (two generators at a time; all splits' 10 tasks about 10/7 of that),
 # 6 trainings x 32-39 min (full, full_mirror, baseline and the three ablations), 2 fine-tunings
-# (full_ft, full_mirror_ft, full_clutter_ft: 2000 steps, about 20 min each; full_clutter_ft's
-# 140 cluttered demos about 4 min more), and 14 rows x 19 tasks x 10 trials of
+# (full_ft, full_mirror_ft, full_clutter_ft, full_dagger_ft: 2000 steps, about 20 min each;
+# full_clutter_ft's 140 cluttered demos about 4 min more, full_dagger_ft's 140 DAgger demos 21 to
+# 33 min more), and 14 rows x 19 tasks x 10 trials of
 # closed-loop episodes at 15 to 45 s each (split 0's 3 trials per task took 19-22 min a row):
 # about 4.5 h of training and 16 h of evaluation (split 0 has one more training,
 # full_no_dagger: about 55 min more of training unless train_default.sh's round 0 is in runs/,
@@ -106,7 +114,7 @@
 #     --trials N          closed-loop trials per task (default 10)
 #     --models LIST       comma-separated among full,full_ensembled,full_open_loop,full_no_dagger,
 #                         full_no_dagger_ensembled,full_mirror_ensembled,full_ft_ensembled,
-#                         full_mirror_ft_ensembled,full_clutter_ft_ensembled,
+#                         full_mirror_ft_ensembled,full_clutter_ft_ensembled,full_dagger_ft_ensembled,
 #                         baseline,baseline_ensembled,
 #                         no_cot,no_depth,no_roi,
 #                         no_cot_ensembled,no_depth_ensembled,no_roi_ensembled (default all)
@@ -129,7 +137,7 @@ cd "$(dirname "$0")/.."
 
 source scripts/demo_settings.sh
 all_models="full full_ensembled full_open_loop full_no_dagger full_no_dagger_ensembled full_mirror_ensembled"
-all_models+=" full_ft_ensembled full_mirror_ft_ensembled full_clutter_ft_ensembled"
+all_models+=" full_ft_ensembled full_mirror_ft_ensembled full_clutter_ft_ensembled full_dagger_ft_ensembled"
 all_models+=" baseline baseline_ensembled"
 all_models+=" no_cot no_depth no_roi no_cot_ensembled no_depth_ensembled no_roi_ensembled"
 splits=5 trials=10 models=${all_models// /,} steps="" demos=$demo_episodes libero_trials=10 libero_models=full,baseline
@@ -235,7 +243,7 @@ ablation() {
     no_depth) echo "--ablate depth" ;; no_roi) echo "--ablate roi" ;; full_mirror) echo "--mirror-rate 0.5" ;;
     full_ft) echo "--steps 2000 --finetune-from $(full_checkpoint "$2")"; return ;;
     full_mirror_ft) echo "--mirror-rate 0.5 $(ablation full_ft "$2")"; return ;;
-    full_clutter_ft) ablation full_ft "$2"; return ;;
+    full_clutter_ft | full_dagger_ft) ablation full_ft "$2"; return ;;
     *) echo "" ;; esac
   echo "${step_args[@]}"
 }
@@ -257,16 +265,20 @@ train_default_demos() {  # train_default.sh's demos of $task in part $1 are ther
   [ -f "runs/train_default/demos/$1/$task.hdf5" ] &&
     /usr/bin/python3 -c "import json,sys; j=json.load(open('runs/train_default/demos/$1/generate.json')); sys.exit(not ($demo_json_check))" 2>/dev/null
 }
-# generate_demos SUITE DIR N TASKS...: DIR/TASK.hdf5 of N demos for each task that lacks one, one
-# generator per core (sim generate runs on one thread); train_default.sh's demos are linked where
-# they match.
+# generate_demos [--args ARRAY] SUITE DIR N TASKS...: DIR/TASK.hdf5 of N demos for each task that
+# lacks one (and its generate.json as DIR/TASK.generate.json), one generator per core (sim
+# generate runs on one thread, and a lead policy on one torch thread), with the expert demos'
+# settings or the `sim generate` options in the array named ARRAY; train_default.sh's demos are
+# linked where they match.
 generate_demos() {
+  local -n gen_args=demo_args
+  if [ "$1" = --args ]; then local -n gen_args=$2; shift 2; fi
   local gsuite=$1 dir=$2 n=$3 task
   shift 3
   mkdir -p "$dir"
   for task in "$@"; do
     if [ -f "$dir/$task.hdf5" ]; then continue; fi
-    if [ "$gsuite" = "$suite" ] && [ "$n" = "$demo_episodes" ]; then
+    if [ "$gsuite" = "$suite" ] && [ "$n" = "$demo_episodes" ] && [ "${!gen_args}" = demo_args ]; then
       if train_default_demos part0; then
         ln -sf "$(realpath "runs/train_default/demos/part0/$task.hdf5")" "$dir/$task.hdf5"; continue
       fi
@@ -277,9 +289,10 @@ generate_demos() {
     while [ "$(jobs -rp | wc -l)" -ge "$(nproc)" ]; do wait -n || true; done
     log "demos: $(basename "$gsuite" .yaml) $task x $n"
     (
-      "$cavla" sim generate --suite "$gsuite" --episodes-per-task "$n" "${demo_args[@]}" \
+      OMP_NUM_THREADS=1 "$cavla" sim generate --suite "$gsuite" --episodes-per-task "$n" "${gen_args[@]}" \
         --tasks "$task" --out "$dir/gen_$task" >"$dir/gen_$task.log" 2>&1 ||
         { echo "evaluate.sh: sim generate failed for $task, see $dir/gen_$task.log" >&2; exit 1; }
+      mv "$dir/gen_$task/generate.json" "$dir/$task.generate.json"
       mv "$dir/gen_$task/$task.hdf5" "$dir/$task.hdf5"
       rm -rf "$dir/gen_$task" "$dir/gen_$task.log"
     ) &
@@ -288,6 +301,40 @@ generate_demos() {
   for task in "$@"; do
     [ -f "$dir/$task.hdf5" ] || { echo "evaluate.sh: no demos of $task in $dir" >&2; exit 1; }
   done
+}
+# dagger_demos SPLIT: full_dagger_ft's training data beyond the split's demos, appended to tfiles:
+# the DAgger round after full's last (the bundled default's rounds, from its README; another
+# split's full has none), led by full's checkpoint, in $out/splitSPLIT/dagger_roundR; and before
+# it the earlier rounds' demos, from runs/train_default when its last round's model is the bundled
+# default. What it used goes to model/dagger.json, which the report reads.
+dagger_demos() {
+  local split=$1 base rounds=0 r earlier=() task
+  base=$(full_checkpoint "$split")
+  if bundled_default full "$split"; then
+    rounds=$(sed -nE 's/.*then ([0-9]+) DAgger round.*/\1/p' "$base/README.md")
+    [ -n "$rounds" ] || { echo "evaluate.sh: $base/README.md does not say how many DAgger rounds it had" >&2; exit 1; }
+    if [ "$rounds" -gt 0 ] && [ -e "runs/train_default/model_dagger$rounds/checkpoint/model.json" ] &&
+      [ "$(fingerprint "runs/train_default/model_dagger$rounds/checkpoint")" = "$(fingerprint "$base")" ]; then
+      for ((r = 1; r <= rounds; r++)); do earlier+=("runs/train_default/dagger$r/part0" "runs/train_default/dagger$r/part1"); done
+    fi
+  fi
+  # Named by its lead: a new bundled default leads a new round.
+  local round=$((rounds + 1)) ddir
+  ddir=$out/split$split/dagger_round${round}_$(fingerprint "$base")
+  dagger_round_args "$round" "$base"
+  log "split$split full_dagger_ft: DAgger round $round's demos, led by $base"
+  # shellcheck disable=SC2086
+  generate_demos --args dagger_args "$suite" "$ddir" "$dagger_episodes" $seen
+  for task in $seen; do tfiles+=("$ddir/$task.hdf5"); done
+  tfiles+=("${earlier[@]}")
+  /usr/bin/python3 - "$tdir/model/dagger.json" "$round" "${#earlier[@]}" "${dagger_args[*]}" "$ddir" $seen <<'PY'
+import json, sys
+path, round_, earlier, args, ddir, tasks = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]) // 2, sys.argv[4], sys.argv[5], sys.argv[6:]
+g = [json.load(open(f"{ddir}/{t}.generate.json"))["tasks"][0] for t in tasks]
+json.dump({"round": round_, "earlier_rounds_included": earlier, "generate_args": args,
+           "kept": sum(x["kept"] for x in g), "attempts": sum(x["attempts"] for x in g),
+           "lead_successes": sum(x.get("lead_successes", 0) for x in g)}, open(path, "w"), indent=1)
+PY
 }
 # trained MODEL: the model whose training MODEL evaluates (full_open_loop runs full's checkpoint,
 # X_ensembled X's).
@@ -399,6 +446,10 @@ for ((s = 0; s < splits * tabletop; s++)); do
         mkdir -p "$tdir/model"
         fingerprint "$(full_checkpoint "$s")" >"$tdir/model/base.sha1"
       fi
+      if [ "$t" = full_dagger_ft ] && [ ! -f "$tdir/model/train.json" ]; then
+        mkdir -p "$tdir/model"
+        dagger_demos "$s"
+      fi
       # shellcheck disable=SC2046
       train_model "split$s $t (${#tfiles[@]} tasks)" "$tdir/model" --data "${tfiles[@]}" $(ablation "$t" "$s")
     fi
@@ -467,7 +518,7 @@ splits, trials, demos, libero_trials, threshold = int(splits), int(trials), int(
 # In the tables' order: the deployed execution (ensembled) first, each model's closed-loop row after it.
 all_models = ("full_ensembled", "full", "full_open_loop", "full_no_dagger_ensembled", "full_no_dagger",
               "full_mirror_ensembled", "full_ft_ensembled", "full_mirror_ft_ensembled", "full_clutter_ft_ensembled",
-              "baseline_ensembled", "baseline", "no_cot_ensembled", "no_cot", "no_depth_ensembled", "no_depth",
+              "full_dagger_ft_ensembled", "baseline_ensembled", "baseline", "no_cot_ensembled", "no_cot", "no_depth_ensembled", "no_depth",
               "no_roi_ensembled", "no_roi")
 
 def wilson(k, n, z=1.959964):
@@ -629,13 +680,23 @@ bundled_mirror = (load("test_data/models/default/train.json") or {}).get("mirror
 # Which row, if any, evaluates its round 0 (evaluate.sh links runs/train_default/model there).
 round0_row = next((m for m in ("full_no_dagger", "full_mirror") if os.path.islink(f"{out}/split0/{m}/model")
                    and os.path.realpath(f"{out}/split0/{m}/model") == os.path.realpath("runs/train_default/model")), None)
+# full_dagger_ft's round (split 0's), as dagger_demos() recorded it.
+dagger = load(f"{out}/split0/full_dagger_ft/model/dagger.json") or prev.get("dagger_round")
+dagger_note = ""
+if dagger:
+    dagger_note = (f" (round {dagger['round']}: {dagger['kept']} kept of {dagger['attempts']} attempts, the policy "
+                   f"had already succeeded in {dagger['lead_successes']}; "
+                   + (f"with rounds 1-{dagger['earlier_rounds_included']}'s DAgger demos)"
+                      if dagger["earlier_rounds_included"] == dagger["round"] - 1 else
+                      f"without rounds 1-{dagger['round'] - 1}'s DAgger demos, which were not in runs/train_default)"
+                      if dagger["round"] > 1 else "the only round)"))
 paper = {"diffusion_policy": [84.2, 46.0, 21.8], "openvla_oft": [88.6, 54.4, 30.2], "3d_cavla": [90.0, 60.0, 38.0]}
 protocol = {"suite": "tabletop10", "splits": splits, "trials_per_task": trials, "demos_per_task": demos,
             "training_steps": steps, "evaluation_seed": 3000, "demo_seed": 1001, "libero_trials_per_task": libero_trials,
             "l1_threshold": threshold, "position_threshold_cm": pos_threshold, "wall_s": int(wall),
             "split0_full_bundled": bundled_full, "bundled_checkpoint": bundled_fp}
 result = {"protocol": protocol, "tabletop10": table, "paper": paper, "libero_object": libero,
-          "convergence_step": conv, "policy_rate": rate, "wall_s_by_model": cost, "carried_over": carried}
+          "convergence_step": conv, "policy_rate": rate, "dagger_round": dagger, "wall_s_by_model": cost, "carried_over": carried}
 
 # The libero_object and convergence tables name a model, not an execution.
 model_names = {"full": "3D-CAVLA (ours, full)", "baseline": "baseline (OFT-like: RGB + instruction + proprio)",
@@ -655,6 +716,9 @@ names = {"full_ensembled": "3D-CAVLA (ours, full), as deployed: chunks ensembled
          "full_clutter_ft_ensembled": "3D-CAVLA (full, DAgger included) fine-tuned 2000 steps on the demos and on "
                                       "demos with another object already on the area (tabletop10_cluttered), "
                                       "chunks ensembled",
+         "full_dagger_ft_ensembled": "3D-CAVLA (full, DAgger included) after one DAgger round more: expert demos "
+                                     "from the states it reaches, then fine-tuned 2000 steps on the demos and those"
+                                     + dagger_note + ", chunks ensembled",
          "baseline_ensembled": "baseline (OFT-like: RGB + instruction + proprio), chunks ensembled",
          "baseline": "baseline, each chunk replacing the last",
          "no_cot": "without CoT", "no_depth": "without depth", "no_roi": "without TA-ROI"}

@@ -104,8 +104,6 @@ generate_halves() {
     tee "${log}_1.log"
   wait "$first" || { echo "train_default.sh: the first generator failed, see ${log}_0.log" >&2; exit 1; }
 }
-dagger_episodes=20
-dagger_steps=2000
 dagger_rounds=${dagger_rounds_arg:-2}
 case "$dagger_rounds" in
   ''|*[!0-9]*) echo "train_default.sh: --dagger-rounds needs a whole number, got '$dagger_rounds'" >&2; exit 2 ;;
@@ -157,7 +155,7 @@ chain=$model_reused
 for round in $(seq 1 "$dagger_rounds"); do
   dagger=$out/dagger$round
   model=$out/model_dagger$round
-  dagger_args=(--seed $((1001 + round)) --start-jitter 0.1 --lead-policy "$previous" --handover 10,400)
+  dagger_round_args "$round" "$previous"
   data+=("$dagger/part0" "$dagger/part1")
   if [ "$chain" -eq 1 ] && [ -f "$model/train.json" ] && [ -f "$out/round$round.json" ]; then
     echo "DAgger round $round: reused"
