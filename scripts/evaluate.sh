@@ -79,12 +79,13 @@
 #
 # Expected time on this 2-core machine, per split at the full protocol: demos 10.5 to 17.4 min for
 # split0's 7 tasks (two generators at a time; all splits' 10 tasks about 10/7 of that),
-# 6 trainings x 32-39 min (full, full_mirror, baseline and the three ablations), 2 fine-tunings
+# 6 trainings x 32-39 min (full, full_mirror, baseline and the three ablations), 4 fine-tunings
 # (full_ft, full_mirror_ft, full_clutter_ft, full_dagger_ft: 2000 steps, about 20 min each;
-# full_clutter_ft's 140 cluttered demos about 4 min more, full_dagger_ft's 140 DAgger demos 21 to
-# 33 min more), and 14 rows x 19 tasks x 10 trials of
+# full_clutter_ft's 140 cluttered demos about 4 min more, full_dagger_ft's 140 DAgger demos 9 min
+# more: `--models full_dagger_ft_ensembled` took 52 min from nothing, demos 8, DAgger demos 9,
+# fine-tuning 21 with reading the demos, evaluation 14), and 18 rows x 19 tasks x 10 trials of
 # closed-loop episodes at 15 to 45 s each (split 0's 3 trials per task took 19-22 min a row):
-# about 4.5 h of training and 16 h of evaluation (split 0 has one more training,
+# about 5 h of training and 21 h of evaluation (split 0 has one more training,
 # full_no_dagger: about 55 min more of training unless train_default.sh's round 0 is in runs/,
 # and 1.6 h of evaluation). Measured: `--splits 1 --trials 3 --models full,baseline
 # --libero-trials 0` took 83 min from nothing (demos 10.5, the full model's evaluation 22, the
