@@ -519,8 +519,8 @@ splits, trials, demos, libero_trials, threshold = int(splits), int(trials), int(
 # In the tables' order: the deployed execution (ensembled) first, each model's closed-loop row after it.
 all_models = ("full_ensembled", "full", "full_open_loop", "full_no_dagger_ensembled", "full_no_dagger",
               "full_mirror_ensembled", "full_ft_ensembled", "full_mirror_ft_ensembled", "full_clutter_ft_ensembled",
-              "full_dagger_ft_ensembled", "baseline_ensembled", "baseline", "no_cot_ensembled", "no_cot", "no_depth_ensembled", "no_depth",
-              "no_roi_ensembled", "no_roi")
+              "full_dagger_ft_ensembled", "baseline_ensembled", "baseline", "no_cot_ensembled", "no_cot",
+              "no_depth_ensembled", "no_depth", "no_roi_ensembled", "no_roi")
 
 def wilson(k, n, z=1.959964):
     if n == 0:
@@ -685,12 +685,12 @@ round0_row = next((m for m in ("full_no_dagger", "full_mirror") if os.path.islin
 dagger = load(f"{out}/split0/full_dagger_ft/model/dagger.json") or prev.get("dagger_round")
 dagger_note = ""
 if dagger:
+    before = dagger["round"] - 1  # the rounds before it, whose demos it may or may not include
     dagger_note = (f" (round {dagger['round']}: {dagger['kept']} kept of {dagger['attempts']} attempts, the policy "
-                   f"had already succeeded in {dagger['lead_successes']}; "
-                   + (f"with rounds 1-{dagger['earlier_rounds_included']}'s DAgger demos)"
-                      if dagger["earlier_rounds_included"] == dagger["round"] - 1 else
-                      f"without rounds 1-{dagger['round'] - 1}'s DAgger demos, which were not in runs/train_default)"
-                      if dagger["round"] > 1 else "the only round)"))
+                   f"had already succeeded in {dagger['lead_successes']}"
+                   + ("" if before == 0 else f"; with rounds 1-{before}'s DAgger demos"
+                      if dagger["earlier_rounds_included"] == before else
+                      f"; without rounds 1-{before}'s DAgger demos, which were not in runs/train_default") + ")")
 paper = {"diffusion_policy": [84.2, 46.0, 21.8], "openvla_oft": [88.6, 54.4, 30.2], "3d_cavla": [90.0, 60.0, 38.0]}
 protocol = {"suite": "tabletop10", "splits": splits, "trials_per_task": trials, "demos_per_task": demos,
             "training_steps": steps, "evaluation_seed": 3000, "demo_seed": 1001, "libero_trials_per_task": libero_trials,
