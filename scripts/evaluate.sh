@@ -32,6 +32,10 @@
 #             default), --models with it fine-tunes it again; otherwise its row is marked [fine-tuned
 #             from an earlier checkpoint]
 #   full_ft_ensembled  the same fine-tuning without mirroring: full_mirror_ft_ensembled's control
+#   full_hold_ft_ensembled  the same fine-tuning with each object read from its last clear view
+#             while the hand hides it (cavla train --hold-hidden-entities, in training and in the
+#             loop): against full_ft_ensembled, whether an object token that stays on the object's
+#             axis through the last steps before the grasp (not 2-4 cm off it) mends the grasps
 #   full_dagger_ft_ensembled  full after one DAgger round more (split 0: the bundled default's
 #             round 3, as train_default.sh --dagger-rounds 3 would make it): the expert's demos from
 #             the states full reaches (scripts/demo_settings.sh, seed 1001 + round), then full
@@ -80,7 +84,7 @@
 # Expected time on this 2-core machine, per split at the full protocol: demos 10.5 to 17.4 min for
 # split0's 7 tasks (two generators at a time; all splits' 10 tasks about 10/7 of that),
 # 6 trainings x 32-39 min (full, full_mirror, baseline and the three ablations), 4 fine-tunings
-# (full_ft, full_mirror_ft, full_clutter_ft, full_dagger_ft: 2000 steps, about 20 min each;
+# (full_ft, full_mirror_ft, full_hold_ft, full_clutter_ft, full_dagger_ft: 2000 steps, about 20 min each;
 # full_clutter_ft's 140 cluttered demos about 4 min more, full_dagger_ft's 140 DAgger demos 9 min
 # more: `--models full_dagger_ft_ensembled` took 52 min from nothing, demos 8, DAgger demos 9,
 # fine-tuning 21 with reading the demos, evaluation 14), and 18 rows x 19 tasks x 10 trials of
@@ -115,7 +119,8 @@
 #     --trials N          closed-loop trials per task (default 10)
 #     --models LIST       comma-separated among full,full_ensembled,full_open_loop,full_no_dagger,
 #                         full_no_dagger_ensembled,full_mirror_ensembled,full_ft_ensembled,
-#                         full_mirror_ft_ensembled,full_clutter_ft_ensembled,full_dagger_ft_ensembled,
+#                         full_mirror_ft_ensembled,full_hold_ft_ensembled,full_clutter_ft_ensembled,
+#                         full_dagger_ft_ensembled,
 #                         baseline,baseline_ensembled,
 #                         no_cot,no_depth,no_roi,
 #                         no_cot_ensembled,no_depth_ensembled,no_roi_ensembled (default all)
@@ -138,7 +143,8 @@ cd "$(dirname "$0")/.."
 
 source scripts/demo_settings.sh
 all_models="full full_ensembled full_open_loop full_no_dagger full_no_dagger_ensembled full_mirror_ensembled"
-all_models+=" full_ft_ensembled full_mirror_ft_ensembled full_clutter_ft_ensembled full_dagger_ft_ensembled"
+all_models+=" full_ft_ensembled full_mirror_ft_ensembled full_hold_ft_ensembled full_clutter_ft_ensembled"
+all_models+=" full_dagger_ft_ensembled"
 all_models+=" baseline baseline_ensembled"
 all_models+=" no_cot no_depth no_roi no_cot_ensembled no_depth_ensembled no_roi_ensembled"
 splits=5 trials=10 models=${all_models// /,} steps="" demos=$demo_episodes libero_trials=10 libero_models=full,baseline
@@ -244,6 +250,7 @@ ablation() {
     no_depth) echo "--ablate depth" ;; no_roi) echo "--ablate roi" ;; full_mirror) echo "--mirror-rate 0.5" ;;
     full_ft) echo "--steps 2000 --finetune-from $(full_checkpoint "$2")"; return ;;
     full_mirror_ft) echo "--mirror-rate 0.5 $(ablation full_ft "$2")"; return ;;
+    full_hold_ft) echo "--hold-hidden-entities $(ablation full_ft "$2")"; return ;;
     full_clutter_ft | full_dagger_ft) ablation full_ft "$2"; return ;;
     *) echo "" ;; esac
   echo "${step_args[@]}"
@@ -375,7 +382,7 @@ reuses_round0() {
       test_data/models/default/metrics_round0.csv >/dev/null 2>&1
 }
 # stale_finetune MODEL SPLIT: whether the model is a fine-tuning of full (full_ft, full_mirror_ft,
-# full_clutter_ft), finished or cut off, begun from another checkpoint than full's now (a new
+# full_hold_ft, full_clutter_ft), finished or cut off, begun from another checkpoint than full's now (a new
 # bundled default): its base.sha1, written as it began, is not full's fingerprint. One without it
 # counts as stale.
 stale_finetune() {
@@ -518,7 +525,8 @@ splits, trials, demos, libero_trials, threshold = int(splits), int(trials), int(
 # evaluating one again keeps the others' rows.
 # In the tables' order: the deployed execution (ensembled) first, each model's closed-loop row after it.
 all_models = ("full_ensembled", "full", "full_open_loop", "full_no_dagger_ensembled", "full_no_dagger",
-              "full_mirror_ensembled", "full_ft_ensembled", "full_mirror_ft_ensembled", "full_clutter_ft_ensembled",
+              "full_mirror_ensembled", "full_ft_ensembled", "full_mirror_ft_ensembled", "full_hold_ft_ensembled",
+              "full_clutter_ft_ensembled",
               "full_dagger_ft_ensembled", "baseline_ensembled", "baseline", "no_cot_ensembled", "no_cot",
               "no_depth_ensembled", "no_depth", "no_roi_ensembled", "no_roi")
 
@@ -714,6 +722,9 @@ names = {"full_ensembled": "3D-CAVLA (ours, full), as deployed: chunks ensembled
                               "ensembled",
          "full_mirror_ft_ensembled": "3D-CAVLA (full, DAgger included) fine-tuned 2000 steps on the demos with half "
                                      "its samples mirrored, chunks ensembled",
+         "full_hold_ft_ensembled": "3D-CAVLA (full, DAgger included) fine-tuned 2000 steps on the demos with each "
+                                   "object read from its last clear view while the hand hides it "
+                                   "(--hold-hidden-entities), chunks ensembled",
          "full_clutter_ft_ensembled": "3D-CAVLA (full, DAgger included) fine-tuned 2000 steps on the demos and on "
                                       "demos with another object already on the area (tabletop10_cluttered), "
                                       "chunks ensembled",

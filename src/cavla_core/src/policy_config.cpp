@@ -35,7 +35,8 @@ nlohmann::json ModelOptions::to_json() const {
           {"use_depth", use_depth},
           {"use_roi", use_roi},
           {"roi_entities", roi_entities},
-          {"entity_position", entity_position}};
+          {"entity_position", entity_position},
+          {"hold_hidden_entities", hold_hidden_entities}};
 }
 
 ModelOptions ModelOptions::from_json(const nlohmann::json& j) {
@@ -63,11 +64,19 @@ ModelOptions ModelOptions::from_json(const nlohmann::json& j) {
     o.use_roi = j.at("use_roi");
     o.roi_entities = j.value("roi_entities", 0);                          // absent before it existed: none
     o.entity_position = j.value("entity_position", std::string("mean"));  // absent before it existed
+    o.hold_hidden_entities = j.value("hold_hidden_entities", false);      // absent before it existed: only occupants
   } catch (const nlohmann::json::exception& e) {
     throw CoreError(std::string("model options: ") + e.what());
   }
   o.validate();
   return o;
+}
+
+bool ModelOptions::same_network(const ModelOptions& o) const {
+  ModelOptions read_like_this = o;
+  read_like_this.entity_position = entity_position;
+  read_like_this.hold_hidden_entities = hold_hidden_entities;
+  return read_like_this == *this;
 }
 
 void ModelOptions::validate() const {
@@ -144,6 +153,7 @@ PolicyConfig PolicyConfig::load(const std::string& path) {
     o.proprio_pose = m.get<bool>("proprio_pose", o.proprio_pose);
     o.roi_entities = m.get_in<int>("roi_entities", 0, 16, o.roi_entities);
     o.entity_position = m.get_choice("entity_position", {"top_centre", "mean"}, o.entity_position);
+    o.hold_hidden_entities = m.get<bool>("hold_hidden_entities", o.hold_hidden_entities);
     try {
       o.validate();
     } catch (const CoreError& e) {

@@ -470,7 +470,12 @@ void Trainer::load_data(const std::vector<std::string>& files, NarrativeProvider
 void Trainer::finetune_from(const std::string& checkpoint, int lora_rank, double lora_alpha) {
   Impl& m = *impl_;
   if (!m.samples.empty()) throw CoreError("finetune_from must come before load_data");
-  Checkpoint c = read_checkpoint_info(checkpoint, &m.config.model);
+  // The network must be the same; how the entities are read may change (ModelOptions::same_network).
+  Checkpoint c = read_checkpoint_info(checkpoint);
+  if (!c.model.same_network(m.config.model)) {
+    throw CoreError("'" + checkpoint + "' holds a model of architecture " + c.model.to_json().dump() +
+                    ", but this one is " + m.config.model.to_json().dump());
+  }
   if (c.lora_rank > 0) throw CoreError("'" + checkpoint + "' already has LoRA adapters: fine-tune its base instead");
   torch::manual_seed(m.config.training.seed);
   m.net = load_network(checkpoint, c);

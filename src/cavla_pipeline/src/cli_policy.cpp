@@ -78,6 +78,7 @@ class SegmentationRoi {
     if (key != key_) {
       key_ = key;
       names_.reset();
+      holds_.clear();
       EpisodeReader reader(file);
       info_ = reader.info();
       if (info_.bddl_file_content.empty() || !e.seed || !e.segmentation.count(model_.static_camera))
@@ -111,9 +112,17 @@ class SegmentationRoi {
       const Detections o = detector.detect(frame, camera, occupants_);
       seen.found.insert(seen.found.end(), o.found.begin(), o.found.end());
     }
+    // The objects the hand hides, as the loop holds them (TaskRoi): the steps come in order, so
+    // each view is the last clear one among the steps read.
+    const EntityPosition how = entity_position_from(model_.entity_position);
+    if (model_.hold_hidden_entities) {
+      HeldViews views = hold_views(seen, frame.depth, held_names(entities_, places_, {}, true), holds_);
+      return RoiSample{roi.patch_weights,
+                       entity_positions_B(views.scene, entities_, views.depth_m ? *views.depth_m : frame.depth, camera,
+                                          how, places_, occupants_)};
+    }
     return RoiSample{roi.patch_weights,
-                     entity_positions_B(seen, entities_, frame.depth, camera,
-                                        entity_position_from(model_.entity_position), places_, occupants_)};
+                     entity_positions_B(seen, entities_, frame.depth, camera, how, places_, occupants_)};
   }
 
  private:
@@ -125,8 +134,9 @@ class SegmentationRoi {
   EpisodeFileInfo info_;
   std::optional<std::vector<std::string>> names_;
   std::vector<std::string> entities_;
-  std::vector<std::string> places_;     // the entities that are places
-  std::vector<std::string> occupants_;  // the other objects standing on one from the start
+  std::vector<std::string> places_;        // the entities that are places
+  std::vector<std::string> occupants_;     // the other objects standing on one from the start
+  std::map<std::string, ViewHold> holds_;  // with hold_hidden_entities: of this episode's objects
 };
 
 void write_loss_png(const std::string& path, const std::vector<TrainMetrics>& metrics) {
@@ -152,7 +162,7 @@ void add_policy_verbs(CLI::App& app) {
     std::vector<std::string> data;
     int lora_rank = 0, frame_stride = 1, steps = 0;
     std::optional<double> mirror_rate;
-    bool resume = false;
+    bool resume = false, hold_hidden = false;
   };
   auto a = std::make_shared<Args>();
   CLI::App* train = app.add_subcommand(
@@ -179,6 +189,9 @@ void add_policy_verbs(CLI::App& app) {
                    "Override the config's mirror_rate: the share of samples mirrored left to right "
                    "(the scene's y -> -y)")
       ->check(CLI::Range(0.0, 1.0));
+  train->add_flag("--hold-hidden-entities", a->hold_hidden,
+                  "Set the config's model.hold_hidden_entities: read each object entity from its last "
+                  "clear view while something in front hides it (a fine-tuning may change it)");
   train->add_option("--depth-config", a->depth, "Depth branch config")->capture_default_str()->check(CLI::ExistingFile);
   train->add_option("--suite", a->suite, "Suite whose robot and catalog rebuild the scenes (ROI masks)")
       ->capture_default_str()
@@ -189,6 +202,7 @@ void add_policy_verbs(CLI::App& app) {
     PolicyConfig config = PolicyConfig::load(a->config);
     if (a->steps > 0) config.training.steps = a->steps;
     if (a->mirror_rate) config.training.mirror_rate = *a->mirror_rate;
+    if (a->hold_hidden) config.model.hold_hidden_entities = true;
     std::set<std::string> ablate;
     for (std::size_t b = 0; b < a->ablate.size();) {
       const std::size_t e = std::min(a->ablate.find(',', b), a->ablate.size());

@@ -66,14 +66,17 @@ using ScenePositions = std::map<std::string, Eigen::Vector3d>;
 
 /// Detects `names` in the first frame with the point-cloud detector, then tracks them; each
 /// step's ROI is the union of the tracked masks and the gripper's (from kinematics, when q is
-/// known). `truth_names`, when given, are the segmentation ids' names for the IoU.
+/// known). `truth_names`, when given, are the segmentation ids' names for the IoU. `hold_hidden`:
+/// every object is read from its last clear view while something in front hides it
+/// (TaskRoi::set_hold_hidden).
 std::vector<TrackedStep> track_sequence(const std::vector<SequenceFrame>& frames, const std::vector<std::string>& names,
                                         const std::map<std::string, std::string>& types,
                                         const AppearanceCatalog& catalog, const RobotModel& robot,
                                         const RoiOptions& roi_options, const std::vector<std::string>* truth_names,
-                                        ProgressBar* progress) {
+                                        ProgressBar* progress, bool hold_hidden = false) {
   std::vector<TrackedStep> out;
   TaskRoi task_roi(catalog, robot, names, types, roi_options);
+  task_roi.set_hold_hidden(hold_hidden);
   for (std::size_t t = 0; t < frames.size(); ++t) {
     const SequenceFrame& f = frames[t];
     TrackedStep step;
@@ -194,6 +197,7 @@ void add_roi_verbs(CLI::App& app) {
     std::string episode, out, camera = "agentview", robot = "configs/robots/panda.yaml",
                               catalog = "configs/sim/objects.yaml", lexicon = "configs/lexicon.yaml";
     int demo = 0, pictures = 4, strip = 10, scale = 4, dilation = 4, grid = 8;
+    bool hold_hidden = false;
   };
   auto sa = std::make_shared<ShowArgs>();
   CLI::App* show = roi->add_subcommand(
@@ -225,6 +229,9 @@ void add_roi_verbs(CLI::App& app) {
       ->capture_default_str()
       ->check(CLI::ExistingFile);
   show->add_option("--lexicon", sa->lexicon, "Synonyms of types")->capture_default_str()->check(CLI::ExistingFile);
+  show->add_flag("--hold-hidden", sa->hold_hidden,
+                 "Read each object from its last clear view while something in front (the hand) hides it, "
+                 "as a checkpoint with model.hold_hidden_entities does");
   show->callback([sa] {
     const Recorded rec = Recorded::read(sa->episode, sa->demo);
     const int steps = rec.episode.length();
@@ -265,7 +272,7 @@ void add_roi_verbs(CLI::App& app) {
     ProgressBar bar("roi show", steps);
     const std::vector<TrackedStep> tracked =
         track_sequence(frames, names, instance_types(task), AppearanceCatalog::load(sa->catalog), robot, roi_options,
-                       truth_names ? &*truth_names : nullptr, &bar);
+                       truth_names ? &*truth_names : nullptr, &bar, sa->hold_hidden);
     bar.finish();
 
     std::filesystem::create_directories(sa->out);

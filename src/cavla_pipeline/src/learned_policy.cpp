@@ -429,6 +429,7 @@ void PolicyStep::reset(const TaskSpec& task) {
   for (const Entity& x : e.locations) places.push_back(entity_instance(x, task));
   m.roi->set_places(std::move(places));
   m.roi->set_entity_position(entity_position_from(m.policy.info().model.entity_position));
+  m.roi->set_hold_hidden(m.policy.info().model.hold_hidden_entities);
   std::vector<std::size_t> every(names.size());
   for (std::size_t k = 0; k < names.size(); ++k) every[k] = k;
   m.subtasks = narrative.subtasks();

@@ -111,42 +111,55 @@ TaskRoi::Step TaskRoi::step(const RgbdFrame& frame, const CameraModel& camera,
   for (const std::string& name : names_) {
     if (!focus_.empty() && !contains(focus_, name) && !contains(places_, name)) occupants.push_back(name);
   }
-  const Detections scene = with_held_views(s, frame.depth, occupants);
-  for (const Detection& d : scene.found) {
+  HeldViews views =
+      hold_views(s.detections, frame.depth, held_names(names_, places_, occupants, hold_every_object_), holds_);
+  s.aside_depth_m = std::move(views.depth_m);
+  s.held = std::move(views.held);
+  for (const Detection& d : views.scene.found) {
     if (!contains(occupants, d.instance)) continue;
     if (!s.aside) s.aside = Mask(d.mask.width, d.mask.height, 1, 0);
     for (std::size_t i = 0; i < d.mask.data.size(); ++i) s.aside->data[i] |= d.mask.data[i];
   }
-  s.entity_positions_B = entity_positions_B(scene, names_, s.aside_depth_m ? *s.aside_depth_m : frame.depth, camera,
-                                            entity_position_, places_, occupants);
+  s.entity_positions_B = entity_positions_B(views.scene, names_, s.aside_depth_m ? *s.aside_depth_m : frame.depth,
+                                            camera, entity_position_, places_, occupants);
   return s;
 }
 
-Detections TaskRoi::with_held_views(Step& s, const Image<float>& depth_m, const std::vector<std::string>& occupants) {
-  for (auto it = holds_.begin(); it != holds_.end();)
-    it = contains(occupants, it->first) ? std::next(it) : holds_.erase(it);
-  Detections scene = s.detections;
-  if (occupants.empty()) return scene;
-  // What is found and not set aside (the focus: the object carried in front) keeps its own
-  // pixels and depth; a held view shows only what lies behind everything else.
-  Mask others(depth_m.width, depth_m.height, 1, 0);
-  for (const Detection& d : scene.found) {
-    if (contains(occupants, d.instance)) continue;
-    for (std::size_t i = 0; i < d.mask.data.size(); ++i) others.data[i] |= d.mask.data[i];
+std::vector<std::string> held_names(const std::vector<std::string>& names, const std::vector<std::string>& places,
+                                    const std::vector<std::string>& occupants, bool every_object) {
+  std::vector<std::string> out;
+  for (const std::string& name : names) {
+    if (contains(occupants, name) || (every_object && !contains(places, name))) out.push_back(name);
   }
-  for (const std::string& name : occupants) {
+  return out;
+}
+
+HeldViews hold_views(const Detections& d, const Image<float>& depth_m, const std::vector<std::string>& names,
+                     std::map<std::string, ViewHold>& holds) {
+  for (auto it = holds.begin(); it != holds.end();) it = contains(names, it->first) ? std::next(it) : holds.erase(it);
+  HeldViews out{d, std::nullopt, {}};
+  Detections& scene = out.scene;
+  if (names.empty()) return out;
+  // What is found and not held (the focus: the object carried in front) keeps its own pixels
+  // and depth; a held view shows only what lies behind everything else.
+  Mask others(depth_m.width, depth_m.height, 1, 0);
+  for (const Detection& x : scene.found) {
+    if (contains(names, x.instance)) continue;
+    for (std::size_t i = 0; i < x.mask.data.size(); ++i) others.data[i] |= x.mask.data[i];
+  }
+  for (const std::string& name : names) {
     auto found =
         std::find_if(scene.found.begin(), scene.found.end(), [&](const Detection& x) { return x.instance == name; });
-    ViewHold& hold = holds_.try_emplace(name).first->second;
+    ViewHold& hold = holds.try_emplace(name).first->second;
     if (hold.update(found != scene.found.end() ? &found->mask : nullptr, depth_m) != ViewHold::State::kHeld) continue;
-    if (!s.aside_depth_m) s.aside_depth_m = depth_m;
+    if (!out.depth_m) out.depth_m = depth_m;
     Mask mask = hold.mask();
     for (std::size_t i = 0; i < mask.data.size(); ++i) {
       if (mask.data[i] == 0) continue;
       if (others.data[i] != 0) {
         mask.data[i] = 0;
       } else {
-        s.aside_depth_m->data[i] = hold.depth_m().data[i];
+        out.depth_m->data[i] = hold.depth_m().data[i];
       }
     }
     if (found != scene.found.end()) {
@@ -156,9 +169,9 @@ Detections TaskRoi::with_held_views(Step& s, const Image<float>& depth_m, const 
       const std::size_t pixels = count(mask);
       scene.found.push_back(Detection{name, std::move(mask), pixels});
     }
-    s.held.push_back(name);
+    out.held.push_back(name);
   }
-  return scene;
+  return out;
 }
 
 }  // namespace cavla::cli

@@ -45,6 +45,28 @@ std::vector<std::optional<Eigen::Vector3f>> entity_positions_B(const Detections&
                                                                const std::vector<std::string>& places = {},
                                                                const std::vector<std::string>& occupants = {});
 
+/// What a frame shows once each of `names` that something in front hides is read from its last
+/// clear view (ViewHold): the arm passing in front of a compound's placed object, or, with
+/// ModelOptions::hold_hidden_entities, the hand coming down over the object it grasps.
+struct HeldViews {
+  /// The frame's detections; each held one's mask is its held view, less the pixels where
+  /// another detection not held (the object carried in front) is now seen.
+  Detections scene;
+  /// The frame's depth, m, with each held view's depth where it is hidden; none when none is held.
+  std::optional<Image<float>> depth_m;
+  std::vector<std::string> held;  ///< of `names`, those read from their held view
+};
+/// One frame through the views `holds` keeps of `names` (one per name; those of other names are
+/// dropped, so a name that comes back starts afresh).
+HeldViews hold_views(const Detections& d, const Image<float>& depth_m, const std::vector<std::string>& names,
+                     std::map<std::string, ViewHold>& holds);
+
+/// The names that hold_views keeps a view of: the objects outside a compound's focus (which
+/// stand still while the arm works beside them), and with `every_object` every one of
+/// `names` that is not a place.
+std::vector<std::string> held_names(const std::vector<std::string>& names, const std::vector<std::string>& places,
+                                    const std::vector<std::string>& occupants, bool every_object);
+
 class TaskRoi {
  public:
   TaskRoi(const AppearanceCatalog& catalog, const RobotModel& robot, std::vector<std::string> names,
@@ -63,10 +85,11 @@ class TaskRoi {
     /// keeps clear of them (set_aside_map in learned_policy.cpp). An object that something in
     /// front hides (the arm, as it works beside it) is its last clear view (ViewHold).
     std::optional<Mask> aside;
-    /// When such a view is held: the depth to read `aside` from, m, the frame's with each held
-    /// view's depth where something in front now hides it; none: the frame's own.
+    /// When a view is held (of an object outside the focus, or of any with set_hold_hidden):
+    /// the depth to read `aside` and the positions from, m, the frame's with each held view's
+    /// depth where something in front now hides it; none: the frame's own.
     std::optional<Image<float>> aside_depth_m;
-    /// The objects outside the focus that are read from their held view in this frame.
+    /// The objects read from their held view in this frame.
     std::vector<std::string> held;
     double track_ms = 0.0;  ///< the detection (first frame) or tracking update alone
   };
@@ -82,22 +105,22 @@ class TaskRoi {
   void set_places(std::vector<std::string> names) { places_ = std::move(names); }
   /// How positions are read (the checkpoint's ModelOptions::entity_position).
   void set_entity_position(EntityPosition how) { entity_position_ = how; }
+  /// Whether every object, not only those outside the focus, is read from its last clear view
+  /// while something in front hides it (the checkpoint's ModelOptions::hold_hidden_entities).
+  void set_hold_hidden(bool every_object) { hold_every_object_ = every_object; }
 
  private:
-  /// `s.detections` with each of `occupants` that something in front hides read from its held
-  /// view; fills s.aside_depth_m and s.held.
-  Detections with_held_views(Step& s, const Image<float>& depth_m, const std::vector<std::string>& occupants);
-
   const AppearanceCatalog& catalog_;
   const RobotModel& robot_;
   std::vector<std::string> names_;
   std::vector<std::string> focus_;
   std::vector<std::string> places_;
   EntityPosition entity_position_ = EntityPosition::kTopCentre;
+  bool hold_every_object_ = false;
   std::map<std::string, std::string> types_;
   RoiOptions options_;
   EntityTracker tracker_;
-  std::map<std::string, ViewHold> holds_;  ///< of the objects outside the focus
+  std::map<std::string, ViewHold> holds_;  ///< of held_names()
   bool started_ = false;
 };
 

@@ -71,6 +71,13 @@ struct ModelOptions {
   /// Training and the loop both read it here; checkpoints from before it existed read "mean"
   /// (ARCHITECTURE.md, "An entity is where its top face is").
   std::string entity_position = "top_centre";
+  /// Whether every object entity is read from its last clear view while something in front hides
+  /// part of it from the static camera (cavla_roi's ViewHold), as the hand does in the last
+  /// steps before a grasp, where the top face read from what is still seen slides 2-4 cm off the
+  /// object's axis. false: only a compound's objects outside the current motion are, as in
+  /// checkpoints from before it existed. Not part of the architecture: a fine-tuning may change
+  /// it (same_network; ARCHITECTURE.md, "An entity hidden by the hand is where it was last seen").
+  bool hold_hidden_entities = false;
   /// Whether the network takes entity tokens: only with TA-ROI and roi_entities > 0.
   bool reads_entities() const { return use_roi && roi_entities > 0; }
 
@@ -79,6 +86,9 @@ struct ModelOptions {
   static ModelOptions from_json(const nlohmann::json& j);
   void validate() const;
   bool operator==(const ModelOptions& o) const { return to_json() == o.to_json(); }
+  /// Whether the two make the same network, however they read the entities' positions
+  /// (entity_position, hold_hidden_entities): the weights of one load into the other.
+  bool same_network(const ModelOptions& o) const;
 };
 
 struct TrainingOptions {
