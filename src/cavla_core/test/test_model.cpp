@@ -277,6 +277,16 @@ TEST(CavlaNet, ReadsEachRoiEntitysPositionUnlessRoiIsOffForTheSample) {
   EXPECT_EQ(cavla::ModelOptions::from_json(o.to_json()).entity_position, "top_centre");
   old.erase("entity_position");
   EXPECT_EQ(cavla::ModelOptions::from_json(old).entity_position, "mean");
+  // ... and hold no hidden object at its last clear view; how entities are read is not the network.
+  EXPECT_FALSE(cavla::ModelOptions::from_json(old).hold_hidden_entities);
+  cavla::ModelOptions held = o;
+  held.hold_hidden_entities = true;
+  held.entity_position = "mean";
+  EXPECT_TRUE(cavla::ModelOptions::from_json(held.to_json()).hold_hidden_entities);
+  EXPECT_TRUE(held.same_network(o));
+  EXPECT_FALSE(held == o);
+  held.width *= 2;
+  EXPECT_FALSE(held.same_network(o));
   old["entity_position"] = "median";
   try {
     cavla::ModelOptions::from_json(old);
@@ -451,18 +461,41 @@ TEST(Trainer, ResumedFromItsLastCheckpointEndsWithTheWeightsAndMetricsOfARunNeve
   EXPECT_GE(s.wall_s, s.metrics[1].elapsed_s);  // the wall time counts the run before the cut
 }
 
-TEST(Trainer, FineTunesWithLoraIntoASmallAdapterFileAndLeavesTheBaseUntouched) {
-  const std::string base = temp_dir("lora_base"), tuned = temp_dir("lora_tuned");
+namespace {
+/// `config` trained on the bundled episode (every 16th step) into `out`; from `parent` with LoRA
+/// rank `lora_rank` when given.
+void train_tiny(const cavla::PolicyConfig& config, const std::string& out, const std::string& parent = "",
+                int lora_rank = 0) {
   cavla::Decomposer narrator;
-  {
-    cavla::Trainer trainer(tiny_config(10), base);
-    trainer.load_data({kEpisode}, narrator, {}, kDepthConfig, 16);
-    trainer.run();
-  }
-  cavla::Trainer trainer(tiny_config(20), tuned);
-  trainer.finetune_from(base + "/checkpoint", 2);
+  cavla::Trainer trainer(config, out);
+  if (!parent.empty()) trainer.finetune_from(parent, lora_rank);
   trainer.load_data({kEpisode}, narrator, {}, kDepthConfig, 16);
   trainer.run();
+}
+}  // namespace
+
+TEST(Trainer, FineTunesIntoACheckpointThatReadsItsEntitiesAnotherWayButRefusesAnotherNetwork) {
+  const std::string base = temp_dir("reading_base"), tuned = temp_dir("reading_tuned");
+  train_tiny(tiny_config(10), base);
+  cavla::PolicyConfig held = tiny_config(5);
+  held.model.hold_hidden_entities = true;
+  train_tiny(held, tuned, base + "/checkpoint");
+  EXPECT_TRUE(cavla::CavlaPolicy::load(tuned + "/checkpoint").info().model.hold_hidden_entities);
+  cavla::PolicyConfig wider = tiny_config(5);
+  wider.model.width *= 2;
+  cavla::Trainer other(wider, temp_dir("reading_wider"));
+  try {
+    other.finetune_from(base + "/checkpoint", 0);
+    FAIL() << "a wider network loaded the base's weights";
+  } catch (const cavla::CoreError& e) {
+    EXPECT_NE(std::string(e.what()).find("holds a model of architecture"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Trainer, FineTunesWithLoraIntoASmallAdapterFileAndLeavesTheBaseUntouched) {
+  const std::string base = temp_dir("lora_base"), tuned = temp_dir("lora_tuned");
+  train_tiny(tiny_config(10), base);
+  train_tiny(tiny_config(20), tuned, base + "/checkpoint", 2);
   const std::string adapters = tuned + "/checkpoint/adapters.pt", weights = tuned + "/checkpoint/weights.pt";
   ASSERT_TRUE(fs::exists(adapters));
   EXPECT_LT(fs::file_size(adapters) * 10, fs::file_size(weights));  // the adapters are stored apart, and small

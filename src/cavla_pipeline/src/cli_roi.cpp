@@ -58,6 +58,7 @@ struct TrackedStep {
   std::vector<std::optional<Eigen::Vector3f>> positions_B;
   /// Distance of that position from the one of the segmentation mask's, m, when the truth is known.
   std::map<std::string, double> position_error_m;
+  std::vector<std::string> held;  ///< the entities read from their last clear view (TaskRoi::Step::held)
 };
 
 /// Where the scene put each entity (its top face's centre, what mask_top_centre_B estimates),
@@ -85,6 +86,7 @@ std::vector<TrackedStep> track_sequence(const std::vector<SequenceFrame>& frames
     step.detections = std::move(s.detections);
     step.roi = std::move(s.roi);
     step.positions_B = std::move(s.entity_positions_B);
+    step.held = std::move(s.held);
     if (truth_names != nullptr && f.frame.segmentation) {
       const Detections truth = SegmentationDetector(*truth_names).detect(f.frame, f.camera, names);
       const auto truth_B = entity_positions_B(truth, names, f.frame.depth, f.camera);
@@ -210,7 +212,8 @@ void add_roi_verbs(CLI::App& app) {
       "coverage, tracking time, each entity's 3-D position as the policy reads it (the centre of its\n"
       "top face), the IoU and position error against the recorded segmentation when there is one,\n"
       "and, until the gripper first closes, the position's error against the scene rebuilt from the\n"
-      "episode's seed: horizontal distance from the object's axis, height above its top).");
+      "episode's seed: horizontal distance from the object's axis, height above its top; with\n"
+      "--hold-hidden, the entities read from their last clear view).");
   show->add_option("--episode", sa->episode, "HDF5 episode recorded by `cavla sim generate`")
       ->required()
       ->check(CLI::ExistingFile);
@@ -318,6 +321,7 @@ void add_roi_verbs(CLI::App& app) {
                           {"roi_fraction", s.roi.fraction},
                           {"update_ms", s.update_ms}};
       if (!s.iou.empty()) j["iou"] = s.iou;
+      if (!s.held.empty()) j["held"] = s.held;
       nlohmann::json positions = nlohmann::json::object();
       for (std::size_t i = 0; i < names.size(); ++i) {
         const auto& p = s.positions_B[i];

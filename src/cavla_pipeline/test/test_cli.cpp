@@ -491,6 +491,33 @@ TEST(CavlaCli, RoiShowTracksTheTaskThroughAnEpisodeAndDrawsIt) {
       << bad.err;
 }
 
+TEST(CavlaCli, RoiShowWithHoldHiddenKeepsTheCanOnItsAxisWhileTheHandCoversIt) {
+  const std::string episode = kData + "/episodes/bench/pick_soda_can_green.hdf5";
+  const std::string configs = " --robot " + std::string(CAVLA_CONFIG_DIR) + "/robots/panda.yaml --catalog " +
+                              std::string(CAVLA_CONFIG_DIR) + "/sim/objects.yaml --lexicon " +
+                              std::string(CAVLA_CONFIG_DIR) + "/lexicon.yaml --pictures 1 --strip 2";
+  auto show = [&](const std::string& name, const std::string& flags) {
+    const std::string dir = (fs::path(::testing::TempDir()) / name).string();
+    fs::remove_all(dir);
+    const CliRun r = cavla_cli("roi show --episode " + episode + " --out " + dir + configs + flags);
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    return nlohmann::json::parse(std::ifstream(dir + "/roi.json"));
+  };
+  const auto seen = show("roi_show_seen", ""), held = show("roi_show_held", " --hold-hidden");
+  // In the last steps before the grasp the hand covers the can's top from the static camera:
+  // read from what is still seen, the top face slides off the axis.
+  EXPECT_GT(seen["scene_axis_error_cm"]["soda_can_1"]["max"].get<double>(), 1.5) << seen["scene_axis_error_cm"];
+  // Held at its last clear view, it stays within half a centimetre until the gripper closes.
+  EXPECT_LT(held["scene_axis_error_cm"]["soda_can_1"]["max"].get<double>(), 0.5) << held["scene_axis_error_cm"];
+  EXPECT_LT(std::abs(held["scene_top_error_cm"]["soda_can_1"]["max"].get<double>()), 0.3);
+  // It is held only while something is in front: not in the first step, in the last before the close.
+  const int close = held["scene_error_steps"];
+  EXPECT_FALSE(held["steps"][0].contains("held"));
+  ASSERT_TRUE(held["steps"][close - 1].contains("held")) << held["steps"][close - 1].dump();
+  EXPECT_EQ(held["steps"][close - 1]["held"], (std::vector<std::string>{"soda_can_1"}));
+  EXPECT_FALSE(seen["steps"][close - 1].contains("held"));
+}
+
 TEST(CavlaCli, TrainWritesACheckpointMetricsAndACurveThatBenchPolicyLoads) {
   REQUIRE_CORE();
   const std::string dir = (fs::path(::testing::TempDir()) / "train_cli").string();
