@@ -112,17 +112,14 @@ class SegmentationRoi {
       const Detections o = detector.detect(frame, camera, occupants_);
       seen.found.insert(seen.found.end(), o.found.begin(), o.found.end());
     }
-    // The objects the hand hides, as the loop holds them (TaskRoi): the steps come in order, so
-    // each view is the last clear one among the steps read.
-    const EntityPosition how = entity_position_from(model_.entity_position);
-    if (model_.hold_hidden_entities) {
-      HeldViews views = hold_views(seen, frame.depth, held_names(entities_, places_, {}, true), holds_);
-      return RoiSample{roi.patch_weights,
-                       entity_positions_B(views.scene, entities_, views.depth_m ? *views.depth_m : frame.depth, camera,
-                                          how, places_, occupants_)};
-    }
+    // With hold_hidden_entities, the objects the hand hides as the loop holds them (TaskRoi): the
+    // steps come in order, so each view is the last clear one among the steps read. Without, no
+    // name is held and the scene is the frame's.
+    const HeldViews views =
+        hold_views(seen, frame.depth, held_names(entities_, places_, {}, model_.hold_hidden_entities), holds_);
     return RoiSample{roi.patch_weights,
-                     entity_positions_B(seen, entities_, frame.depth, camera, how, places_, occupants_)};
+                     entity_positions_B(views.scene, entities_, views.depth_m ? *views.depth_m : frame.depth, camera,
+                                        entity_position_from(model_.entity_position), places_, occupants_)};
   }
 
  private:
