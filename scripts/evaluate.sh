@@ -37,7 +37,7 @@
 #             loop): against full_ft_ensembled, whether an object token that stays on the object's
 #             axis through the last steps before the grasp (not 2-4 cm off it) mends the grasps
 #   full_dagger_ft_ensembled  full after one DAgger round more (split 0: the bundled default's
-#             round 3, as train_default.sh --dagger-rounds 3 would make it): the expert's demos from
+#             round 4, as train_default.sh --dagger-rounds 4 would make it): the expert's demos from
 #             the states full reaches (scripts/demo_settings.sh, seed 1001 + round), then full
 #             fine-tuned on the split's demos, those and the earlier rounds' DAgger demos when
 #             runs/train_default holds the run that made the bundled default (otherwise without

@@ -6,7 +6,7 @@
 #      of them just above and beside the object; two processes, one per core);
 #   2. training: `cavla train --config configs/train/default.yaml` on them (its seed is in the
 #      config; 10% of the demos are held out for validation);
-#   3. DAgger, for each round r (2 by default): the previous model (round 0: stage 2's) drives
+#   3. DAgger, for each round r (3 by default): the previous model (round 0: stage 2's) drives
 #      each seen task from near the rest posture (seed 1001 + r) and hands over to the expert
 #      after a seeded 10-400 steps; the expert's demo from there is kept (`sim generate
 #      --lead-policy`, 20 per task), labelling the states the policy reaches; then that model is
@@ -16,12 +16,12 @@
 #      checkpoint it replaced (scripts/compare_metrics.py), and its README says whether they agree.
 # The evaluation seeds (scripts/evaluate.sh: 3000, and 2000 for development) are apart from
 # these and from the config's seed.
-# Expected time on this 2-core machine when nothing else runs: demos 10-17 min, training 46-59
-# min (0.42-0.59 s a step), then per DAgger round 25-33 min of demos and 23-35 min of
-# fine-tuning (reading the demos included): 3 to 3.4 h in all (the last run: 17.2 + 58.0, then
-# 33.0 + 33.3 and 26.4 + 34.3, with a build at idle priority beside its DAgger rounds). Anything beside it on the two cores, even a
-# niced build or test, slows the training's torch threads several-fold. A run cut off goes on
-# with --keep-demos --keep-model (below).
+# Expected time on this 2-core machine when nothing else runs: demos 8-17 min, training 36-59
+# min (0.42-0.59 s a step), then per DAgger round 10-33 min of demos (fewer attempts as the lead
+# policy gets better) and 21-35 min of fine-tuning (reading the demos included): 2.3 to 4.7 h in
+# all (the last run, 2.7 h: 8.3 + 35.8, then 21.9 + 21.3, 14.6 + 24.4 and 10.0 + 23.8 min).
+# Anything beside it on the two cores, even a niced build or test, slows the training's torch
+# threads several-fold. A run cut off goes on with --keep-demos --keep-model (below).
 #
 #   ./scripts/train_default.sh [--steps N] [--mirror-rate R] [--keep-demos] [--keep-model]
 #                              [--dagger-rounds N]
@@ -36,7 +36,7 @@
 #                        training cut off resumes from its last periodic checkpoint, and a round
 #                        cut off in its fine-tuning keeps its DAgger demos: a run that a
 #                        session's end interrupts goes on in the next with the same weights
-#     --dagger-rounds N  DAgger rounds (default 2)
+#     --dagger-rounds N  DAgger rounds (default 3)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -104,7 +104,7 @@ generate_halves() {
     tee "${log}_1.log"
   wait "$first" || { echo "train_default.sh: the first generator failed, see ${log}_0.log" >&2; exit 1; }
 }
-dagger_rounds=${dagger_rounds_arg:-2}
+dagger_rounds=${dagger_rounds_arg:-3}
 case "$dagger_rounds" in
   ''|*[!0-9]*) echo "train_default.sh: --dagger-rounds needs a whole number, got '$dagger_rounds'" >&2; exit 2 ;;
 esac
