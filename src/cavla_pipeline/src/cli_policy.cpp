@@ -159,6 +159,7 @@ void add_policy_verbs(CLI::App& app) {
     std::vector<std::string> data;
     int lora_rank = 0, frame_stride = 1, steps = 0;
     std::optional<double> mirror_rate;
+    std::optional<int> shift_px;
     bool resume = false, hold_hidden = false;
   };
   auto a = std::make_shared<Args>();
@@ -186,6 +187,11 @@ void add_policy_verbs(CLI::App& app) {
                    "Override the config's mirror_rate: the share of samples mirrored left to right "
                    "(the scene's y -> -y)")
       ->check(CLI::Range(0.0, 1.0));
+  train
+      ->add_option("--shift-px", a->shift_px,
+                   "Override the config's shift_px: the largest random image shift, px (0: none; the "
+                   "wrist camera's 4 px are about 1 cm at the grasp)")
+      ->check(CLI::Range(0, 64));
   train->add_flag("--hold-hidden-entities", a->hold_hidden,
                   "Set the config's model.hold_hidden_entities: read each object entity from its last "
                   "clear view while something in front hides it (a fine-tuning may change it)");
@@ -199,6 +205,7 @@ void add_policy_verbs(CLI::App& app) {
     PolicyConfig config = PolicyConfig::load(a->config);
     if (a->steps > 0) config.training.steps = a->steps;
     if (a->mirror_rate) config.training.mirror_rate = *a->mirror_rate;
+    if (a->shift_px) config.training.shift_px = *a->shift_px;
     if (a->hold_hidden) config.model.hold_hidden_entities = true;
     std::set<std::string> ablate;
     for (std::size_t b = 0; b < a->ablate.size();) {
@@ -254,6 +261,7 @@ void add_policy_verbs(CLI::App& app) {
                         {"wall_s", s.wall_s},
                         {"ablate", std::vector<std::string>(ablate.begin(), ablate.end())},
                         {"mirror_rate", config.training.mirror_rate},
+                        {"shift_px", config.training.shift_px},
                         {"warnings", s.warnings}};
     if (!s.metrics.empty() && s.metrics.back().val_l1) {
       j["val_l1"] = *s.metrics.back().val_l1;

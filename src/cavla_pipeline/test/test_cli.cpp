@@ -526,12 +526,13 @@ TEST(CavlaCli, TrainWritesACheckpointMetricsAndACurveThatBenchPolicyLoads) {
   const std::string common = " --depth-config " + std::string(CAVLA_CONFIG_DIR) + "/depth/default.yaml";
   const CliRun r =
       cavla_cli("train --config " + kData + "/configs/train_tiny.yaml --data " + episode + " --out " + dir +
-                " --frame-stride 16 --ablate cot --suite " + std::string(CAVLA_CONFIG_DIR) +
+                " --frame-stride 16 --ablate cot --shift-px 1 --suite " + std::string(CAVLA_CONFIG_DIR) +
                 "/suites/tabletop10.yaml --lexicon " + std::string(CAVLA_CONFIG_DIR) + "/lexicon.yaml" + common);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["steps"], 20);
   EXPECT_EQ(j["ablate"], std::vector<std::string>{"cot"});
+  EXPECT_EQ(j["shift_px"], 1);  // the override, recorded with the run
   for (const char* f :
        {"/checkpoint/model.json", "/checkpoint/weights.pt", "/metrics.csv", "/loss.png", "/train.json"}) {
     EXPECT_TRUE(fs::exists(dir + f)) << f;
