@@ -610,6 +610,14 @@ struct WaypointSmoother::Impl {
   bool monotone = false;
   int cold_qp_set = -1;  // whether the options are set for a cold convex QP (-1: not set yet)
 
+  // Freeing the application frees its MUMPS instance, global state like a solve (see smooth()):
+  // another thread's solve crashed in it ("double free or corruption").
+  ~Impl() {
+    const std::lock_guard<std::mutex> one_at_a_time(mumps_mutex());
+    last_nlp = nullptr;
+    app = nullptr;
+  }
+
   /// The application, its options set for `o`; `cold_qp`: for a convex QP without a warm start
   /// (Mehrotra's predictor-corrector, see smooth()).
   Ipopt::IpoptApplication* ipopt(const SmoothingOptions& o, bool cold_qp) {
@@ -648,7 +656,7 @@ struct WaypointSmoother::Impl {
 };
 
 WaypointSmoother::WaypointSmoother(RobotModel robot)
-    : impl_(std::make_unique<Impl>(Impl{std::move(robot), {}, {}, false, -1, -1.0, false, -1})) {}
+    : impl_(new Impl{std::move(robot), {}, {}, false, -1, -1.0, false, -1}) {}  // in place: Impl is not movable
 WaypointSmoother::~WaypointSmoother() = default;
 WaypointSmoother::WaypointSmoother(WaypointSmoother&&) noexcept = default;
 WaypointSmoother& WaypointSmoother::operator=(WaypointSmoother&&) noexcept = default;

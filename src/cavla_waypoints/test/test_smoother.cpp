@@ -5,6 +5,7 @@
 #include <cavla_waypoints/reference_path.hpp>
 #include <cavla_waypoints/validator.hpp>
 #include <limits>
+#include <optional>
 #include <random>
 #include <thread>
 #include <vector>
@@ -433,17 +434,21 @@ TEST(WaypointSmoother, FollowsTargetsSlowerWhenTheChunksTimingIsTooFastAndRefuse
 TEST(WaypointSmoother, SolvesInTwoThreadsAtOnce) {
   // MUMPS, Ipopt's linear solver here, keeps global state: two smoothers solving at once (the
   // loop's OMPL reach on its worker thread, the expert taking over on the main one) crashed in
-  // it. Each thread has its own smoother; every solve must succeed.
+  // it. Each thread has its own smoother; every solve must succeed. Each thread also replaces
+  // its smoother every few solves: destroying one frees its MUMPS instance, which crashed
+  // ("double free or corruption") while the other thread solved.
   const auto solve_many = [](int thread, std::vector<SmoothingStatus>& out) {
-    const cavla::WaypointSmoother own(panda());
+    std::optional<cavla::WaypointSmoother> own;
     std::mt19937 rng(static_cast<unsigned>(17 + thread));
     std::uniform_real_distribution<double> d(-0.04, 0.04);
     for (int i = 0; i < 40; ++i) {
+      if (i % 4 == thread * 2) own.reset();  // the threads' replacements fall between each other's
+      if (!own) own.emplace(panda());
       SmoothingRequest req;
       req.current = at_rest(panda().rest_posture());
       req.chunk = min_jerk_chunk(panda().forward_kinematics(panda().rest_posture()), {d(rng), d(rng), d(rng)}, 8, 0.2);
       req.options.final_chunk = true;
-      out.push_back(own.smooth(req).status);
+      out.push_back(own->smooth(req).status);
     }
   };
   std::vector<SmoothingStatus> a, b;
