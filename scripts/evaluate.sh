@@ -76,10 +76,14 @@
 # over from a results.json written with another bundled checkpoint. Split 0's full
 # model is the bundled default (test_data/models/default, from train_default.sh) unless --steps
 # is given; tabletop10's demos are made only when a training is left to do, so evaluating the
-# bundled default alone (--models full --splits 1) starts with its episodes. The runs are not
-# committed: what is not in --out (a new machine, or --no-tabletop) is carried over from the
-# previous results.json when that was made under the same protocol, and results.md says which
-# entries were.
+# bundled default alone (--models full --splits 1) starts with its episodes. An evaluation made
+# with another number of trials per task than --trials is run again when its model is among
+# --models. The runs are not committed: a row not in --out (a new machine, or --no-tabletop) is
+# carried over from the previous results.json when that was made with the same splits, demos,
+# training steps and evaluation seed, and results.md says which rows were. Rows may so differ in
+# their trials per task: each row records its own, and one evaluated with another number than
+# this invocation's --trials is marked with it (so `--trials 10 --models full_ensembled` measures
+# the deployed row at the paper's 10 and keeps the other rows at theirs).
 #
 # Expected time on this 2-core machine, per split at the full protocol: demos 10.5 to 17.4 min for
 # split0's 7 tasks (two generators at a time; all splits' 10 tasks about 10/7 of that),
@@ -207,11 +211,21 @@ fingerprint() {
 }
 
 # evaluate MODEL DIR CHECKPOINT ARGS...: sim eval of CHECKPOINT into DIR/eval unless done on this
-# code (or, without --reevaluate MODEL, on any code) and on this checkpoint; records both.
+# code (or, without --reevaluate MODEL, on any code), on this checkpoint and with the --trials of
+# ARGS; records the first two.
 evaluate() {
-  local model=$1 dir=$2 ckpt=$3 fp
+  local model=$1 dir=$2 ckpt=$3 fp want="" had a
   shift 3
   fp=$(fingerprint "$ckpt")
+  for a in "$@"; do [ "$had" = --trials ] && want=$a; had=$a; done
+  if [ -n "$want" ] && [ -f "$dir/eval/results.json" ]; then
+    had=$(/usr/bin/python3 -c "import json, sys; print(','.join(sorted({str(t['trials']) for t in json.load(open(sys.argv[1]))['tasks']})))" \
+      "$dir/eval/results.json")
+    if [ "$had" != "$want" ]; then
+      log "$model: $dir/eval has $had trials per task, not $want: evaluating again"
+      rm -rf "$dir/eval"
+    fi
+  fi
   if [[ ",$reevaluate," == *",$model,"* ]] && [ -f "$dir/eval/results.json" ] &&
     [ "$(cat "$dir/eval/code.txt" 2>/dev/null)" != "$code" ]; then
     rm -rf "$dir/eval"
@@ -562,6 +576,7 @@ def metrics_of(ckpt_file):
 table = {}
 for m in all_models:
     agg = {c: [0, 0] for c in ("seen", "similar", "unseen")}
+    per_task = set()  # trials per task: --trials, unless the row's evaluations were made with another
     for s in range(splits):
         r = load(f"{out}/split{s}/{m}/eval/results.json")
         if not r:
@@ -569,8 +584,11 @@ for m in all_models:
         for c, v in r["splits"].items():
             agg[c][0] += v["successes"]
             agg[c][1] += v["trials"]
+        per_task |= {t["trials"] for t in r["tasks"]}
     table[m] = {c: {"successes": k, "trials": n, "rate": k / n if n else None, "ci95": wilson(k, n)}
                 for c, (k, n) in agg.items()}
+    if per_task:
+        table[m]["trials_per_task"] = sorted(per_task)
 
 libero = {}
 for m in ("full", "baseline"):
@@ -653,11 +671,13 @@ for m in all_models:
 carried, prev_failures = [], {}
 prev = load(f"{results}/results.json") or {}
 pp = prev.get("protocol", {})
-if all(pp.get(k) == v for k, v in (("splits", splits), ("trials_per_task", trials), ("demos_per_task", demos),
-                                    ("training_steps", steps), ("evaluation_seed", 3000))):
+# A row keeps its own trials per task (a results.json from before rows recorded theirs: its protocol's).
+if all(pp.get(k) == v for k, v in (("splits", splits), ("demos_per_task", demos), ("training_steps", steps),
+                                    ("evaluation_seed", 3000))):
     for m in all_models:
         if not table[m]["seen"]["trials"] and prev.get("tabletop10", {}).get(m, {}).get("seen", {}).get("trials"):
-            table[m], cost[m] = prev["tabletop10"][m], dict(prev["wall_s_by_model"][m])
+            table[m], cost[m] = dict(prev["tabletop10"][m]), dict(prev["wall_s_by_model"][m])
+            table[m].setdefault("trials_per_task", [pp["trials_per_task"]])
             # The bundled default's rows (and its round 0's) belong to the bundled checkpoint then.
             if trained_of[m] in ("full", "full_no_dagger") and pp.get("split0_full_bundled", True):
                 cost[m]["checkpoint_replaced"] = cost[m].get("checkpoint_replaced") or \
@@ -743,6 +763,9 @@ for m in replaced:
 rebased = [m for m in all_models if table[m]["seen"]["trials"] and cost[m].get("base_replaced")]
 for m in rebased:
     names[m] += " [fine-tuned from an earlier checkpoint]"
+other_trials = [m for m in all_models if table[m].get("trials_per_task", [trials]) != [trials]]
+for m in other_trials:
+    names[m] += f" [{', '.join(map(str, table[m]['trials_per_task']))} trials per task]"
 def cell(v):
     if not v or not v["trials"]:
         return "not run"
@@ -752,7 +775,8 @@ md = ["# Results on the bench", "",
       "Written by `scripts/evaluate.sh`; do not edit. Success rates in %, with Wilson 95% intervals and",
       "successes/trials. The paper's rows are its real-robot numbers, for comparison only.", "",
       f"Protocol of this run: tabletop10, **{splits} of 5 splits**, {trials} closed-loop trials per task "
-      f"(replanning every step, each chunk replacing the last, unless the row says otherwise), "
+      f"(replanning every step, each chunk replacing the last, unless the row says otherwise: a row marked "
+      f"[N trials per task] was evaluated with N), "
       f"{demos} demos per seen task, training steps: {steps}, evaluation seed 3000 (demos 1001). "
       f"This invocation took {int(wall) // 60} min (a resumed run reuses the trainings and evaluations it finds)."
       + (" Split 0's full model is the bundled default: trained like the others"
@@ -772,7 +796,8 @@ md = ["# Results on the bench", "",
                if table["full_no_dagger_ensembled"]["seen"]["trials"] else ".")
             if table["baseline_ensembled"]["seen"]["trials"] else "")
          if bundled_full else "")
-      + (f" Carried over from the previous results.json, made under this protocol by runs that are not in {out} "
+      + (f" Carried over from the previous results.json, made with these splits, demos, training steps and "
+         f"seed by runs that are not in {out} "
          f"(another machine): {', '.join(carried)}." if carried else "")
       + (" Rows marked [an earlier checkpoint] were evaluated on a checkpoint that has since been replaced at its "
          f"path (the bundled default is now {bundled_fp}); they are not this checkpoint's figures." if replaced else "")
