@@ -214,7 +214,7 @@ fingerprint() {
 # code (or, without --reevaluate MODEL, on any code), on this checkpoint and with the --trials of
 # ARGS; records the first two.
 evaluate() {
-  local model=$1 dir=$2 ckpt=$3 fp want="" had a
+  local model=$1 dir=$2 ckpt=$3 fp want="" had="" a
   shift 3
   fp=$(fingerprint "$ckpt")
   for a in "$@"; do [ "$had" = --trials ] && want=$a; had=$a; done
