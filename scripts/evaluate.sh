@@ -214,15 +214,15 @@ fingerprint() {
 # code (or, without --reevaluate MODEL, on any code), on this checkpoint and with the --trials of
 # ARGS; records the first two.
 evaluate() {
-  local model=$1 dir=$2 ckpt=$3 fp want="" had="" a
+  local model=$1 dir=$2 ckpt=$3 fp want="" before="" a recorded
   shift 3
   fp=$(fingerprint "$ckpt")
-  for a in "$@"; do [ "$had" = --trials ] && want=$a; had=$a; done
+  for a in "$@"; do [ "$before" = --trials ] && want=$a; before=$a; done  # ARGS' --trials
   if [ -n "$want" ] && [ -f "$dir/eval/results.json" ]; then
-    had=$(/usr/bin/python3 -c "import json, sys; print(','.join(sorted({str(t['trials']) for t in json.load(open(sys.argv[1]))['tasks']})))" \
+    recorded=$(/usr/bin/python3 -c "import json, sys; print(','.join(sorted({str(t['trials']) for t in json.load(open(sys.argv[1]))['tasks']})))" \
       "$dir/eval/results.json")
-    if [ "$had" != "$want" ]; then
-      log "$model: $dir/eval has $had trials per task, not $want: evaluating again"
+    if [ "$recorded" != "$want" ]; then
+      log "$model: $dir/eval has $recorded trials per task, not $want: evaluating again"
       rm -rf "$dir/eval"
     fi
   fi
