@@ -124,4 +124,41 @@ ActionChunk ChunkEnsemble::blend(const ActionChunk& chunk, double stamp_s) {
   return out;
 }
 
+namespace {
+// Stamps are sums of periods: 40 x 0.05 s may fall a rounding short of 2 s.
+constexpr double kStampToleranceS = 1e-9;
+}  // namespace
+
+StallWatch::StallWatch(Limits limits) : limits_(limits) {
+  auto check = [](double v, const char* what) {
+    if (!(v > 0.0) || !std::isfinite(v)) {
+      throw InvalidArgument(std::string("StallWatch: ") + what + " = " + std::to_string(v) + ": expected > 0");
+    }
+  };
+  check(limits_.radius_m, "radius_m");
+  check(limits_.after_s, "after_s");
+}
+
+double StallWatch::update(const Eigen::Vector3d& p_BE, bool hand_open, double stamp_s) {
+  const bool was_stall = since_s_ && still_s_ >= limits_.after_s - kStampToleranceS;
+  began_ = false;
+  if (!hand_open) {
+    since_s_.reset();
+  } else if (!since_s_ || (p_BE - anchor_B_).norm() > limits_.radius_m) {
+    since_s_ = stamp_s;  // a new place to stand: measured from here
+    anchor_B_ = p_BE;
+  }
+  still_s_ = since_s_ ? std::max(0.0, stamp_s - *since_s_) : 0.0;
+  if (still_s_ >= limits_.after_s - kStampToleranceS && !was_stall) {
+    began_ = true;
+  }
+  return still_s_;
+}
+
+void StallWatch::reset() {
+  since_s_.reset();
+  still_s_ = 0.0;
+  began_ = false;
+}
+
 }  // namespace cavla::cli

@@ -1,7 +1,8 @@
 #pragma once
 // Private to `cavla`: how the loop executes the policy's chunks, shared by `cavla run` (over DDS)
 // and the bench's lockstep loop (`sim eval --transport inproc`), so that both decide alike when a
-// step plans and what keeps running when it does not.
+// step plans and what keeps running when it does not, and when the policy has stopped getting
+// anywhere (StallWatch).
 
 #include <cavla_common/types.hpp>
 #include <deque>
@@ -92,6 +93,49 @@ class ChunkEnsemble {
   double decay_per_s_;
   std::deque<Planned> history_;
   std::size_t blended_ = 0;
+};
+
+/// Watches for the policy's fixed points: the hand open and standing still although the loop
+/// sends trajectories. In the bench's failed trials that never touch their object the arm
+/// stands a few centimetres above and beside it from about step 150 to the end, and nothing
+/// holds it; a retry from the rest posture came back to the same spot (docs/ARCHITECTURE.md,
+/// "a stall watch that retries from rest"). So this only tells: the operator, not the loop,
+/// decides what to do about it.
+///
+/// Only the steps at which the policy ran count: a hold or a reach under way is the loop's
+/// doing, and its log already says why. Times are on the robot state's clock (s).
+class StallWatch {
+ public:
+  /// When a stillness counts as a stall.
+  struct Limits {
+    double radius_m = 0.01;  ///< m, how far the TCP may wander from where the stillness began
+    double after_s = 2.0;    ///< s, how long it must last (forty steps at 20 Hz)
+  };
+  /// Throws InvalidArgument unless both limits are finite and > 0.
+  explicit StallWatch(Limits limits);
+  StallWatch() : StallWatch(Limits{}) {}
+
+  /// One step at which the policy ran: the TCP at `p_BE` (m), the hand open or not. Returns
+  /// how long (s) the open hand has now stood within `radius_m` of `anchor_B()`; 0 when it has
+  /// just moved away, or closed (a grasp, which the stall is not).
+  double update(const Eigen::Vector3d& p_BE, bool hand_open, double stamp_s);
+  /// Whether the last update made the stillness a stall, once per stall: true at the step it
+  /// first lasts `after_s`, false at the steps after it.
+  bool began() const { return began_; }
+  /// How long (s) the open hand has stood still, as the last update returned.
+  double still_s() const { return still_s_; }
+  const Limits& limits() const { return limits_; }
+  /// Where the stillness began (m, in base); meaningful while still_s() > 0.
+  const Eigen::Vector3d& anchor_B() const { return anchor_B_; }
+  /// A new task or motion: nothing watched yet.
+  void reset();
+
+ private:
+  Limits limits_;
+  std::optional<double> since_s_;  // when the open hand came to `anchor_B_`
+  Eigen::Vector3d anchor_B_ = Eigen::Vector3d::Zero();
+  double still_s_ = 0.0;
+  bool began_ = false;
 };
 
 }  // namespace cavla::cli

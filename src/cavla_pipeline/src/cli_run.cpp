@@ -100,7 +100,8 @@ void add_run_verb(CLI::App& app) {
                          "chunk, Ipopt smoothing from the measured state, validation, then rt/cavla/joint_trajectory\n"
                          "and rt/cavla/gripper_command. A stale input or a refused trajectory publishes a hold\n"
                          "instead. Each step is a JSON line in policy.log; Ctrl-C ends with a hold and prints a JSON\n"
-                         "summary.");
+                         "summary. The open hand standing still for 2 s while the chunks go out (the policy at a\n"
+                         "fixed point of its own) is a warning and \"stalled\" in the log; it does not stop the loop.");
   run->add_option("--config", a->config, "Deploy config")->capture_default_str()->check(CLI::ExistingFile);
   run->add_option("--checkpoint", a->checkpoint, "Override policy.checkpoint")->check(CLI::ExistingPath);
   run->add_option("--log", a->log, "Override policy.log (JSON lines)");
@@ -156,7 +157,7 @@ void add_run_verb(CLI::App& app) {
     std::map<std::string, clock::time_point> last_new;
     std::map<std::string, long> held_for;
     std::map<std::string, std::vector<double>> stage_ms;
-    long steps = 0, sent = 0, holds = 0, kept = 0, followed = 0;
+    long steps = 0, sent = 0, holds = 0, kept = 0, followed = 0, stalls = 0;
     bool detected = false;            // the entities, once, on the first frames
     std::optional<double> detect_ms;  // that detection's time
     ChunkExecution execution(c.execution, 1.0 / c.rate_hz);
@@ -292,6 +293,16 @@ void add_run_verb(CLI::App& app) {
       line["solver_iterations"] = cmd.solver_iterations;
       if (cmd.clamped_waypoints > 0) line["clamped_waypoints"] = cmd.clamped_waypoints;
       if (cmd.floor_raise_m > 0.0) line["floor_raise_m"] = cmd.floor_raise_m;
+      if (cmd.still_s && *cmd.still_s > 0.0) line["still_s"] = *cmd.still_s;
+      if (cmd.stall_began) {
+        // The loop goes on (the policy may yet move off), but the operator should know.
+        line["stalled"] = true;
+        ++stalls;
+        logger()->warn(
+            "run: stalled at t = {:.1f} s: the open hand has stood still for {:.1f} s while the policy's "
+            "chunks went out (still_s in {})",
+            t, cmd.still_s.value_or(0.0), c.log);
+      }
       if (cmd.followed_targets) {  // smoothing timed out: the targets' spline, no solver
         line["followed_targets"] = true;
         ++followed;
@@ -308,6 +319,7 @@ void add_run_verb(CLI::App& app) {
                                 {"holds", holds},
                                 {"kept_running", kept},
                                 {"followed_targets", followed},
+                                {"stalls", stalls},
                                 {"holds_by_reason", held_for},
                                 {"detect_ms", detect_ms ? nlohmann::json(*detect_ms) : nlohmann::json()},
                                 {"superseded_commands", link.superseded()},

@@ -240,6 +240,8 @@ struct PolicyStep::Impl {
     std::chrono::steady_clock::time_point started;
   };
   std::optional<PendingReach> pending_reach;
+  /// The open hand standing still while its chunks go out: told once, at info level, with where.
+  StallWatch stall;
   /// The arm stops following the chunks (a hold, a refusal, a reach): start both afresh.
   void restart() {
     last.reset();
@@ -273,6 +275,7 @@ struct PolicyStep::Impl {
 
 void PolicyStep::Impl::begin_subtask(std::size_t i) {
   if (ensemble) ensemble->clear();  // the last motion's chunks say nothing of this one
+  stall.reset();
   subtask = i;
   placed_steps = 0;
   return_to_rest = i > 0;
@@ -461,9 +464,27 @@ StepCommand PolicyStep::step(const PolicyInput& in, bool smooth,
                              std::optional<std::chrono::steady_clock::time_point> started) {
   Impl& m = *impl_;
   if (!m.roi) throw InvalidArgument("PolicyStep::step before reset(task)");
+  StepCommand out = plan(in, smooth, started.value_or(std::chrono::steady_clock::now()));
+  // Only a step whose chunk goes out counts: a hold, a refusal or a reach is the loop's doing,
+  // and says why itself.
+  if (smooth && !out.chunk.waypoints.empty() && (out.trajectory || out.keep_running)) {
+    out.still_s = m.stall.update(in.robot.X_BE.translation(), !m.gripper_closed, in.robot.stamp_s);
+    out.stall_began = m.stall.began();
+    if (out.stall_began) {
+      const Eigen::Vector3d& p = m.stall.anchor_B();
+      logger()->info(
+          "stalled at t = {:.2f} s: the open hand has stood within {:.1f} cm of ({:.3f}, {:.3f}, {:.3f}) m for "
+          "{:.1f} s while its chunks went out",
+          in.robot.stamp_s, 100.0 * m.stall.limits().radius_m, p.x(), p.y(), p.z(), *out.still_s);
+    }
+  }
+  return out;
+}
+
+StepCommand PolicyStep::plan(const PolicyInput& in, bool smooth, std::chrono::steady_clock::time_point step_start) {
+  Impl& m = *impl_;
   const ModelOptions& model = m.policy.info().model;
   StepCommand out;
-  const auto step_start = started.value_or(std::chrono::steady_clock::now());
   auto t0 = std::chrono::steady_clock::now();
   const auto frame = in.frames.find(model.static_camera);
   const auto camera = in.cameras.find(model.static_camera);
@@ -738,6 +759,18 @@ class LearnedPolicy : public Policy {
     step_.reset(task);
     execution_.held();
     detected_ = false;
+    stalls_.clear();
+    still_s_ = 0.0;
+  }
+
+  /// Where the policy stalled (StepCommand::stall_began), and whether it still stood there last.
+  std::string remarks() const override {
+    if (stalls_.empty()) return {};
+    const double stall_s = StallWatch::Limits{}.after_s;
+    std::string out = fmt::format("the open hand stood still for {:.0f} s while its chunks went out from ", stall_s);
+    for (std::size_t i = 0; i < stalls_.size(); ++i) out += (i ? ", " : "") + stalls_[i];
+    if (still_s_ >= stall_s) out += fmt::format("; it stood there at the end, {:.1f} s in all", still_s_);
+    return out;
   }
 
   PolicyCommand act(const Observation& obs, const Simulation& sim) override {
@@ -755,6 +788,12 @@ class LearnedPolicy : public Policy {
       detected_ = true;
     }
     StepCommand s = step_.step(in);
+    if (s.stall_began) {
+      const Eigen::Vector3d p = obs.robot.X_BE.translation();
+      stalls_.push_back(fmt::format("t = {:.2f} s (the TCP at {:.3f}, {:.3f}, {:.3f} m)",
+                                    obs.robot.stamp_s - *s.still_s, p.x(), p.y(), p.z()));
+    }
+    if (s.still_s) still_s_ = *s.still_s;  // steps whose chunk did not go out leave it
     PolicyCommand cmd;
     if (s.trajectory) {
       execution_.sent(*s.trajectory, obs.robot.stamp_s);
@@ -774,6 +813,8 @@ class LearnedPolicy : public Policy {
   ChunkExecution execution_;
   std::string name_;
   bool detected_ = false;
+  std::vector<std::string> stalls_;  ///< when and where each stall of the episode began
+  double still_s_ = 0.0;             ///< the open hand's stillness at the last step whose chunk went out
 };
 
 }  // namespace

@@ -58,6 +58,12 @@ struct StepCommand {
   /// When the chunk's end came closer to an obstacle than the loop allows (a grasp beside a
   /// taller neighbour): how far above that end its TCP targets were floored (m), else 0.
   double floor_raise_m = 0.0;
+  /// How long (s) the open hand has stood within 1 cm of one spot, over the steps whose chunk
+  /// went out (StallWatch): the policy at a fixed point of its own, which no hold explains.
+  /// None at a step whose chunk did not go out (the watch is not updated then).
+  std::optional<double> still_s;
+  /// This step made that stillness a stall (2 s): true once per stall.
+  bool stall_began = false;
   StageTimes times;
 };
 
@@ -94,6 +100,7 @@ class PolicyStep {
   const TaskContext& task() const;
 
  private:
+  StepCommand plan(const PolicyInput& input, bool smooth, std::chrono::steady_clock::time_point started);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

@@ -208,5 +208,67 @@ TEST(ChunkExecution, PlansEveryStepWhenEnsembled) {
   EXPECT_EQ(execution_suffix(Execution::kClosedLoop), "");
 }
 
+/// Feeds `watch` the steps from `t0_s` to `t1_s` (s, 20 Hz) with the TCP at `p_of(t)`; returns
+/// the stamps at which a stall began.
+template <typename Position>
+std::vector<double> watch_steps(StallWatch& watch, double t0_s, double t1_s, Position p_of, bool open = true) {
+  std::vector<double> began;
+  for (int i = 0; t0_s + i * kPeriodS <= t1_s + 1e-9; ++i) {
+    const double t = t0_s + i * kPeriodS;
+    watch.update(p_of(t), open, t);
+    if (watch.began()) began.push_back(t);
+  }
+  return began;
+}
+
+TEST(StallWatch, TellsOnceWhenTheOpenHandHasStoodWithinItsRadiusForTheWholeTime) {
+  StallWatch watch;  // 1 cm, 2 s
+  const Eigen::Vector3d p_B(0.55, 0.06, 0.14);
+  // A slow drift of 1 mm/s is standing still: 0.5 cm in the 5 s.
+  const std::vector<double> began =
+      watch_steps(watch, 0.0, 5.0, [&](double t) { return Eigen::Vector3d(p_B + Eigen::Vector3d(0.001 * t, 0, 0)); });
+  ASSERT_EQ(began.size(), 1u);
+  EXPECT_NEAR(began.front(), 2.0, 1e-9);
+  EXPECT_NEAR(watch.still_s(), 5.0, 1e-9);
+  EXPECT_TRUE(watch.anchor_B().isApprox(p_B));
+}
+
+TEST(StallWatch, CountsNothingWhileTheHandMovesOnOrHoldsAnObject) {
+  StallWatch watch;
+  // 5 cm/s: the TCP leaves the 1 cm radius every 0.2 s.
+  EXPECT_TRUE(watch_steps(watch, 0.0, 10.0, [](double t) { return Eigen::Vector3d(0.4 + 0.05 * t, 0, 0.2); }).empty());
+  EXPECT_LT(watch.still_s(), 0.25);
+  // Closed (a grasp, a carried object): standing still is not a stall.
+  const Eigen::Vector3d p_B(0.5, 0.1, 0.1);
+  EXPECT_TRUE(watch_steps(
+                  watch, 10.0, 20.0, [&](double) { return p_B; }, /*open=*/false)
+                  .empty());
+  EXPECT_EQ(watch.still_s(), 0.0);
+}
+
+TEST(StallWatch, TellsAgainOfAStallAtANewSpotAndAfterTheHandClosedAndOpened) {
+  StallWatch watch;
+  const Eigen::Vector3d a_B(0.5, 0.0, 0.1), b_B(0.5, 0.05, 0.1);
+  EXPECT_EQ(watch_steps(watch, 0.0, 3.0, [&](double) { return a_B; }).size(), 1u);
+  // Moved 5 cm: the stillness starts again there, and it is a second stall 2 s later.
+  const std::vector<double> at_b = watch_steps(watch, 3.05, 6.0, [&](double) { return b_B; });
+  ASSERT_EQ(at_b.size(), 1u);
+  EXPECT_NEAR(at_b.front(), 5.05, 1e-9);
+  // Closed for a step at the same spot, then open again: counted from the reopening.
+  watch.update(b_B, false, 6.05);
+  const std::vector<double> reopened = watch_steps(watch, 6.1, 9.0, [&](double) { return b_B; });
+  ASSERT_EQ(reopened.size(), 1u);
+  EXPECT_NEAR(reopened.front(), 8.1, 1e-9);
+  watch.reset();
+  EXPECT_EQ(watch.still_s(), 0.0);
+  EXPECT_FALSE(watch.began());
+}
+
+TEST(StallWatch, RefusesLimitsThatAreNotPositive) {
+  EXPECT_THROW(StallWatch(StallWatch::Limits{0.0, 2.0}), InvalidArgument);
+  EXPECT_THROW(StallWatch(StallWatch::Limits{0.01, -1.0}), InvalidArgument);
+  EXPECT_THROW(StallWatch(StallWatch::Limits{0.01, std::nan("")}), InvalidArgument);
+}
+
 }  // namespace
 }  // namespace cavla::cli

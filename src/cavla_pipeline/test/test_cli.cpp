@@ -677,6 +677,11 @@ TEST(CavlaCli, RunClosesTheLoopWithSimServeOverDdsAndHoldsWhenTheControllerIsKil
   // The log ends in holds that name the silent topic.
   const auto lines = json_lines(dir / "log.jsonl");
   ASSERT_FALSE(lines.empty());
+  // Each stall the summary counts is a log line, at 2 s or more of stillness.
+  const auto stalled = std::count_if(lines.begin(), lines.end(), [](const nlohmann::json& l) {
+    return l.value("stalled", false) && l.value("still_s", 0.0) >= 2.0 - 1e-6;
+  });
+  EXPECT_EQ(summary["stalls"].get<long>(), stalled) << summary.dump(2);
   // The entities are detected once, on the first frames, in a period of its own before any step.
   const auto is = [](const char* status) {
     return [status](const nlohmann::json& l) { return l.value("status", "") == status; };

@@ -226,6 +226,7 @@ RolloutResult run_rollout(Simulation& sim, const TaskSpec& task, Policy& policy,
   }
   if (!result.success && result.failure.empty()) {
     result.failure = progress.out_of_steps(options.max_steps, result.goals, held);
+    if (const std::string r = policy.remarks(); !r.empty()) result.failure += "; the policy: " + r;
   }
   if (options.record) result.episode = recorder.episode(result.success);
   return result;

@@ -147,6 +147,12 @@ class AlwaysHold : public cavla::Policy {
   }
 };
 
+/// Holds, and has something to say about it.
+class RemarkingHold : public AlwaysHold {
+ public:
+  std::string remarks() const override { return "stalled at t = 0.25 s"; }
+};
+
 /// Sweeps the closed hand once through the named object at 2/3 of its height, from 10 cm on
 /// its near side (towards the base) to 10 cm beyond it, in two minimum-jerk legs.
 class SweepThrough : public cavla::Policy {
@@ -194,6 +200,19 @@ double figure_after(const std::string& failure, const std::string& marker) {
 }
 double lifted_cm(const std::string& failure) { return figure_after(failure, "lifted "); }
 }  // namespace
+
+TEST(Rollout, AnEpisodeOutOfStepsEndsWithWhatThePolicyRemarks) {
+  const cavla::TaskSpec task = cavla::load_bddl(kTestData + "/tasks/tabletop10/pick_soda_can_green.bddl");
+  auto sim = cavla::test::simulation(task, 3);
+  RemarkingHold hold;
+  cavla::RolloutOptions options;
+  options.max_steps = 10;
+  const cavla::RolloutResult r = cavla::run_rollout(*sim, task, hold, options);
+  const std::string tail = "; the arm held at 10 of them; the policy: stalled at t = 0.25 s";
+  ASSERT_GE(r.failure.size(), tail.size()) << r.failure;
+  EXPECT_EQ(r.failure.substr(r.failure.size() - tail.size()), tail) << r.failure;
+  // Without remarks nothing is added (the test above).
+}
 
 TEST(Rollout, AnEpisodeOutOfStepsSaysWhatBecameOfItsGoalObjectsAndHowOftenTheArmHeld) {
   const std::string bddl = kTestData + "/tasks/tabletop10/pick_soda_can_green.bddl";

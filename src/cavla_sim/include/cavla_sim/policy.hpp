@@ -43,6 +43,9 @@ class Policy {
   virtual bool finished() const { return false; }
   /// Why the policy gave up, when it did (empty otherwise).
   virtual std::string failure() const { return {}; }
+  /// The policy's own account of the episode so far, added to a failure's description when the
+  /// steps run out (empty: nothing to add). The learned policy says where it stalled.
+  virtual std::string remarks() const { return {}; }
 };
 
 }  // namespace cavla
