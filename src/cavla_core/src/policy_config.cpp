@@ -183,6 +183,7 @@ PolicyConfig PolicyConfig::load(const std::string& path) {
     o.proprio_noise = t.get_in<double>("proprio_noise", 0.0, 10.0, o.proprio_noise);
     o.entity_noise_m = t.get_in<double>("entity_noise_m", 0.0, 1.0, o.entity_noise_m);
     o.mirror_rate = t.get_in<double>("mirror_rate", 0.0, 1.0, o.mirror_rate);
+    o.skip_rest_starts = t.get<bool>("skip_rest_starts", o.skip_rest_starts);
   }
   if (root.has("cot")) make_narrator(root.child("cot"));  // checks the block now, not mid-training
   root.finish();

@@ -56,6 +56,19 @@ bool is_idle_step(const Episode& e, int t, int chunk) {
   return true;
 }
 
+bool is_rest_start(const Episode& e, int t, int chunk) {
+  const int T = e.length();
+  if (t < 0 || t >= T) throw CoreError("rest-start check: step " + std::to_string(t) + " of " + std::to_string(T));
+  constexpr double kStillM = 5e-4, kMovesM = 2e-3;
+  const Eigen::Vector3d p = recorded_pose(e, t).translation();
+  if (t > 0 && (p - recorded_pose(e, t - 1).translation()).norm() >= kStillM) return false;
+  const int last = std::min(T - 1, t + chunk);
+  for (int r = t + 1; r <= last; ++r) {
+    if ((e.waypoints(r, 7) >= 0.5) != (e.waypoints(t, 7) >= 0.5)) return false;  // a grasp or a release
+  }
+  return (recorded_pose(e, last).translation() - p).norm() > kMovesM;
+}
+
 struct Trainer::Impl {
   PolicyConfig config;
   std::string out;
@@ -363,7 +376,7 @@ void Trainer::load_data(const std::vector<std::string>& files, NarrativeProvider
     m.data_record.push_back(
         {{"file", file}, {"instruction", instruction}, {"narrative", narrative.text()}, {"demos", reader.num_demos()}});
     auto& record = m.data_record.back();
-    int idle = 0, roi_steps = 0;
+    int idle = 0, rest_starts = 0, roi_steps = 0;
     std::vector<int> entities_seen(static_cast<std::size_t>(o.use_roi ? o.roi_entities : 0), 0);
     for (std::size_t d = 0; d < reader.num_demos(); ++d) {
       const Episode e = reader.read(d);
@@ -398,6 +411,10 @@ void Trainer::load_data(const std::vector<std::string>& files, NarrativeProvider
           ++idle;
           continue;
         }
+        if (m.config.training.skip_rest_starts && is_rest_start(e, t, o.chunk)) {
+          ++rest_starts;
+          continue;
+        }
         if (o.relative_actions) {
           for (int k = 0; k < o.chunk; ++k) {
             const int r = std::min(T - 1, t + 1 + k);
@@ -426,6 +443,7 @@ void Trainer::load_data(const std::vector<std::string>& files, NarrativeProvider
       if (progress) progress(++done, total);
     }
     record["idle_steps_dropped"] = idle;
+    if (m.config.training.skip_rest_starts) record["rest_starts_dropped"] = rest_starts;
     record["roi_steps"] = roi_steps;  // samples with an ROI, and of them, each entity's seen
     if (!entities_seen.empty()) record["roi_entities_seen"] = entities_seen;
   }

@@ -359,6 +359,24 @@ TEST(IdleSteps, AreStillPosesWithTheFingersWhereTheUnchangedCommandSendsThem) {
   EXPECT_THROW(cavla::is_idle_step(e, T, 2), cavla::CoreError);
 }
 
+TEST(RestStarts, AreStillStepsBeforeAMoveOfMoreThan2mmWithTheGripperCommandUnchanged) {
+  // Still at x = 0.5 m up to step 4, then the expert's ramp along x; the close is commanded at 7.
+  cavla::Episode e;
+  const std::vector<double> x_mm = {0, 0, 0, 0, 0, 0.4, 3.0, 8.7, 17.0, 27.0, 40.0, 52.0};
+  const int T = static_cast<int>(x_mm.size());
+  e.actions = cavla::RowMatrixXd::Zero(T, 7);
+  e.waypoints = cavla::RowMatrixXd::Zero(T, 8);
+  e.gripper_states = cavla::RowMatrixXd::Constant(T, 2, 0.04);
+  for (int t = 0; t < T; ++t) e.waypoints.row(t) << 0.5 + 1e-3 * x_mm[t], 0.0, 0.3, 1.0, 0.0, 0.0, 0.0, t >= 7;
+  EXPECT_FALSE(cavla::is_rest_start(e, 0, 4));  // still to the chunk's end
+  EXPECT_TRUE(cavla::is_rest_start(e, 2, 4));   // 3 mm away by step 6
+  EXPECT_TRUE(cavla::is_rest_start(e, 4, 2));
+  EXPECT_TRUE(cavla::is_rest_start(e, 5, 1));   // 0.4 mm since the step before: still slow
+  EXPECT_FALSE(cavla::is_rest_start(e, 6, 1));  // 2.6 mm since the step before: moving
+  EXPECT_FALSE(cavla::is_rest_start(e, 4, 4));  // the close is commanded within the chunk
+  EXPECT_THROW(cavla::is_rest_start(e, T, 2), cavla::CoreError);
+}
+
 TEST(Trainer, LearnsOneEpisodeQuickly) {
   // The short version of the overfit test (cavla_core_slow_tests has the full one).
   cavla::PolicyConfig c = tiny_config(300);

@@ -160,7 +160,7 @@ void add_policy_verbs(CLI::App& app) {
     int lora_rank = 0, frame_stride = 1, steps = 0;
     std::optional<double> mirror_rate;
     std::optional<int> shift_px;
-    bool resume = false, hold_hidden = false;
+    bool resume = false, hold_hidden = false, skip_rest_starts = false;
   };
   auto a = std::make_shared<Args>();
   CLI::App* train = app.add_subcommand(
@@ -192,6 +192,9 @@ void add_policy_verbs(CLI::App& app) {
                    "Override the config's shift_px: the largest random image shift, px (0: none; the "
                    "wrist camera's 4 px are about 1 cm at the grasp)")
       ->check(CLI::Range(0, 64));
+  train->add_flag("--skip-rest-starts", a->skip_rest_starts,
+                  "Set the config's training.skip_rest_starts: drop the samples where the arm stands still "
+                  "and is about to move (the start of each of the expert's minimum-jerk moves)");
   train->add_flag("--hold-hidden-entities", a->hold_hidden,
                   "Set the config's model.hold_hidden_entities: read each object entity from its last "
                   "clear view while something in front hides it (a fine-tuning may change it)");
@@ -207,6 +210,7 @@ void add_policy_verbs(CLI::App& app) {
     if (a->mirror_rate) config.training.mirror_rate = *a->mirror_rate;
     if (a->shift_px) config.training.shift_px = *a->shift_px;
     if (a->hold_hidden) config.model.hold_hidden_entities = true;
+    if (a->skip_rest_starts) config.training.skip_rest_starts = true;
     std::set<std::string> ablate;
     for (std::size_t b = 0; b < a->ablate.size();) {
       const std::size_t e = std::min(a->ablate.find(',', b), a->ablate.size());
@@ -262,6 +266,7 @@ void add_policy_verbs(CLI::App& app) {
                         {"ablate", std::vector<std::string>(ablate.begin(), ablate.end())},
                         {"mirror_rate", config.training.mirror_rate},
                         {"shift_px", config.training.shift_px},
+                        {"skip_rest_starts", config.training.skip_rest_starts},
                         {"warnings", s.warnings}};
     if (!s.metrics.empty() && s.metrics.back().val_l1) {
       j["val_l1"] = *s.metrics.back().val_l1;

@@ -565,8 +565,12 @@ StepCommand PolicyStep::plan(const PolicyInput& in, bool smooth, std::chrono::st
   m.gripper_closed = gripper_command(out.chunk) >= 0.5;
   if (logger()->should_log(spdlog::level::debug)) {
     std::string g;
-    for (const Waypoint& w : out.chunk.waypoints) g += fmt::format(" {:.2f}", w.gripper);
-    logger()->debug("chunk at t = {:.2f} s: gripper{}", in.robot.stamp_s, g);
+    std::string d;  // how far each waypoint is from the TCP now: the speed the chunk asks for
+    for (const Waypoint& w : out.chunk.waypoints) {
+      g += fmt::format(" {:.2f}", w.gripper);
+      d += fmt::format(" {:.1f}", 1000.0 * (w.X_BE.translation() - in.robot.X_BE.translation()).norm());
+    }
+    logger()->debug("chunk at t = {:.2f} s: gripper{}; mm from the TCP{}", in.robot.stamp_s, g, d);
   }
   out.times.depth_ms = m.policy.last_times().depth_ms;
   out.times.network_ms = m.policy.last_times().network_ms;

@@ -122,6 +122,10 @@ struct TrainingOptions {
   /// place then has to be found from the instruction, the image and the place token rather than
   /// from the object (ARCHITECTURE.md, "Mirrored samples"). 0: off.
   double mirror_rate = 0.0;
+  /// Drop the samples at which the arm stands still and is about to move (is_rest_start):
+  /// without velocity in the proprioception they teach the policy that its own states begin
+  /// slowly. false keeps them, as every checkpoint before it did.
+  bool skip_rest_starts = false;
 };
 
 /// One training config file: the model, the training, and where narratives come from.

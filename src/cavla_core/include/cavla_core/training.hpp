@@ -65,6 +65,16 @@ struct TrainSummary {
 /// that a policy learns to issue the command where it sees the object held in place.
 bool is_idle_step(const Episode& e, int t, int chunk);
 
+/// Whether step `t` of a recording starts a move from rest: the TCP moved less than 0.5 mm over
+/// the step before (step 0: a recording starts at rest), the gripper command stays the same
+/// over the next `chunk` steps, and by their end the TCP is more than 2 mm away. The scripted
+/// expert starts every segment from rest on a minimum-jerk ramp (0.4 mm in the first step of a
+/// 10 cm descent), and every DAgger demo from the policy's own state after a settle. A policy
+/// that reads no velocity learns there that its own states begin slowly; the closed loop runs
+/// only a chunk's first period before it plans again, and the arm creeps
+/// (TrainingOptions::skip_rest_starts, docs/ARCHITECTURE.md).
+bool is_rest_start(const Episode& e, int t, int chunk);
+
 class Trainer {
  public:
   /// `out_dir` receives checkpoint/, metrics.csv and train.json.
