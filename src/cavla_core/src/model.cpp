@@ -180,8 +180,8 @@ CavlaNetImpl::CavlaNetImpl(const ModelOptions& o, std::int64_t vocabulary) : opt
   }
   text_norm_ = register_module("text_norm", torch::nn::LayerNorm(torch::nn::LayerNormOptions({D})));
   final_norm_ = register_module("final_norm", torch::nn::LayerNorm(torch::nn::LayerNormOptions({D})));
-  proprio_ = register_module(
-      "proprio", torch::nn::Sequential(torch::nn::Linear(kProprioDims, D), torch::nn::GELU(), torch::nn::Linear(D, D)));
+  proprio_ = register_module("proprio", torch::nn::Sequential(torch::nn::Linear(o.proprio_dims(), D), torch::nn::GELU(),
+                                                              torch::nn::Linear(D, D)));
   if (o.reads_entities()) {
     entity_ = register_module(
         "entity", torch::nn::Sequential(torch::nn::Linear(kEntityDims, D), torch::nn::GELU(), torch::nn::Linear(D, D)));
@@ -240,9 +240,13 @@ torch::Tensor CavlaNetImpl::forward_encoded(const PolicyBatch& batch, const torc
                                                   [](std::int64_t n, const torch::Tensor& t) { return n + t.size(1); });
   tokens.push_back(text_tokens);
   torch::Tensor proprio = batch.proprio;
+  if (proprio.dim() != 2 || proprio.size(1) != o.proprio_dims()) {
+    throw CoreError("the batch's proprioception has " + std::to_string(proprio.dim() == 2 ? proprio.size(1) : -1) +
+                    " numbers per sample, the model reads " + std::to_string(o.proprio_dims()));
+  }
   if (!o.proprio_pose) {
     // Only the gripper width reaches the network (the index of encode_proprio's layout).
-    torch::Tensor keep = torch::zeros({kProprioDims}, proprio.options());
+    torch::Tensor keep = torch::zeros({o.proprio_dims()}, proprio.options());
     keep[kProprioGripperIndex] = 1.0;
     proprio = proprio * keep;
   }

@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <mutex>
+#include <optional>
 #include <sstream>
 
 #include "checkpoint.hpp"
@@ -149,7 +150,7 @@ CavlaNet load_network(const std::string& dir, const Checkpoint& c) {
 }
 
 /// The exported module's arguments, in order: each camera's image (1 x 3 x S x S); with depth,
-/// each camera's points (1 x N x 3) and has_depth (1 x cameras); proprio (1 x 17); text
+/// each camera's points (1 x N x 3) and has_depth (1 x cameras); proprio (1 x ModelOptions::proprio_dims); text
 /// (1 x L); roi_weights (1 x G x G) and roi_enabled (1). A step without ROI passes a full mask
 /// with roi_enabled false, which Pool(v, M) reads as no ROI (w = 1). With roi_entities, last,
 /// the entities (1 x E x kEntityDims).
@@ -220,7 +221,7 @@ torch::jit::Module trace_network(CavlaNet& net, const ModelOptions& o, std::int6
     if (o.use_depth) example.points[cam] = torch::rand({1, o.depth_points, 3});
   }
   if (o.use_depth) example.has_depth = torch::ones({1, static_cast<std::int64_t>(o.cameras.size())}, torch::kBool);
-  example.proprio = torch::zeros({1, kProprioDims});
+  example.proprio = torch::zeros({1, o.proprio_dims()});
   example.text = torch::full({1, text_length}, Tokenizer::kPad, torch::kInt64);
   example.text.index_put_({0, 0}, Tokenizer::kCls);
   example.roi_weights = torch::rand({1, o.static_grid, o.static_grid});
@@ -267,9 +268,10 @@ struct CavlaPolicy::Impl {
   std::mutex mutex;  // one act at a time, from any thread
   ActTimes times;
   std::unique_ptr<DepthBranch> depth;
-  std::string text;            // the text encoded last
-  torch::Tensor text_tokens;   // its ids, 1 x L
-  torch::Tensor text_encoded;  // 1 x L x D
+  std::optional<std::pair<double, Eigen::Vector3d>> last_tcp;  // stamp_s and p_BE of the last act
+  std::string text;                                            // the text encoded last
+  torch::Tensor text_tokens;                                   // its ids, 1 x L
+  torch::Tensor text_encoded;                                  // 1 x L x D
 };
 
 CavlaPolicy::CavlaPolicy() : impl_(std::make_unique<Impl>()) {}
@@ -345,8 +347,8 @@ CavlaPolicy CavlaPolicy::untrained(const ModelOptions& model, const std::string&
   // Unit normalization: the raw numbers pass through as they are.
   m.checkpoint.actions.q01 = -Eigen::VectorXf::Ones(kActionDims);
   m.checkpoint.actions.q99 = Eigen::VectorXf::Ones(kActionDims);
-  m.checkpoint.proprio.q01 = -Eigen::VectorXf::Ones(kProprioDims);
-  m.checkpoint.proprio.q99 = Eigen::VectorXf::Ones(kProprioDims);
+  m.checkpoint.proprio.q01 = -Eigen::VectorXf::Ones(model.proprio_dims());
+  m.checkpoint.proprio.q99 = Eigen::VectorXf::Ones(model.proprio_dims());
   m.checkpoint.training = {{"untrained", true}};
   torch::manual_seed(seed);
   m.net = CavlaNet(model, static_cast<std::int64_t>(m.checkpoint.tokenizer.size()));
@@ -420,8 +422,15 @@ ActionChunk CavlaPolicy::act(const PolicyInput& input, const TaskContext& task) 
     }
   }
   if (o.use_depth) batch.has_depth = bools_tensor(has_depth).unsqueeze(0);
-  const Eigen::VectorXf proprio =
-      m.checkpoint.proprio.normalize(encode_proprio(input.robot.X_BE, input.robot.gripper_width_m, input.robot.q));
+  // The velocity from this policy's own previous act, as training takes it from the step before.
+  Eigen::Vector3f v_BE = Eigen::Vector3f::Zero();
+  if (m.last_tcp) {
+    v_BE = tcp_velocity(m.last_tcp->second, input.robot.X_BE.translation(), input.robot.stamp_s - m.last_tcp->first,
+                        m.checkpoint.period_s);
+  }
+  m.last_tcp = std::make_pair(input.robot.stamp_s, Eigen::Vector3d(input.robot.X_BE.translation()));
+  const Eigen::VectorXf proprio = m.checkpoint.proprio.normalize(
+      proprio_features(o, input.robot.X_BE, input.robot.gripper_width_m, input.robot.q, v_BE));
   batch.proprio = vector_tensor(proprio).unsqueeze(0);
   batch.text = m.text_tokens;
   if (task.roi_weights) {

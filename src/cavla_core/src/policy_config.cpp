@@ -23,6 +23,7 @@ nlohmann::json ModelOptions::to_json() const {
           {"chunk", chunk},
           {"relative_actions", relative_actions},
           {"proprio_pose", proprio_pose},
+          {"proprio_velocity", proprio_velocity},
           {"cameras", cameras},
           {"static_camera", static_camera},
           {"image_size", image_size},
@@ -51,6 +52,7 @@ ModelOptions ModelOptions::from_json(const nlohmann::json& j) {
     o.chunk = j.at("chunk");
     o.relative_actions = j.value("relative_actions", false);  // absent before it existed: absolute
     o.proprio_pose = j.value("proprio_pose", true);           // absent before it existed: read
+    o.proprio_velocity = j.value("proprio_velocity", false);  // absent before it existed: none
     o.cameras = j.at("cameras").get<std::vector<std::string>>();
     o.static_camera = j.at("static_camera");
     o.image_size = j.at("image_size");
@@ -71,6 +73,8 @@ ModelOptions ModelOptions::from_json(const nlohmann::json& j) {
   o.validate();
   return o;
 }
+
+int ModelOptions::proprio_dims() const { return kProprioDims + (proprio_velocity ? kVelocityDims : 0); }
 
 bool ModelOptions::same_network(const ModelOptions& o) const {
   ModelOptions read_like_this = o;
@@ -151,6 +155,7 @@ PolicyConfig PolicyConfig::load(const std::string& path) {
     o.use_roi = m.get<bool>("use_roi", o.use_roi);
     o.relative_actions = m.get<bool>("relative_actions", o.relative_actions);
     o.proprio_pose = m.get<bool>("proprio_pose", o.proprio_pose);
+    o.proprio_velocity = m.get<bool>("proprio_velocity", o.proprio_velocity);
     o.roi_entities = m.get_in<int>("roi_entities", 0, 16, o.roi_entities);
     o.entity_position = m.get_choice("entity_position", {"top_centre", "mean"}, o.entity_position);
     o.hold_hidden_entities = m.get<bool>("hold_hidden_entities", o.hold_hidden_entities);
@@ -330,6 +335,23 @@ Eigen::Matrix<float, kProprioDims, 1> encode_proprio(const Eigen::Isometry3d& X_
   return p;
 }
 
+Eigen::VectorXf proprio_features(const ModelOptions& model, const Eigen::Isometry3d& X_BE, double gripper_width_m,
+                                 const Eigen::VectorXd& q, const Eigen::Vector3f& v_BE_m_s) {
+  Eigen::VectorXf p(model.proprio_dims());
+  p.head<kProprioDims>() = encode_proprio(X_BE, gripper_width_m, q);
+  if (model.proprio_velocity) {
+    if (!v_BE_m_s.allFinite()) throw CoreError("proprioception: the TCP velocity is NaN or infinite");
+    p.tail<kVelocityDims>() = v_BE_m_s;
+  }
+  return p;
+}
+
+Eigen::Vector3f tcp_velocity(const Eigen::Vector3d& p_BE_before, const Eigen::Vector3d& p_BE, double dt_s,
+                             double period_s) {
+  if (!(dt_s > 0.0) || dt_s > 2.5 * period_s) return Eigen::Vector3f::Zero();
+  return ((p_BE - p_BE_before) / dt_s).cast<float>();
+}
+
 namespace {
 // The 9 pose numbers (p, first two columns of R) of M X M, M = diag(1, -1, 1): p_y -> -p_y,
 // column 0 -> M c0, column 1 -> M R M e1 = -M c1.
@@ -355,6 +377,17 @@ Eigen::Matrix<float, kProprioDims, 1> mirror_proprio(const Eigen::Matrix<float, 
   q[2] = -q[2];
   q[4] = -q[4];
   q[6] = static_cast<float>(M_PI / 2.0) - q[6];
+  return m;
+}
+
+Eigen::VectorXf mirror_proprio(const Eigen::VectorXf& p) {
+  if (p.size() != kProprioDims && p.size() != kProprioDims + kVelocityDims) {
+    throw CoreError("mirror_proprio: " + std::to_string(p.size()) + " numbers, expected " +
+                    std::to_string(kProprioDims) + " or " + std::to_string(kProprioDims + kVelocityDims));
+  }
+  Eigen::VectorXf m = p;
+  m.head<kProprioDims>() = mirror_proprio(Eigen::Matrix<float, kProprioDims, 1>(p.head<kProprioDims>()));
+  if (p.size() > kProprioDims) m(kProprioDims + 1) = -m(kProprioDims + 1);
   return m;
 }
 

@@ -25,13 +25,37 @@ struct Sample {
   std::vector<torch::Tensor> images;  // per camera: 3 x S x S uint8 (memory: a quarter of float)
   std::vector<torch::Tensor> points;  // per camera: N x 3 float (with depth)
   std::vector<bool> has_depth;
-  Eigen::VectorXf proprio;                                   // raw, kProprioDims
+  Eigen::VectorXf proprio;                                   // raw, ModelOptions::proprio_dims
   Eigen::Matrix<float, Eigen::Dynamic, kActionDims> target;  // raw, K x 10
   int text = 0;                                              // index into Impl::texts
   std::optional<Eigen::MatrixXf> roi;
   std::vector<std::optional<Eigen::Vector3f>> entities_B;  // with the ROI: its entities' positions (top-face centres)
   int demo = 0;
 };
+
+/// `parent` (checkpoint `dir`, `c`) reading the TCP velocity too: the same weights, and zero
+/// weights from the new inputs, so that it acts as before until training gives them a use.
+CavlaNet with_velocity_inputs(CavlaNet& parent, const std::string& dir, const Checkpoint& c) {
+  ModelOptions model = c.model;
+  model.proprio_velocity = true;
+  if (!model.vision_encoder.empty()) model.vision_encoder = (fs::path(dir) / kVisionEncoderFile).string();
+  CavlaNet net(model, static_cast<std::int64_t>(c.tokenizer.size()));
+  std::map<std::string, torch::Tensor> from;
+  for (auto& [name, t] : named_state(parent, false)) from.emplace(name, t);
+  torch::NoGradGuard no_grad;
+  for (auto& [name, t] : named_state(net, false)) {
+    const torch::Tensor& old = from.at(name);
+    if (old.sizes() == t.sizes()) {
+      t.copy_(old);
+    } else if (name == "proprio.0.weight" && old.size(1) == kProprioDims) {
+      t.zero_();
+      t.narrow(1, 0, kProprioDims).copy_(old);
+    } else {
+      throw CoreError("adding the velocity inputs: tensor '" + name + "' changed shape");
+    }
+  }
+  return net;
+}
 
 }  // namespace
 
@@ -175,12 +199,11 @@ struct Trainer::Impl {
     std::normal_distribution<float> entity_noise(0.0f, static_cast<float>(t.entity_noise_m));
     for (std::size_t j = 0; j < idx.size(); ++j) {
       const Sample& s = samples[static_cast<std::size_t>(idx[j])];
-      const Eigen::Matrix<float, kProprioDims, 1> raw_proprio =
-          mirror[j] ? mirror_proprio(s.proprio) : Eigen::Matrix<float, kProprioDims, 1>(s.proprio);
+      const Eigen::VectorXf raw_proprio = mirror[j] ? mirror_proprio(s.proprio) : s.proprio;
       Eigen::VectorXf p = proprio.normalize(raw_proprio);
       if (augment && t.proprio_noise > 0.0) {
         std::normal_distribution<float> noise(0.0f, static_cast<float>(t.proprio_noise));
-        for (int d = 0; d < kProprioDims; ++d) {
+        for (int d = 0; d < kProprioDims; ++d) {  // the pose and joints only
           if (d != kProprioGripperIndex) p(d) += noise(rng);
         }
       }
@@ -218,7 +241,7 @@ struct Trainer::Impl {
         entities_v.push_back(entities_tensor(p_B, raw_proprio.head<3>(), o.roi_entities));
       }
     }
-    b.proprio = torch::tensor(proprio_v).view({B, kProprioDims});
+    b.proprio = torch::tensor(proprio_v).view({B, o.proprio_dims()});
     if (o.use_depth) {
       b.has_depth = torch::tensor(has_depth_v, torch::kUInt8)
                         .view({B, static_cast<std::int64_t>(o.cameras.size())})
@@ -401,7 +424,11 @@ void Trainer::load_data(const std::vector<std::string>& files, NarrativeProvider
         }
         const Eigen::VectorXd q =
             e.joint_states.rows() == T ? Eigen::VectorXd(e.joint_states.row(t).transpose()) : Eigen::VectorXd::Zero(7);
-        s.proprio = encode_proprio(recorded_pose(e, t), e.gripper_states.row(t).sum(), q);
+        const Eigen::Vector3f v_BE =
+            t > 0 ? tcp_velocity(recorded_pose(e, t - 1).translation(), recorded_pose(e, t).translation(),
+                                 Checkpoint{}.period_s, Checkpoint{}.period_s)
+                  : Eigen::Vector3f::Zero();
+        s.proprio = proprio_features(o, recorded_pose(e, t), e.gripper_states.row(t).sum(), q, v_BE);
         s.target.resize(o.chunk, kActionDims);
         for (int k = 0; k < o.chunk; ++k) {
           const int r = std::min(T - 1, t + 1 + k);
@@ -465,22 +492,36 @@ void Trainer::load_data(const std::vector<std::string>& files, NarrativeProvider
   if (m.val.empty()) m.warnings.push_back("no validation demos: validation runs on the training demos");
   if (m.train.empty()) throw CoreError("no training samples");
   // Vocabulary and normalization from the training data (or the fine-tuned checkpoint's).
+  auto fit_proprio = [&] {
+    Eigen::MatrixXf p(static_cast<Eigen::Index>(m.train.size()), o.proprio_dims());
+    for (std::size_t k = 0; k < m.train.size(); ++k) {
+      p.row(static_cast<Eigen::Index>(k)) = m.samples[static_cast<std::size_t>(m.train[k])].proprio.transpose();
+    }
+    return Normalizer::fit(p);
+  };
   if (m.parent) {
     m.tokenizer = m.parent->tokenizer;
     m.actions = m.parent->actions;
     m.proprio = m.parent->proprio;
+    const Eigen::Index have = m.proprio.q01.size();
+    if (have < o.proprio_dims()) {  // the velocity added (finetune_from): its range from these demos
+      const Normalizer fitted = fit_proprio();
+      const Eigen::Index added = o.proprio_dims() - have;
+      m.proprio.q01.conservativeResize(o.proprio_dims());
+      m.proprio.q99.conservativeResize(o.proprio_dims());
+      m.proprio.q01.tail(added) = fitted.q01.tail(added);
+      m.proprio.q99.tail(added) = fitted.q99.tail(added);
+    }
   } else {
     m.tokenizer = Tokenizer::build(m.texts);
     Eigen::MatrixXf a(static_cast<Eigen::Index>(m.train.size()) * o.chunk, kActionDims);
-    Eigen::MatrixXf p(static_cast<Eigen::Index>(m.train.size()), kProprioDims);
     Eigen::Index r = 0;
     for (std::size_t k = 0; k < m.train.size(); ++k) {
       const Sample& s = m.samples[static_cast<std::size_t>(m.train[k])];
-      p.row(static_cast<Eigen::Index>(k)) = s.proprio.transpose();
       for (int j = 0; j < o.chunk; ++j) a.row(r++) = s.target.row(j);
     }
     m.actions = Normalizer::fit(a);
-    m.proprio = Normalizer::fit(p);
+    m.proprio = fit_proprio();
   }
   for (const std::string& t : m.texts) m.text_ids.push_back(ids_tensor(m.tokenizer.encode(t, o.max_text_tokens))[0]);
 }
@@ -488,15 +529,23 @@ void Trainer::load_data(const std::vector<std::string>& files, NarrativeProvider
 void Trainer::finetune_from(const std::string& checkpoint, int lora_rank, double lora_alpha) {
   Impl& m = *impl_;
   if (!m.samples.empty()) throw CoreError("finetune_from must come before load_data");
-  // The network must be the same; how the entities are read may change (ModelOptions::same_network).
+  // The network must be the same; how the entities are read may change (ModelOptions::same_network),
+  // and the velocity may be added to the proprioception.
   Checkpoint c = read_checkpoint_info(checkpoint);
-  if (!c.model.same_network(m.config.model)) {
+  ModelOptions as_configured = c.model;
+  const bool add_velocity = !c.model.proprio_velocity && m.config.model.proprio_velocity;
+  as_configured.proprio_velocity = add_velocity || c.model.proprio_velocity;  // added, never taken away
+  if (!as_configured.same_network(m.config.model)) {
     throw CoreError("'" + checkpoint + "' holds a model of architecture " + c.model.to_json().dump() +
                     ", but this one is " + m.config.model.to_json().dump());
   }
   if (c.lora_rank > 0) throw CoreError("'" + checkpoint + "' already has LoRA adapters: fine-tune its base instead");
+  if (add_velocity && lora_rank > 0) {
+    throw CoreError("adding the velocity to '" + checkpoint + "''s proprioception needs a full fine-tuning, not LoRA");
+  }
   torch::manual_seed(m.config.training.seed);
   m.net = load_network(checkpoint, c);
+  if (add_velocity) m.net = with_velocity_inputs(m.net, checkpoint, c);
   if (lora_rank > 0) {
     m.net->enable_lora(lora_rank, lora_alpha);
     m.net->freeze_for_lora();

@@ -30,7 +30,7 @@ cavla::PolicyBatch random_batch(const cavla::ModelOptions& o, std::int64_t B) {
     b.points[cam] = torch::rand({B, o.depth_points, 3});
   }
   b.has_depth = torch::ones({B, static_cast<std::int64_t>(o.cameras.size())}, torch::kBool);
-  b.proprio = torch::randn({B, cavla::kProprioDims});
+  b.proprio = torch::randn({B, o.proprio_dims()});
   b.text = torch::randint(4, 20, {B, 12}, torch::kInt64);
   b.text.select(1, 0).fill_(cavla::Tokenizer::kCls);
   b.text.slice(1, 9, 12).fill_(cavla::Tokenizer::kPad);
@@ -230,6 +230,62 @@ TEST(CavlaNet, WithoutProprioPoseReadsTheGripperWidthAndNothingElseOfTheRobotSta
   nlohmann::json old = o.to_json();
   old.erase("proprio_pose");
   EXPECT_TRUE(cavla::ModelOptions::from_json(old).proprio_pose);
+}
+
+TEST(Proprioception, TheVelocityIsTheBackwardDifferenceOverTheLastStepAndZeroAfterAGapOrWithTheClockGoneBack) {
+  const Eigen::Vector3d before(0.5, 0.1, 0.3), now(0.501, 0.098, 0.2995);
+  const Eigen::Vector3f v = cavla::tcp_velocity(before, now, 0.05, 0.05);
+  EXPECT_TRUE(v.isApprox(Eigen::Vector3f(0.02f, -0.04f, -0.01f), 1e-4f)) << v.transpose();
+  EXPECT_TRUE(cavla::tcp_velocity(before, now, 0.1, 0.05).isApprox(v / 2.0f, 1e-4f));  // a late step
+  EXPECT_EQ(cavla::tcp_velocity(before, now, 0.2, 0.05), Eigen::Vector3f::Zero());     // a gap of 4 steps
+  EXPECT_EQ(cavla::tcp_velocity(before, now, 0.0, 0.05), Eigen::Vector3f::Zero());
+  EXPECT_EQ(cavla::tcp_velocity(before, now, -3.0, 0.05), Eigen::Vector3f::Zero());  // a new episode
+  // The features: the pose, gripper and joints, then the velocity with the option.
+  cavla::ModelOptions o = tiny();
+  Eigen::Isometry3d X_BE = Eigen::Isometry3d::Identity();
+  X_BE.translation() = now;
+  const Eigen::VectorXd q = Eigen::VectorXd::LinSpaced(7, -1.0, 1.0);
+  EXPECT_EQ(cavla::proprio_features(o, X_BE, 0.04, q, v).size(), cavla::kProprioDims);
+  o.proprio_velocity = true;
+  const Eigen::VectorXf p = cavla::proprio_features(o, X_BE, 0.04, q, v);
+  ASSERT_EQ(p.size(), o.proprio_dims());
+  EXPECT_EQ(p.head<cavla::kProprioDims>(), cavla::encode_proprio(X_BE, 0.04, q));
+  EXPECT_EQ(Eigen::Vector3f(p.tail<3>()), v);
+  EXPECT_THROW(cavla::proprio_features(o, X_BE, 0.04, q, Eigen::Vector3f(0.0f, NAN, 0.0f)), cavla::CoreError);
+  // Mirrored: v_y negated beside the mirrored pose, and back again.
+  const Eigen::VectorXf m = cavla::mirror_proprio(p);
+  EXPECT_EQ(Eigen::Vector3f(m.tail<3>()), Eigen::Vector3f(v.x(), -v.y(), v.z()));
+  EXPECT_EQ(m.head<cavla::kProprioDims>(),
+            cavla::mirror_proprio(Eigen::Matrix<float, cavla::kProprioDims, 1>(p.head<cavla::kProprioDims>())));
+  EXPECT_TRUE(cavla::mirror_proprio(m).isApprox(p, 1e-6f));
+  EXPECT_THROW(cavla::mirror_proprio(Eigen::VectorXf(p.head(12))), cavla::CoreError);
+}
+
+TEST(CavlaNet, WithProprioVelocityReadsTheVelocityAndRefusesAProprioceptionWithoutIt) {
+  torch::manual_seed(4);
+  cavla::ModelOptions o = tiny();
+  o.proprio_velocity = true;
+  cavla::CavlaNet net(o, 20);
+  net->eval();
+  torch::NoGradGuard no_grad;
+  cavla::PolicyBatch b = random_batch(o, 2);
+  ASSERT_EQ(b.proprio.size(1), cavla::kProprioDims + cavla::kVelocityDims);
+  const torch::Tensor before = net->forward(b);
+  b.proprio.select(1, cavla::kProprioDims + 2) += 1.0;  // another v_z
+  EXPECT_FALSE(torch::allclose(net->forward(b), before, 1e-4, 1e-4));
+  b.proprio = b.proprio.slice(1, 0, cavla::kProprioDims);
+  try {
+    net->forward(b);
+    FAIL() << "a model that reads the velocity ran without it";
+  } catch (const cavla::CoreError& e) {
+    EXPECT_NE(std::string(e.what()).find("has 17 numbers per sample, the model reads 20"), std::string::npos)
+        << e.what();
+  }
+  // Part of the checkpoint's shape; checkpoints from before it read no velocity.
+  EXPECT_TRUE(cavla::ModelOptions::from_json(o.to_json()).proprio_velocity);
+  nlohmann::json old = o.to_json();
+  old.erase("proprio_velocity");
+  EXPECT_FALSE(cavla::ModelOptions::from_json(old).proprio_velocity);
 }
 
 TEST(CavlaNet, ReadsEachRoiEntitysPositionUnlessRoiIsOffForTheSample) {
@@ -490,6 +546,17 @@ void train_tiny(const cavla::PolicyConfig& config, const std::string& out, const
   trainer.load_data({kEpisode}, narrator, {}, kDepthConfig, 16);
   trainer.run();
 }
+
+/// A network of `config`'s shape refuses to fine-tune `parent`, naming both architectures.
+void expect_finetuning_refused(const cavla::PolicyConfig& config, const std::string& parent) {
+  cavla::Trainer other(config, temp_dir("refused"));
+  try {
+    other.finetune_from(parent, 0);
+    ADD_FAILURE() << "a network of another shape loaded " << parent;
+  } catch (const cavla::CoreError& e) {
+    EXPECT_NE(std::string(e.what()).find("holds a model of architecture"), std::string::npos) << e.what();
+  }
+}
 }  // namespace
 
 TEST(Trainer, FineTunesIntoACheckpointThatReadsItsEntitiesAnotherWayButRefusesAnotherNetwork) {
@@ -501,13 +568,7 @@ TEST(Trainer, FineTunesIntoACheckpointThatReadsItsEntitiesAnotherWayButRefusesAn
   EXPECT_TRUE(cavla::CavlaPolicy::load(tuned + "/checkpoint").info().model.hold_hidden_entities);
   cavla::PolicyConfig wider = tiny_config(5);
   wider.model.width *= 2;
-  cavla::Trainer other(wider, temp_dir("reading_wider"));
-  try {
-    other.finetune_from(base + "/checkpoint", 0);
-    FAIL() << "a wider network loaded the base's weights";
-  } catch (const cavla::CoreError& e) {
-    EXPECT_NE(std::string(e.what()).find("holds a model of architecture"), std::string::npos) << e.what();
-  }
+  expect_finetuning_refused(wider, base + "/checkpoint");
 }
 
 TEST(Trainer, FineTunesWithLoraIntoASmallAdapterFileAndLeavesTheBaseUntouched) {
@@ -624,6 +685,67 @@ void expect_same_chunk(const cavla::ActionChunk& a, const cavla::ActionChunk& b,
 }
 
 }  // namespace
+
+TEST(Trainer, FineTunesACheckpointIntoOneThatAlsoReadsTheVelocityAndActsAsItDidUntilTrained) {
+  const std::string base = temp_dir("velocity_base"), tuned = temp_dir("velocity_tuned");
+  train_tiny(tiny_config(10), base);
+  cavla::PolicyConfig with_velocity = tiny_config(1);
+  with_velocity.model.proprio_velocity = true;
+  with_velocity.training.lr = 1e-12;  // one step that changes nothing measurable
+  with_velocity.training.weight_decay = 0.0;
+  train_tiny(with_velocity, tuned, base + "/checkpoint");
+  cavla::CavlaPolicy parent = cavla::CavlaPolicy::load(base + "/checkpoint");
+  cavla::CavlaPolicy widened = cavla::CavlaPolicy::load(tuned + "/checkpoint");
+  EXPECT_TRUE(widened.info().model.proprio_velocity);
+  // The normalizer keeps the parent's 17 ranges and adds the velocity's, from the demos.
+  const auto j = nlohmann::json::parse(std::ifstream(tuned + "/checkpoint/model.json"));
+  const auto p = nlohmann::json::parse(std::ifstream(base + "/checkpoint/model.json"));
+  ASSERT_EQ(j["proprio_normalizer"]["q01"].size(), 20u);
+  for (std::size_t i = 0; i < 17; ++i) {
+    EXPECT_EQ(j["proprio_normalizer"]["q99"][i], p["proprio_normalizer"]["q99"][i]) << i;
+  }
+  EXPECT_LT(j["proprio_normalizer"]["q01"][18].get<double>(), j["proprio_normalizer"]["q99"][18].get<double>());
+  // Two consecutive steps of the recording: the second moves, and its chunk is the parent's
+  // (the velocity's weights start at zero).
+  cavla::EpisodeReader reader(kEpisode);
+  const cavla::Episode e = reader.read(0);
+  cavla::Decomposer narrator;
+  cavla::TaskContext task{reader.info().instruction, narrator.narrate(reader.info().instruction), std::nullopt, {}};
+  int t = 1;
+  while ((cavla::recorded_pose(e, t).translation() - cavla::recorded_pose(e, t - 1).translation()).norm() < 1e-3) ++t;
+  cavla::PolicyInput a = cavla::recorded_input(reader.info(), e, tiny().cameras, t - 1);
+  cavla::PolicyInput b = cavla::recorded_input(reader.info(), e, tiny().cameras, t);
+  a.robot.stamp_s = 1.0;
+  b.robot.stamp_s = 1.05;
+  widened.act(a, task);
+  expect_same_chunk(widened.act(b, task), parent.act(b, task), 1e-5);
+  // The velocity is not taken away.
+  expect_finetuning_refused(tiny_config(1), tuned + "/checkpoint");
+}
+
+TEST(Policy, ReadsTheVelocityFromItsLastActAndNoneAtTheFirstOrWhenTheClockWentBack) {
+  cavla::ModelOptions o = tiny();
+  o.proprio_velocity = true;
+  auto make = [&] { return cavla::CavlaPolicy::untrained(o, kDepthConfig, {"pick up the soda can"}, 3); };
+  cavla::EpisodeReader reader(kEpisode);
+  const cavla::Episode e = reader.read(0);
+  const cavla::TaskContext task{
+      reader.info().instruction, cavla::Decomposer().narrate(reader.info().instruction), std::nullopt, {}};
+  cavla::PolicyInput before = cavla::recorded_input(reader.info(), e, o.cameras, 10);
+  cavla::PolicyInput now = before;
+  now.robot.X_BE.translation() += Eigen::Vector3d(0.0, 0.0, -0.002);  // 4 cm/s down over the step
+  before.robot.stamp_s = 2.0;
+  now.robot.stamp_s = 2.05;
+  cavla::CavlaPolicy fresh = make(), moving = make(), new_episode = make();
+  const cavla::ActionChunk at_rest = fresh.act(now, task);
+  moving.act(before, task);
+  const cavla::ActionChunk in_motion = moving.act(now, task);
+  EXPECT_GT((in_motion.waypoints[0].X_BE.translation() - at_rest.waypoints[0].X_BE.translation()).norm(), 1e-6);
+  cavla::PolicyInput last_episode = before;
+  last_episode.robot.stamp_s = 40.0;
+  new_episode.act(last_episode, task);
+  expect_same_chunk(new_episode.act(now, task), at_rest, 1e-6);
+}
 
 TEST(Policy, ExportsToTorchScriptThatLoadsInCppAndActsAsTheCheckpointDoes) {
   TinyPolicyAtAStep s;

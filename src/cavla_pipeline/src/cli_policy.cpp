@@ -175,7 +175,11 @@ void add_policy_verbs(CLI::App& app) {
   train->add_option("--data", a->data, "Episode files or directories")->required();
   train->add_option("--out", a->out, "Output directory")->required();
   train->add_option("--ablate", a->ablate, "Comma-separated: cot, depth, roi");
-  train->add_option("--finetune-from", a->finetune, "Checkpoint to fine-tune")->check(CLI::ExistingDirectory);
+  train
+      ->add_option("--finetune-from", a->finetune,
+                   "Checkpoint to fine-tune: the config's network, which may add the TCP velocity to the "
+                   "proprioception (model.proprio_velocity; its new inputs start at zero weight)")
+      ->check(CLI::ExistingDirectory);
   train->add_option("--lora-rank", a->lora_rank, "LoRA rank (with --finetune-from): freeze the base, train adapters")
       ->check(CLI::Range(0, 1024));
   train->add_option("--frame-stride", a->frame_stride, "Use every n-th recorded step")

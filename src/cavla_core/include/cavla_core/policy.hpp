@@ -89,6 +89,9 @@ class CavlaPolicy {
   /// task's text changed. Callers may come from any thread; concurrent calls take turns. After
   /// the first calls, a call allocates and frees the same memory each time (a test holds it). Throws CoreError naming a
   /// missing camera, a frame of the wrong size, NaN in the proprioception or an ROI grid of the wrong shape.
+  /// A model with ModelOptions::proprio_velocity reads the TCP's velocity from this state and the
+  /// last act's (tcp_velocity over the difference of their `robot.stamp_s`): zero at the first
+  /// act, after a gap, and when the clock went back (a new episode).
   ActionChunk act(const PolicyInput& input, const TaskContext& task);
 
   /// Writes the policy as one self-contained TorchScript file: the network traced at batch 1,

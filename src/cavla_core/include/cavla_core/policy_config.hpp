@@ -43,6 +43,13 @@ struct ModelOptions {
   /// except at the few steps where the task decides the direction (ARCHITECTURE.md,
   /// "Proprioception and the shortcut").
   bool proprio_pose = true;
+  /// The network also reads the TCP's linear velocity (kVelocityDims more proprioception
+  /// numbers, tcp_velocity): how far into a move the arm is, which the pose alone cannot tell
+  /// apart from rest at the start of a move (ARCHITECTURE.md, "A stall is a ramp from rest").
+  bool proprio_velocity = false;
+  /// The proprioception numbers the network reads: kProprioDims, plus kVelocityDims with
+  /// proprio_velocity.
+  int proprio_dims() const;
   // --- Cameras.
   std::vector<std::string> cameras{"agentview", "eye_in_hand"};
   std::string static_camera = "agentview";           ///< the camera whose tokens TA-ROI pools
@@ -165,6 +172,15 @@ inline constexpr int kActionDims = 10;
 /// Proprioception: TCP xyz (3), 6-D rotation (6), gripper width (1), joints (7).
 inline constexpr int kProprioDims = 17;
 inline constexpr int kProprioGripperIndex = 9;
+/// With ModelOptions::proprio_velocity, after those: the TCP's linear velocity in the base
+/// frame (3), m/s.
+inline constexpr int kVelocityDims = 3;
+/// The TCP's linear velocity as the policy reads it, the same in training and deployment: the
+/// backward difference of its position over the last control step, (p_BE - p_BE_before) / dt_s,
+/// in m/s. Zero when dt_s is not in (0, 2.5 period_s]: the first step of a rollout (which the
+/// demos start at rest), a clock that went back, or a gap of several steps.
+Eigen::Vector3f tcp_velocity(const Eigen::Vector3d& p_BE_before, const Eigen::Vector3d& p_BE, double dt_s,
+                             double period_s);
 
 /// Features of one ROI entity token: its position p_B, centred and scaled to the workspace
 /// ((p_B - (0.5, 0, 0.25) m) / 0.25 m), then p_B - p_BE in decimetres, then 1 (present).
@@ -188,6 +204,11 @@ Waypoint decode_relative_waypoint(const Eigen::Isometry3d& X_BE, const Eigen::Ma
 Eigen::Matrix<float, kProprioDims, 1> encode_proprio(const Eigen::Isometry3d& X_BE, double gripper_width_m,
                                                      const Eigen::VectorXd& q);
 
+/// The proprioception the network of `model` reads (ModelOptions::proprio_dims numbers):
+/// encode_proprio, then with proprio_velocity the TCP's linear velocity `v_BE_m_s` (tcp_velocity).
+Eigen::VectorXf proprio_features(const ModelOptions& model, const Eigen::Isometry3d& X_BE, double gripper_width_m,
+                                 const Eigen::VectorXd& q, const Eigen::Vector3f& v_BE_m_s);
+
 /// An action (absolute or relative waypoint) mirrored across the base frame's xz-plane: p_y
 /// negated and the rotation R -> M R M with M = diag(1, -1, 1), which is again a rotation (the
 /// mirror image of the hand, whose fingers are symmetric about their own xz-plane). The gripper
@@ -197,6 +218,9 @@ Eigen::Matrix<float, kActionDims, 1> mirror_action(const Eigen::Matrix<float, kA
 /// and the Panda's joints mirrored so that they reach the mirrored TCP pose: q1, q3 and q5
 /// negated, q2, q4 and q6 kept, q7 -> pi/2 - q7 (the hand is mounted at -pi/4 on the flange).
 Eigen::Matrix<float, kProprioDims, 1> mirror_proprio(const Eigen::Matrix<float, kProprioDims, 1>& p);
+/// Proprioception of any length the network reads (ModelOptions::proprio_dims): the first
+/// kProprioDims as mirror_proprio, a velocity after them with v_y negated.
+Eigen::VectorXf mirror_proprio(const Eigen::VectorXf& p);
 
 /// Per-dimension q01 / q99 bounds: x -> 2 (x - q01) / (q99 - q01) - 1, so the training data
 /// spans [-1, 1]. Dimensions whose range is degenerate keep a unit range.
