@@ -424,11 +424,13 @@ void Trainer::load_data(const std::vector<std::string>& files, NarrativeProvider
         }
         const Eigen::VectorXd q =
             e.joint_states.rows() == T ? Eigen::VectorXd(e.joint_states.row(t).transpose()) : Eigen::VectorXd::Zero(7);
+        const Eigen::Isometry3d X_BE = recorded_pose(e, t);
+        // Recordings step at the control period, which a checkpoint's period_s is.
+        const double step_s = Checkpoint{}.period_s;
         const Eigen::Vector3f v_BE =
-            t > 0 ? tcp_velocity(recorded_pose(e, t - 1).translation(), recorded_pose(e, t).translation(),
-                                 Checkpoint{}.period_s, Checkpoint{}.period_s)
+            t > 0 ? tcp_velocity(recorded_pose(e, t - 1).translation(), X_BE.translation(), step_s, step_s)
                   : Eigen::Vector3f::Zero();
-        s.proprio = proprio_features(o, recorded_pose(e, t), e.gripper_states.row(t).sum(), q, v_BE);
+        s.proprio = proprio_features(o, X_BE, e.gripper_states.row(t).sum(), q, v_BE);
         s.target.resize(o.chunk, kActionDims);
         for (int k = 0; k < o.chunk; ++k) {
           const int r = std::min(T - 1, t + 1 + k);
