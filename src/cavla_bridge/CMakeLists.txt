@@ -10,21 +10,31 @@ include(GNUInstallDirs)
 set(CMAKE_INSTALL_RPATH_USE_LINK_PATH ON)
 
 # ROS 2 message types, generated at build time with fastddsgen -typeros2 (type names
-# <pkg>::msg::dds_::<Name>_). fastddsgen also regenerates every included IDL beside its output,
-# so only each file's own sources are compiled; the include root is the generated tree.
+# <pkg>::msg::dds_::<Name>_). fastddsgen regenerates every included IDL beside its output, and it
+# preprocesses each IDL, included ones too, into <temp dir>/<Name>.idl.cc, /tmp by default. So that
+# parallel jobs (and concurrent builds on one machine) never write or read each other's files, each
+# run gets its own output and temp directory, and only its own four files are copied into the
+# generated tree, which is the include root.
 set(IDL_ROOT ${CMAKE_CURRENT_SOURCE_DIR}/idl)
 set(GEN_ROOT ${CMAKE_CURRENT_BINARY_DIR}/generated)
+set(GEN_SCRATCH ${CMAKE_CURRENT_BINARY_DIR}/fastddsgen)
 file(GLOB_RECURSE IDL_FILES RELATIVE ${IDL_ROOT} CONFIGURE_DEPENDS ${IDL_ROOT}/*.idl)
 set(GENERATED_SOURCES)
 foreach(idl IN LISTS IDL_FILES)
   get_filename_component(dir ${idl} DIRECTORY)
   get_filename_component(name ${idl} NAME_WE)
   set(out ${GEN_ROOT}/${dir})
-  set(files ${out}/${name}.cxx ${out}/${name}.h ${out}/${name}PubSubTypes.cxx ${out}/${name}PubSubTypes.h)
+  set(scratch ${GEN_SCRATCH}/${dir}/${name})
+  set(own ${name}.cxx ${name}.h ${name}PubSubTypes.cxx ${name}PubSubTypes.h)
+  list(TRANSFORM own PREPEND ${scratch}/ OUTPUT_VARIABLE scratch_files)
+  list(TRANSFORM own PREPEND ${out}/ OUTPUT_VARIABLE files)
   add_custom_command(
     OUTPUT ${files}
-    COMMAND ${CMAKE_COMMAND} -E make_directory ${out}  # fastddsgen fails on a missing directory
-    COMMAND ${FASTDDSGEN} -typeros2 -cs -replace -I ${IDL_ROOT} -d ${out} ${IDL_ROOT}/${idl} > /dev/null
+    # fastddsgen fails on a missing directory
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${scratch}/tmp ${out}
+    COMMAND ${FASTDDSGEN} -typeros2 -cs -replace -t ${scratch}/tmp -I ${IDL_ROOT} -d ${scratch}
+            ${IDL_ROOT}/${idl} > /dev/null
+    COMMAND ${CMAKE_COMMAND} -E copy ${scratch_files} ${out}
     DEPENDS ${IDL_ROOT}/${idl}
     COMMENT "fastddsgen ${idl}"
     VERBATIM)
