@@ -187,8 +187,19 @@ CavlaNetImpl::CavlaNetImpl(const ModelOptions& o, std::int64_t vocabulary) : opt
         "entity", torch::nn::Sequential(torch::nn::Linear(kEntityDims, D), torch::nn::GELU(), torch::nn::Linear(D, D)));
     entity_slot_ = param("entity_slot", {o.roi_entities, D});
   }
+  const std::int64_t H = o.action_hypotheses;
   head_ = register_module(
-      "head", torch::nn::Sequential(torch::nn::Linear(D, D), torch::nn::GELU(), torch::nn::Linear(D, kActionDims)));
+      "head", torch::nn::Sequential(torch::nn::Linear(D, D), torch::nn::GELU(), torch::nn::Linear(D, H * kActionDims)));
+  if (H > 1) {
+    head_score_ = register_module(
+        "head_score", torch::nn::Sequential(torch::nn::Linear(D, D), torch::nn::GELU(), torch::nn::Linear(D, H)));
+  }
+}
+
+torch::Tensor ActionHypotheses::chosen() const {
+  if (chunks.size(1) == 1) return chunks.select(1, 0);
+  const torch::Tensor best = scores.argmax(1).view({-1, 1, 1, 1}).expand({-1, 1, chunks.size(2), chunks.size(3)});
+  return chunks.gather(1, best).squeeze(1);
 }
 
 torch::Tensor CavlaNetImpl::encode_text(const torch::Tensor& text) {
@@ -208,6 +219,24 @@ torch::Tensor CavlaNetImpl::forward(const PolicyBatch& batch, bool lean) {
 }
 
 torch::Tensor CavlaNetImpl::forward_encoded(const PolicyBatch& batch, const torch::Tensor& text_tokens, bool lean) {
+  return decode(fused_queries(batch, text_tokens, lean)).chosen();
+}
+
+ActionHypotheses CavlaNetImpl::forward_hypotheses(const PolicyBatch& batch) {
+  return decode(fused_queries(batch, encode_text(batch.text), false));
+}
+
+ActionHypotheses CavlaNetImpl::decode(const torch::Tensor& queries) {
+  const auto B = queries.size(0), K = queries.size(1);
+  const std::int64_t H = options_.action_hypotheses;
+  ActionHypotheses out;
+  // The head's outputs are H blocks of 10 per waypoint: proposal h is columns [10 h, 10 h + 10).
+  out.chunks = head_->forward(queries).view({B, K, H, kActionDims}).permute({0, 2, 1, 3});
+  if (H > 1) out.scores = head_score_->forward(queries.detach().mean(1));
+  return out;
+}
+
+torch::Tensor CavlaNetImpl::fused_queries(const PolicyBatch& batch, const torch::Tensor& text_tokens, bool lean) {
   const ModelOptions& o = options_;
   const auto B = batch.proprio.size(0);
   std::vector<torch::Tensor> tokens;
@@ -281,7 +310,7 @@ torch::Tensor CavlaNetImpl::forward_encoded(const PolicyBatch& batch, const torc
     const bool last = i + 1 == fusion_blocks_.size();
     x = fusion_blocks_[i]->forward(x, pad, lean && last ? o.chunk : 0);
   }
-  return head_->forward(final_norm_(x.slice(1, x.size(1) - o.chunk, x.size(1))));
+  return final_norm_(x.slice(1, x.size(1) - o.chunk, x.size(1)));
 }
 
 void CavlaNetImpl::enable_lora(std::int64_t rank, double alpha) {
@@ -325,6 +354,19 @@ std::int64_t CavlaNetImpl::parameter_count() const {
 
 torch::Tensor action_l1(const torch::Tensor& predicted, const torch::Tensor& target) {
   return (predicted - target).abs().mean(-1);
+}
+
+torch::Tensor hypotheses_loss(const ActionHypotheses& h, const torch::Tensor& target) {
+  if (h.chunks.size(1) == 1) return action_l1(h.chunks.select(1, 0), target).mean(-1);
+  // A little of every proposal's error, so that one that starts far from every demo still moves
+  // towards them rather than staying unused ("relaxed" winner takes all).
+  constexpr double kOthers = 0.05;
+  const torch::Tensor l1 = (h.chunks - target.unsqueeze(1)).abs().mean({2, 3});  // B x H
+  const torch::Tensor winner = l1.detach().argmin(1);
+  const torch::Tensor nearest = l1.gather(1, winner.unsqueeze(1)).squeeze(1);
+  return (1.0 - kOthers) * nearest + kOthers * l1.mean(1) +
+         torch::nn::functional::cross_entropy(h.scores, winner,
+                                              torch::nn::functional::CrossEntropyFuncOptions().reduction(torch::kNone));
 }
 
 }  // namespace cavla

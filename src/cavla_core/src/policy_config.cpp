@@ -21,6 +21,7 @@ nlohmann::json ModelOptions::to_json() const {
           {"ffn", ffn},
           {"max_text_tokens", max_text_tokens},
           {"chunk", chunk},
+          {"action_hypotheses", action_hypotheses},
           {"relative_actions", relative_actions},
           {"proprio_pose", proprio_pose},
           {"proprio_velocity", proprio_velocity},
@@ -50,6 +51,7 @@ ModelOptions ModelOptions::from_json(const nlohmann::json& j) {
     o.ffn = j.at("ffn");
     o.max_text_tokens = j.at("max_text_tokens");
     o.chunk = j.at("chunk");
+    o.action_hypotheses = j.value("action_hypotheses", 1);    // absent before it existed: one
     o.relative_actions = j.value("relative_actions", false);  // absent before it existed: absolute
     o.proprio_pose = j.value("proprio_pose", true);           // absent before it existed: read
     o.proprio_velocity = j.value("proprio_velocity", false);  // absent before it existed: none
@@ -93,6 +95,9 @@ void ModelOptions::validate() const {
   positive("ffn", ffn);
   positive("max_text_tokens", max_text_tokens);
   positive("chunk", chunk);
+  if (action_hypotheses < 1 || action_hypotheses > 16) {
+    throw CoreError("model option action_hypotheses must be in [1, 16], got " + std::to_string(action_hypotheses));
+  }
   positive("static_grid", static_grid);
   positive("wrist_grid", wrist_grid);
   positive("depth_points", depth_points);
@@ -136,6 +141,7 @@ PolicyConfig PolicyConfig::load(const std::string& path) {
     o.ffn = m.get_in<int>("ffn", 8, 16384, o.ffn);
     o.max_text_tokens = m.get_in<int>("max_text_tokens", 4, 1024, o.max_text_tokens);
     o.chunk = m.get_in<int>("chunk", 1, 256, o.chunk);
+    o.action_hypotheses = m.get_in<int>("action_hypotheses", 1, 16, o.action_hypotheses);
     o.cameras = m.get<std::vector<std::string>>("cameras", o.cameras);
     o.static_camera = m.get<std::string>("static_camera", o.static_camera);
     o.image_size = m.get_in<int>("image_size", 16, 1024, o.image_size);

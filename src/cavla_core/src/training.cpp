@@ -33,25 +33,42 @@ struct Sample {
   int demo = 0;
 };
 
-/// `parent` (checkpoint `dir`, `c`) reading the TCP velocity too: the same weights, and zero
-/// weights from the new inputs, so that it acts as before until training gives them a use.
-CavlaNet with_velocity_inputs(CavlaNet& parent, const std::string& dir, const Checkpoint& c) {
-  ModelOptions model = c.model;
-  model.proprio_velocity = true;
-  if (!model.vision_encoder.empty()) model.vision_encoder = (fs::path(dir) / kVisionEncoderFile).string();
-  CavlaNet net(model, static_cast<std::int64_t>(c.tokenizer.size()));
+/// `parent` (checkpoint `dir`, `c`) grown into `grown`'s network, which may also read the TCP
+/// velocity and may propose more chunks (ModelOptions::action_hypotheses). The same weights, and
+/// zero weights from the new inputs, so that it acts as before until training gives them a use.
+/// Each new proposal starts as a copy of the parent's one, its last layer nudged by a little
+/// noise (`rng`), so that winner-takes-all training can pull the copies apart; the scores start
+/// fresh.
+CavlaNet grown_network(CavlaNet& parent, const std::string& dir, const Checkpoint& c, ModelOptions grown,
+                       std::mt19937_64& rng) {
+  const std::int64_t H = grown.action_hypotheses;
+  if (!grown.vision_encoder.empty()) grown.vision_encoder = (fs::path(dir) / kVisionEncoderFile).string();
+  CavlaNet net(grown, static_cast<std::int64_t>(c.tokenizer.size()));
   std::map<std::string, torch::Tensor> from;
   for (auto& [name, t] : named_state(parent, false)) from.emplace(name, t);
   torch::NoGradGuard no_grad;
+  std::normal_distribution<float> noise(0.0f, 1.0f);
   for (auto& [name, t] : named_state(net, false)) {
-    const torch::Tensor& old = from.at(name);
+    const auto it = from.find(name);
+    if (it == from.end() && name.rfind("head_score.", 0) == 0) continue;  // new: as initialized
+    if (it == from.end()) throw CoreError("growing '" + dir + "': it has no tensor '" + name + "'");
+    const torch::Tensor& old = it->second;
     if (old.sizes() == t.sizes()) {
       t.copy_(old);
     } else if (name == "proprio.0.weight" && old.size(1) == kProprioDims) {
       t.zero_();
       t.narrow(1, 0, kProprioDims).copy_(old);
+    } else if ((name == "head.2.weight" || name == "head.2.bias") && old.size(0) == kActionDims) {
+      t.copy_(old.repeat(name == "head.2.bias" ? std::vector<std::int64_t>{H} : std::vector<std::int64_t>{H, 1}));
+      if (name == "head.2.weight") {
+        // 2% of the layer's own spread: the copies differ, and each acts about as the parent did.
+        const float scale = 0.02f * old.std().item<float>();
+        std::vector<float> n(static_cast<std::size_t>(t.numel()));
+        for (float& x : n) x = scale * noise(rng);
+        t.add_(torch::tensor(n).view(t.sizes()));
+      }
     } else {
-      throw CoreError("adding the velocity inputs: tensor '" + name + "' changed shape");
+      throw CoreError("growing '" + dir + "': tensor '" + name + "' changed shape");
     }
   }
   return net;
@@ -532,22 +549,26 @@ void Trainer::finetune_from(const std::string& checkpoint, int lora_rank, double
   Impl& m = *impl_;
   if (!m.samples.empty()) throw CoreError("finetune_from must come before load_data");
   // The network must be the same; how the entities are read may change (ModelOptions::same_network),
-  // and the velocity may be added to the proprioception.
+  // the velocity may be added to the proprioception, and a one-chunk head may grow into several.
   Checkpoint c = read_checkpoint_info(checkpoint);
   ModelOptions as_configured = c.model;
-  const bool add_velocity = !c.model.proprio_velocity && m.config.model.proprio_velocity;
-  as_configured.proprio_velocity = add_velocity || c.model.proprio_velocity;  // added, never taken away
-  if (!as_configured.same_network(m.config.model)) {
+  const ModelOptions& wanted = m.config.model;
+  as_configured.proprio_velocity = c.model.proprio_velocity || wanted.proprio_velocity;  // added, never taken away
+  if (c.model.action_hypotheses == 1) as_configured.action_hypotheses = wanted.action_hypotheses;
+  const bool grows = as_configured.proprio_velocity != c.model.proprio_velocity ||
+                     as_configured.action_hypotheses != c.model.action_hypotheses;
+  if (!as_configured.same_network(wanted)) {
     throw CoreError("'" + checkpoint + "' holds a model of architecture " + c.model.to_json().dump() +
-                    ", but this one is " + m.config.model.to_json().dump());
+                    ", but this one is " + wanted.to_json().dump());
   }
   if (c.lora_rank > 0) throw CoreError("'" + checkpoint + "' already has LoRA adapters: fine-tune its base instead");
-  if (add_velocity && lora_rank > 0) {
-    throw CoreError("adding the velocity to '" + checkpoint + "''s proprioception needs a full fine-tuning, not LoRA");
+  if (grows && lora_rank > 0) {
+    throw CoreError("growing '" + checkpoint + "' (the velocity in its proprioception, or more chunk proposals) " +
+                    "needs a full fine-tuning, not LoRA");
   }
   torch::manual_seed(m.config.training.seed);
   m.net = load_network(checkpoint, c);
-  if (add_velocity) m.net = with_velocity_inputs(m.net, checkpoint, c);
+  if (grows) m.net = grown_network(m.net, checkpoint, c, as_configured, m.rng);
   if (lora_rank > 0) {
     m.net->enable_lora(lora_rank, lora_alpha);
     m.net->freeze_for_lora();
@@ -631,12 +652,20 @@ TrainSummary Trainer::run(const std::function<void(const TrainMetrics&, int)>& p
     for (int k = 0; k < t.batch; ++k) idx.push_back(m.train[pick(m.rng)]);
     auto [batch, target] = m.batch(idx, true);
     m.optimizer->zero_grad();
-    const torch::Tensor loss = action_l1(m.net->forward(batch), target).mean();
+    // train_l1 is the L1 of the chunk the network would take, whatever it trains on.
+    torch::Tensor loss, taken_l1;
+    if (m.config.model.action_hypotheses == 1) {
+      loss = taken_l1 = action_l1(m.net->forward(batch), target).mean();
+    } else {
+      const ActionHypotheses h = m.net->forward_hypotheses(batch);
+      loss = hypotheses_loss(h, target).mean();
+      taken_l1 = action_l1(h.chosen().detach(), target).mean();
+    }
     loss.backward();
     if (t.grad_clip > 0.0) torch::nn::utils::clip_grad_norm_(trainable, t.grad_clip);
     m.optimizer->step();
     ++m.step;
-    m.loss_sum += loss.item<double>();
+    m.loss_sum += taken_l1.item<double>();
     ++m.loss_n;
     TrainMetrics row;
     row.step = m.step;

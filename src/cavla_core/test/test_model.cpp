@@ -142,6 +142,50 @@ TEST(CavlaNet, DecodesAChunkOfKActionsPerSampleInOnePass) {
   EXPECT_LT(baseline->parameter_count(), net->parameter_count());
 }
 
+TEST(CavlaNet, WithSeveralProposalsReturnsEachSamplesBestScoredOne) {
+  torch::manual_seed(0);
+  cavla::ModelOptions o = tiny();
+  o.action_hypotheses = 3;
+  cavla::CavlaNet net(o, 20);
+  net->eval();
+  torch::NoGradGuard no_grad;
+  const cavla::PolicyBatch b = random_batch(o, 4);
+  const cavla::ActionHypotheses h = net->forward_hypotheses(b);
+  ASSERT_EQ(h.chunks.sizes(), (std::vector<std::int64_t>{4, 3, o.chunk, cavla::kActionDims}));
+  ASSERT_EQ(h.scores.sizes(), (std::vector<std::int64_t>{4, 3}));
+  const torch::Tensor out = net->forward(b);
+  for (std::int64_t i = 0; i < 4; ++i) {
+    const std::int64_t best = h.scores[i].argmax().item<std::int64_t>();
+    EXPECT_TRUE(torch::allclose(out[i], h.chunks[i][best], 1e-5, 1e-6)) << i;
+  }
+  // The proposals are not one chunk three times.
+  EXPECT_GT((h.chunks.select(1, 0) - h.chunks.select(1, 1)).abs().max().item<double>(), 1e-3);
+}
+
+TEST(HypothesesLoss, PullsOnlyTheProposalNearestTheTargetAndScoresTowardsIt) {
+  const torch::Tensor target = torch::zeros({1, 2, cavla::kActionDims});
+  cavla::ActionHypotheses h;
+  // Proposal 0 is 0.5 off the target everywhere, proposal 1 is 0.1 off.
+  h.chunks = torch::stack({torch::full({2, cavla::kActionDims}, 0.5), torch::full({2, cavla::kActionDims}, 0.1)})
+                 .unsqueeze(0)
+                 .set_requires_grad(true);
+  h.scores = torch::zeros({1, 2}).set_requires_grad(true);
+  const torch::Tensor loss = cavla::hypotheses_loss(h, target);
+  ASSERT_EQ(loss.sizes(), (std::vector<std::int64_t>{1}));
+  // 95% of the nearest's L1, 5% of the mean L1, and the cross-entropy of even scores, ln 2.
+  EXPECT_NEAR(loss.item<double>(), 0.95 * 0.1 + 0.05 * 0.3 + std::log(2.0), 1e-6);
+  loss.sum().backward();
+  const torch::Tensor g = h.chunks.grad();
+  const double far = g[0][0].abs().max().item<double>(), near = g[0][1].abs().max().item<double>();
+  EXPECT_GT(near, 10.0 * far);
+  EXPECT_GT(far, 0.0);                                   // the far one is still pulled a little
+  EXPECT_LT(h.scores.grad()[0][1].item<double>(), 0.0);  // descending raises the nearest's score
+  // One proposal: the chunk's mean L1, what one-chunk training minimizes.
+  cavla::ActionHypotheses one;
+  one.chunks = h.chunks.detach().narrow(1, 1, 1);
+  EXPECT_NEAR(cavla::hypotheses_loss(one, target).item<double>(), 0.1, 1e-6);
+}
+
 TEST(TransformerBlock, ComputesItsLastQueryRowsAloneAsTheWholeBlockDoes) {
   // A seeded sweep of sequence lengths, query counts, batches and padding.
   torch::manual_seed(7);
@@ -721,6 +765,46 @@ TEST(Trainer, FineTunesACheckpointIntoOneThatAlsoReadsTheVelocityAndActsAsItDidU
   expect_same_chunk(widened.act(b, task), parent.act(b, task), 1e-5);
   // The velocity is not taken away.
   expect_finetuning_refused(tiny_config(1), tuned + "/checkpoint");
+}
+
+TEST(Trainer, FineTunesAOneChunkHeadIntoSeveralProposalsThatStartAsItsCopies) {
+  const std::string base = temp_dir("proposals_base"), tuned = temp_dir("proposals_tuned");
+  train_tiny(tiny_config(10), base);
+  cavla::PolicyConfig several = tiny_config(1);
+  several.model.action_hypotheses = 3;
+  several.training.lr = 1e-12;  // one step that changes nothing measurable
+  several.training.weight_decay = 0.0;
+  train_tiny(several, tuned, base + "/checkpoint");
+  EXPECT_EQ(cavla::CavlaPolicy::load(tuned + "/checkpoint").info().model.action_hypotheses, 3);
+  torch::serialize::InputArchive a, b;
+  a.load_from(base + "/checkpoint/weights.pt");
+  b.load_from(tuned + "/checkpoint/weights.pt");
+  torch::Tensor w1, w3, s;
+  ASSERT_TRUE(a.try_read("head.2.weight", w1));
+  ASSERT_TRUE(b.try_read("head.2.weight", w3));
+  ASSERT_TRUE(b.try_read("head_score.2.weight", s));
+  ASSERT_EQ(w3.size(0), 3 * cavla::kActionDims);
+  const double spread = w1.std().item<double>();
+  for (std::int64_t k = 0; k < 3; ++k) {
+    const torch::Tensor copy = w3.narrow(0, k * cavla::kActionDims, cavla::kActionDims);
+    const double off = (copy - w1).abs().max().item<double>();
+    EXPECT_LT(off, 0.15 * spread) << k;  // 2% noise: well under a tenth of the layer's spread
+    EXPECT_GT(off, 0.0) << k;            // but apart, so that training can pull them apart
+  }
+  // Whichever proposal it takes, it acts about as its parent did.
+  cavla::EpisodeReader reader(kEpisode);
+  const cavla::Episode e = reader.read(0);
+  const cavla::TaskContext task{
+      reader.info().instruction, cavla::Decomposer().narrate(reader.info().instruction), std::nullopt, {}};
+  const cavla::PolicyInput in = cavla::recorded_input(reader.info(), e, tiny().cameras, 20);
+  cavla::CavlaPolicy parent = cavla::CavlaPolicy::load(base + "/checkpoint");
+  cavla::CavlaPolicy grown = cavla::CavlaPolicy::load(tuned + "/checkpoint");
+  expect_same_chunk(grown.act(in, task), parent.act(in, task), 0.01);
+  // Several proposals do not become one again, nor another number.
+  expect_finetuning_refused(tiny_config(1), tuned + "/checkpoint");
+  cavla::PolicyConfig two = tiny_config(1);
+  two.model.action_hypotheses = 2;
+  expect_finetuning_refused(two, tuned + "/checkpoint");
 }
 
 TEST(Policy, ReadsTheVelocityFromItsLastActAndNoneAtTheFirstOrWhenTheClockWentBack) {

@@ -178,7 +178,8 @@ void add_policy_verbs(CLI::App& app) {
   train
       ->add_option("--finetune-from", a->finetune,
                    "Checkpoint to fine-tune: the config's network, which may add the TCP velocity to the "
-                   "proprioception (model.proprio_velocity; its new inputs start at zero weight)")
+                   "proprioception (model.proprio_velocity; its new inputs start at zero weight) and may grow "
+                   "a one-chunk head into several proposals (model.action_hypotheses; each starts as a copy)")
       ->check(CLI::ExistingDirectory);
   train->add_option("--lora-rank", a->lora_rank, "LoRA rank (with --finetune-from): freeze the base, train adapters")
       ->check(CLI::Range(0, 1024));

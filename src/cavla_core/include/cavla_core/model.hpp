@@ -100,6 +100,14 @@ struct PolicyBatch {
   torch::Tensor entities;
 };
 
+/// Every chunk the head proposes (ModelOptions::action_hypotheses = H), normalized actions.
+struct ActionHypotheses {
+  torch::Tensor chunks;  ///< B x H x K x 10
+  torch::Tensor scores;  ///< B x H logits: which proposal the network takes (undefined with H = 1)
+  /// B x K x 10: each sample's best-scored proposal, what forward() returns.
+  torch::Tensor chosen() const;
+};
+
 class CavlaNetImpl : public torch::nn::Module {
  public:
   CavlaNetImpl(const ModelOptions& options, std::int64_t vocabulary);
@@ -112,6 +120,10 @@ class CavlaNetImpl : public torch::nn::Module {
   /// Inference (CavlaPolicy::act, the export) is lean; training keeps every row, so that a
   /// training run's arithmetic, and the checkpoint train_default.sh reproduces, do not change.
   torch::Tensor forward_encoded(const PolicyBatch& batch, const torch::Tensor& text_tokens, bool lean = false);
+  /// Every proposal and its score, for training (forward() is their chosen()). The scores are
+  /// read from the fused tokens without passing gradients back into them: learning which
+  /// proposal fits never pulls on what the proposals are made from.
+  ActionHypotheses forward_hypotheses(const PolicyBatch& batch);
 
   /// Adds rank-r adapters to every transformer linear layer (text and fusion).
   void enable_lora(std::int64_t rank, double alpha);
@@ -131,13 +143,23 @@ class CavlaNetImpl : public torch::nn::Module {
   torch::Tensor text_position_, static_position_, wrist_position_, type_, queries_, outside_roi_;
   std::vector<TransformerBlock> text_blocks_, fusion_blocks_;
   torch::nn::LayerNorm text_norm_{nullptr}, final_norm_{nullptr};
+  /// The chunk's query rows after the last fusion block (B x K x D), normalized.
+  torch::Tensor fused_queries(const PolicyBatch& batch, const torch::Tensor& text_tokens, bool lean);
+  ActionHypotheses decode(const torch::Tensor& queries);
+
   torch::nn::Sequential proprio_{nullptr}, head_{nullptr};
-  torch::nn::Sequential entity_{nullptr};  // with roi_entities: features -> D
-  torch::Tensor entity_slot_;              // E x D: which entity (and the token's type)
+  torch::nn::Sequential head_score_{nullptr};  // with action_hypotheses > 1: pooled queries -> H
+  torch::nn::Sequential entity_{nullptr};      // with roi_entities: features -> D
+  torch::Tensor entity_slot_;                  // E x D: which entity (and the token's type)
 };
 TORCH_MODULE(CavlaNet);
 
 /// Rows (B x K) of a chunk's L1 loss on normalized actions: the training objective.
 torch::Tensor action_l1(const torch::Tensor& predicted, const torch::Tensor& target);
+/// Rows (B) of the training objective for `h` against `target` (B x K x 10). With one proposal,
+/// the chunk's mean L1. With several: the L1 of the proposal nearest the target (plus 5% of
+/// every proposal's, so that none is left behind), and the scores' cross-entropy against which
+/// one that was.
+torch::Tensor hypotheses_loss(const ActionHypotheses& h, const torch::Tensor& target);
 
 }  // namespace cavla

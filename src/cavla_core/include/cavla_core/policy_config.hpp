@@ -32,6 +32,13 @@ struct ModelOptions {
   int ffn = 256;             ///< hidden size of the transformers' MLPs
   int max_text_tokens = 64;  ///< narratives are cut to this many words
   int chunk = 8;             ///< K: waypoints decoded in parallel
+  /// H: whole chunks the head proposes at once, each with a score; the network returns the
+  /// best-scored one. 1: a single chunk regressed with L1, the mean-like answer of every demo
+  /// near a state. With H > 1 training moves only the proposal nearest each demo (winner takes
+  /// all), so that where demos from nearby states go different ways each way keeps a proposal
+  /// of its own instead of their average (ARCHITECTURE.md, "An action head that holds several
+  /// answers"). Absent from checkpoints from before it existed: 1.
+  int action_hypotheses = 1;
   /// The network predicts each waypoint relative to the current end-effector pose (translation
   /// in the base frame, rotation R_now^T R): targets of millimetres to centimetres that the
   /// normalizer spreads over [-1, 1], instead of absolute poses where a step is a thousandth of
