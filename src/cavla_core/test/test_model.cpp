@@ -37,6 +37,14 @@ cavla::PolicyBatch random_batch(const cavla::ModelOptions& o, std::int64_t B) {
   return b;
 }
 
+/// An untrained network of `o`, its weights drawn from `seed`, in evaluation mode.
+cavla::CavlaNet seeded_net(const cavla::ModelOptions& o, std::uint64_t seed) {
+  torch::manual_seed(seed);
+  cavla::CavlaNet net(o, 20);
+  net->eval();
+  return net;
+}
+
 std::string temp_dir(const std::string& name) {
   const fs::path d = fs::path(::testing::TempDir()) / (name + "_" + std::to_string(::getpid()));
   fs::remove_all(d);
@@ -143,11 +151,9 @@ TEST(CavlaNet, DecodesAChunkOfKActionsPerSampleInOnePass) {
 }
 
 TEST(CavlaNet, WithSeveralProposalsReturnsEachSamplesBestScoredOne) {
-  torch::manual_seed(0);
   cavla::ModelOptions o = tiny();
   o.action_hypotheses = 3;
-  cavla::CavlaNet net(o, 20);
-  net->eval();
+  cavla::CavlaNet net = seeded_net(o, 0);
   torch::NoGradGuard no_grad;
   const cavla::PolicyBatch b = random_batch(o, 4);
   const cavla::ActionHypotheses h = net->forward_hypotheses(b);
@@ -212,10 +218,8 @@ TEST(TransformerBlock, ComputesItsLastQueryRowsAloneAsTheWholeBlockDoes) {
 }
 
 TEST(CavlaNet, ActsAlikeLeanAndWithoutTheTextsTrailingPadding) {
-  torch::manual_seed(3);
   const cavla::ModelOptions o = tiny();
-  cavla::CavlaNet net(o, 20);
-  net->eval();
+  cavla::CavlaNet net = seeded_net(o, 3);
   torch::NoGradGuard no_grad;
   cavla::PolicyBatch b = random_batch(o, 2);  // its text is padded from token 9 of 12
   b.roi_weights = torch::rand({2, o.static_grid, o.static_grid});
@@ -231,10 +235,8 @@ TEST(CavlaNet, ActsAlikeLeanAndWithoutTheTextsTrailingPadding) {
 }
 
 TEST(CavlaNet, AFullMaskEqualsNoRoiAndAnEmptyMaskIsNoRoi) {
-  torch::manual_seed(1);
   const cavla::ModelOptions o = tiny();
-  cavla::CavlaNet net(o, 20);
-  net->eval();
+  cavla::CavlaNet net = seeded_net(o, 1);
   cavla::PolicyBatch b = random_batch(o, 2);
   torch::NoGradGuard no_grad;
   const torch::Tensor none = net->forward(b);
@@ -253,11 +255,9 @@ TEST(CavlaNet, AFullMaskEqualsNoRoiAndAnEmptyMaskIsNoRoi) {
 }
 
 TEST(CavlaNet, WithoutProprioPoseReadsTheGripperWidthAndNothingElseOfTheRobotState) {
-  torch::manual_seed(2);
   cavla::ModelOptions o = tiny();
   o.proprio_pose = false;
-  cavla::CavlaNet net(o, 20);
-  net->eval();
+  cavla::CavlaNet net = seeded_net(o, 2);
   torch::NoGradGuard no_grad;
   cavla::PolicyBatch b = random_batch(o, 2);
   const torch::Tensor before = net->forward(b);
@@ -306,11 +306,9 @@ TEST(Proprioception, TheVelocityIsTheBackwardDifferenceOverTheLastStepAndZeroAft
 }
 
 TEST(CavlaNet, WithProprioVelocityReadsTheVelocityAndRefusesAProprioceptionWithoutIt) {
-  torch::manual_seed(4);
   cavla::ModelOptions o = tiny();
   o.proprio_velocity = true;
-  cavla::CavlaNet net(o, 20);
-  net->eval();
+  cavla::CavlaNet net = seeded_net(o, 4);
   torch::NoGradGuard no_grad;
   cavla::PolicyBatch b = random_batch(o, 2);
   ASSERT_EQ(b.proprio.size(1), cavla::kProprioDims + cavla::kVelocityDims);
@@ -333,11 +331,9 @@ TEST(CavlaNet, WithProprioVelocityReadsTheVelocityAndRefusesAProprioceptionWitho
 }
 
 TEST(CavlaNet, ReadsEachRoiEntitysPositionUnlessRoiIsOffForTheSample) {
-  torch::manual_seed(3);
   cavla::ModelOptions o = tiny();
   o.roi_entities = 2;
-  cavla::CavlaNet net(o, 20);
-  net->eval();
+  cavla::CavlaNet net = seeded_net(o, 3);
   torch::NoGradGuard no_grad;
   cavla::PolicyBatch b = random_batch(o, 2);
   const Eigen::Vector3f p_BE(0.5f, 0.0f, 0.3f);
